@@ -1,0 +1,114 @@
+"""Run metrics: the JSON keys and units of DESIGN.md, computed from a run's log."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from twr.kinematics import Array
+
+SETTLING_POSITION_M = 0.05
+"""Position error below which a run counts as settled, m."""
+
+SETTLING_HEADING_DEG = 2.0
+"""Heading error below which a run counts as settled, degrees."""
+
+METRIC_KEYS = (
+    "scenario",
+    "plant",
+    "controller",
+    "duration_s",
+    "fell",
+    "fall_time_s",
+    "rms_position_error_m",
+    "max_position_error_m",
+    "final_position_error_m",
+    "max_abs_error_x_m",
+    "max_abs_error_y_m",
+    "max_heading_error_deg",
+    "final_heading_error_deg",
+    "settling_time_s",
+    "max_pitch_deg",
+    "max_wheel_torque_nm",
+    "torque_saturation_fraction",
+    "max_command_v_mps",
+    "max_command_w_radps",
+    "wall_time_s",
+    "realtime_factor",
+)
+"""Keys of the metrics JSON, always all present (DESIGN.md)."""
+
+
+def settling_time(t: Array, position_error: Array, heading_error_deg: Array) -> float | None:
+    """Returns the earliest time after which both errors stay below the settling bounds.
+
+    ``None`` if the last sample is not settled.
+    """
+    inside = (position_error < SETTLING_POSITION_M) & (
+        np.abs(heading_error_deg) < SETTLING_HEADING_DEG
+    )
+    if len(inside) == 0 or not inside[-1]:
+        return None
+    outside = np.flatnonzero(~inside)
+    return float(t[0] if len(outside) == 0 else t[outside[-1] + 1])
+
+
+def _finite_max(values: Array) -> float:
+    values = np.abs(values[np.isfinite(values)])
+    return float(values.max()) if len(values) else 0.0
+
+
+def compute(
+    log: dict[str, Array],
+    *,
+    scenario: str,
+    plant: str,
+    controller: str,
+    fell: bool,
+    fall_time_s: float | None,
+    saturation_fraction: float,
+    wall_time_s: float,
+) -> dict[str, Any]:
+    """Returns the metrics dictionary of a run from its log (see :data:`METRIC_KEYS`).
+
+    ``log`` needs the columns ``t``, ``e_x``, ``e_y`` (m), ``e_psi`` (rad), ``pitch`` (rad),
+    ``torque_left``, ``torque_right`` (N m), ``v_cmd`` (m/s) and ``w_cmd`` (rad/s).
+    """
+    t = log["t"]
+    e_x, e_y = log["e_x"], log["e_y"]
+    pos = np.hypot(e_x, e_y)
+    head_deg = np.degrees(log["e_psi"])
+    duration = float(t[-1] - t[0]) if len(t) else 0.0
+    # RMS over time: trapezoidal mean of the squared norm, so uneven last samples weigh right.
+    if len(t) > 1 and duration > 0:
+        rms = math.sqrt(float(np.trapezoid(pos**2, t)) / duration)
+    else:
+        rms = float(pos[0]) if len(pos) else 0.0
+    torques = np.concatenate([log["torque_left"], log["torque_right"]])
+    metrics = {
+        "scenario": scenario,
+        "plant": plant,
+        "controller": controller,
+        "duration_s": duration,
+        "fell": bool(fell),
+        "fall_time_s": None if fall_time_s is None else float(fall_time_s),
+        "rms_position_error_m": rms,
+        "max_position_error_m": _finite_max(pos),
+        "final_position_error_m": float(pos[-1]),
+        "max_abs_error_x_m": _finite_max(e_x),
+        "max_abs_error_y_m": _finite_max(e_y),
+        "max_heading_error_deg": _finite_max(head_deg),
+        "final_heading_error_deg": float(abs(head_deg[-1])),
+        "settling_time_s": settling_time(t, pos, head_deg),
+        "max_pitch_deg": _finite_max(np.degrees(log["pitch"])),
+        "max_wheel_torque_nm": _finite_max(torques),
+        "torque_saturation_fraction": float(saturation_fraction),
+        "max_command_v_mps": _finite_max(log["v_cmd"]),
+        "max_command_w_radps": _finite_max(log["w_cmd"]),
+        "wall_time_s": float(wall_time_s),
+        "realtime_factor": duration / wall_time_s if wall_time_s > 0 else None,
+    }
+    assert tuple(metrics) == METRIC_KEYS
+    return metrics

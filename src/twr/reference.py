@@ -1,0 +1,125 @@
+"""The reference robot TWR-B: a unicycle (eq. 3) driven by piecewise-constant (v, w).
+
+Every trajectory, whether given as segments or as a named shape, is a list of
+constant-velocity segments, so TWR-B's posture is known in closed form at any
+time (circular arcs and straight lines, :func:`twr.kinematics.unicycle_advance`):
+it is never integrated numerically and never touched by the physics.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from twr.kinematics import Array, unicycle_advance, wrap_angle
+
+
+@dataclass(frozen=True)
+class Segment:
+    """A piece of constant velocity: ``duration`` in s, ``v`` in m/s, ``w`` in rad/s."""
+
+    duration: float
+    v: float
+    w: float
+
+
+def line_segments(*, v: float) -> tuple[Segment, ...]:
+    """Returns a straight run at ``v`` m/s (one segment, which holds)."""
+    return (Segment(1.0, v, 0.0),)
+
+
+def circle_segments(*, v: float, radius: float, direction: str = "left") -> tuple[Segment, ...]:
+    """Returns a circle of ``radius`` m at ``v`` m/s, turning ``direction`` (left = CCW)."""
+    sign = 1.0 if direction == "left" else -1.0
+    return (Segment(2.0 * math.pi * radius / abs(v), v, sign * abs(v) / radius),)
+
+
+def figure8_segments(*, v: float, radius: float) -> tuple[Segment, ...]:
+    """Returns one period of a figure-eight: a full left circle, then a full right one.
+
+    The two lobes of ``radius`` m touch at the start posture, where the path
+    crosses itself; the yaw rate steps from +v/r to -v/r there. Use it with
+    ``periodic=True``.
+    """
+    lobe = 2.0 * math.pi * radius / abs(v)
+    w = abs(v) / radius
+    return (Segment(lobe, v, w), Segment(lobe, v, -w))
+
+
+SHAPES = {"line": line_segments, "circle": circle_segments, "figure8": figure8_segments}
+"""Named trajectory shapes, each a function returning segments."""
+
+PERIODIC_SHAPES = ("figure8",)
+"""Shapes whose segments repeat, rather than the last one holding."""
+
+
+class Reference:
+    """Posture and velocity of TWR-B at any time, from a start posture and segments.
+
+    Parameters
+    ----------
+    start
+        Initial posture ``(x m, y m, psi rad)``.
+    segments
+        Constant ``(v, w)`` pieces in order. Past the last one, the last holds,
+        or, if ``periodic``, the whole list repeats from the posture reached.
+    """
+
+    def __init__(self, start: Sequence[float], segments: Sequence[Segment], periodic: bool = False):
+        if not segments:
+            raise ValueError("a reference needs at least one segment")
+        self.start = np.asarray(start, dtype=float)
+        self.segments = tuple(segments)
+        self.periodic = periodic
+        durations = np.array([s.duration for s in self.segments])
+        self.period = float(durations.sum())
+        self._t0 = np.concatenate([[0.0], np.cumsum(durations)[:-1]])
+        self._v = np.array([s.v for s in self.segments])
+        self._w = np.array([s.w for s in self.segments])
+        postures = [self.start]
+        for seg in self.segments:
+            postures.append(unicycle_advance(postures[-1], seg.v, seg.w, seg.duration))
+        self._p0 = np.array(postures[:-1])
+        # Posture change over one period, applied as a rigid motion for periodic references.
+        self._period_end = postures[-1]
+
+    def _locate(self, t: float) -> tuple[int, float, Array]:
+        """Returns the segment index, time into it, and its start posture at time ``t``."""
+        start = self._p0
+        if self.periodic and t >= self.period:
+            cycles, t = divmod(t, self.period)
+            start = _repeat_start(self.start, self._period_end, int(cycles), self._p0)
+        i = max(0, int(np.searchsorted(self._t0, t, side="right")) - 1)
+        return i, t - self._t0[i], start[i]
+
+    def velocity(self, t: float) -> tuple[float, float]:
+        """Returns ``(v_b, w_b)`` at time ``t`` s."""
+        i, _, _ = self._locate(t)
+        return float(self._v[i]), float(self._w[i])
+
+    def posture(self, t: float) -> Array:
+        """Returns TWR-B's posture ``(x, y, psi)`` at time ``t`` s, heading wrapped."""
+        i, tau, p0 = self._locate(t)
+        p = unicycle_advance(p0, self._v[i], self._w[i], tau)
+        p[2] = wrap_angle(p[2])
+        return p
+
+
+def _repeat_start(start: Array, end: Array, cycles: int, p0: Array) -> Array:
+    """Returns the segment start postures after ``cycles`` repetitions of a periodic path.
+
+    One period moves the robot by the rigid motion taking ``start`` to ``end``;
+    ``cycles`` periods compose it ``cycles`` times, in closed form per cycle.
+    """
+    shifted = p0.copy()
+    for _ in range(cycles):
+        dpsi = end[2] - start[2]
+        c, s = np.cos(dpsi), np.sin(dpsi)
+        rel = shifted[:, :2] - start[:2]
+        shifted[:, 0] = end[0] + c * rel[:, 0] - s * rel[:, 1]
+        shifted[:, 1] = end[1] + s * rel[:, 0] + c * rel[:, 1]
+        shifted[:, 2] = shifted[:, 2] + dpsi
+    return shifted

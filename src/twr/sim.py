@@ -1,0 +1,232 @@
+"""The simulation loop: where the tracking controller, the reference and a plant meet.
+
+The outer (tracking) loop runs at ``controller.rate_hz``. At each update it reads
+TWR-A's posture from the plant and TWR-B's from the reference, computes the
+command ``(v_a, w_a)`` and holds it while the plant advances one outer period.
+What happens inside that period is the plant's business: the ideal unicycle
+moves along the exact arc; the balancing robot runs its inner loop and physics
+at their own rates.
+
+The log holds one row per outer update, plus the final state, with the columns
+of :data:`LOG_COLUMNS`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from twr import metrics as met
+from twr.errors import ConfigError
+from twr.kinematics import Array, posture_error, unicycle_advance, wrap_angle
+from twr.scenario import PLANTS, Scenario
+from twr.tracking import make_controller
+
+LOG_COLUMNS = (
+    "t",  # s
+    "x_a", "y_a", "psi_a",  # TWR-A posture: m, m, rad
+    "x_b", "y_b", "psi_b",  # TWR-B posture: m, m, rad
+    "v_b", "w_b",  # reference velocities: m/s, rad/s
+    "v_cmd", "w_cmd",  # tracking command held over the next period: m/s, rad/s
+    "v_a", "w_a",  # TWR-A's measured forward velocity and yaw rate: m/s, rad/s
+    "e_x", "e_y", "e_psi",  # inertial posture error B - A, eqs. (6)-(7): m, m, rad
+    "pitch",  # rad, positive leaning forward (0 on the kinematic plant)
+    "torque_left", "torque_right",  # N m, last inner-loop torques
+)  # fmt: skip
+"""Columns of the run log, in order, with their units."""
+
+_COL = {name: i for i, name in enumerate(LOG_COLUMNS)}
+
+
+class Plant(Protocol):
+    """What the loop needs of a plant."""
+
+    name: str
+    fell: bool
+    fall_time: float | None
+
+    def reset(self, posture: Array, speed: float) -> None: ...
+    def posture(self) -> Array: ...
+    def advance(self, v: float, w: float, steps: int) -> None: ...
+    def readings(self) -> tuple[float, float, float, float, float]:
+        """Returns (v_a m/s, w_a rad/s, pitch rad, torque_left N m, torque_right N m)."""
+        ...
+
+    def saturation_fraction(self) -> float: ...
+
+
+class KinematicPlant:
+    """The ideal unicycle of eq. (2): executes (v_a, w_a) exactly, integrated in closed form."""
+
+    name = "kinematic"
+
+    def __init__(self, timestep: float):
+        self.timestep = timestep
+        self.fell = False
+        self.fall_time = None
+        self._posture = np.zeros(3)
+        self._vw = (0.0, 0.0)
+
+    def reset(self, posture: Array, speed: float) -> None:
+        self._posture = np.array(posture, dtype=float)
+        self._vw = (float(speed), 0.0)
+
+    def posture(self) -> Array:
+        p = self._posture.copy()
+        p[2] = wrap_angle(p[2])
+        return p
+
+    def advance(self, v: float, w: float, steps: int) -> None:
+        # One exact arc: the held command makes the substeps redundant.
+        self._posture = unicycle_advance(self._posture, v, w, steps * self.timestep)
+        self._vw = (v, w)
+
+    def readings(self) -> tuple[float, float, float, float, float]:
+        return self._vw[0], self._vw[1], 0.0, 0.0, 0.0
+
+    def saturation_fraction(self) -> float:
+        return 0.0
+
+
+@dataclass
+class RunResult:
+    """A finished run: its log (columns of :data:`LOG_COLUMNS`) and its metrics."""
+
+    scenario: Scenario
+    plant: str
+    log: dict[str, Array]
+    metrics: dict[str, Any]
+    extras: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def fell(self) -> bool:
+        """Returns whether the robot fell."""
+        return bool(self.metrics["fell"])
+
+
+def make_plant(name: str, scenario: Scenario) -> Plant:
+    """Returns a fresh plant of that name for the scenario."""
+    if name == "kinematic":
+        return KinematicPlant(scenario.simulation.timestep)
+    if name == "mujoco":
+        from twr.balancing_plant import BalancingPlant  # imports MuJoCo only when used
+
+        return BalancingPlant(scenario)
+    raise ConfigError("plant", f"unknown {name!r}; allowed: {', '.join(PLANTS)}")
+
+
+def simulate(
+    scenario: Scenario,
+    *,
+    plant: str | Plant = "mujoco",
+    progress: Callable[[float], None] | None = None,
+    on_update: Callable[[float, Plant, Array], None] | None = None,
+) -> RunResult:
+    """Runs the scenario to its end (or the robot's fall) and returns log and metrics.
+
+    Parameters
+    ----------
+    plant
+        ``"mujoco"``, ``"kinematic"`` or a plant object.
+    progress
+        Called with the fraction done, about 100 times per run.
+    on_update
+        Called at each outer update with (t, plant, posture of B); used to render.
+    """
+    c = scenario.controller
+    plant_obj = make_plant(plant, scenario) if isinstance(plant, str) else plant
+    if plant_obj.name != "kinematic" and not (math.isfinite(c.v_max) and math.isfinite(c.w_max)):
+        raise ConfigError("controller.v_max", "inf is allowed only on the kinematic plant")
+    controller = make_controller(c.kind, Q=c.Q, R=c.R, gains=c.gains, v_max=c.v_max, w_max=c.w_max)
+    reference = scenario.reference.build()
+    dt = scenario.simulation.timestep
+    steps_per_update = round(1.0 / (c.rate_hz * dt))
+    total_steps = max(1, round(scenario.duration / dt))
+    n_updates = math.ceil(total_steps / steps_per_update)
+
+    rows = np.full((n_updates + 1, len(LOG_COLUMNS)), np.nan)
+    plant_obj.reset(np.asarray(scenario.robot.start, dtype=float), scenario.robot.speed)
+    controller.reset()
+
+    wall0 = time.perf_counter()
+    step = 0
+    k = 0
+    report_every = max(1, n_updates // 100)
+    while True:
+        t = round(step * dt, 9)  # snap to the step grid so segment ends land exactly
+        pa = plant_obj.posture()
+        pb = reference.posture(t)
+        vb, wb = reference.velocity(t)
+        done = step >= total_steps or plant_obj.fell
+        u = np.array([np.nan, np.nan]) if done else controller.command(pa, pb, vb, wb)
+        _record(rows[k], t, pa, pb, vb, wb, u, plant_obj.readings())
+        if on_update is not None:
+            on_update(t, plant_obj, pb)
+        if done:
+            break
+        n = min(steps_per_update, total_steps - step)
+        plant_obj.advance(float(u[0]), float(u[1]), n)
+        step += n
+        k += 1
+        if progress is not None and k % report_every == 0:
+            progress(step / total_steps)
+    wall = time.perf_counter() - wall0
+
+    log = {name: rows[: k + 1, i] for i, name in enumerate(LOG_COLUMNS)}
+    metrics = met.compute(
+        log,
+        scenario=scenario.name,
+        plant=plant_obj.name,
+        controller=controller.kind,
+        fell=plant_obj.fell,
+        fall_time_s=plant_obj.fall_time,
+        saturation_fraction=plant_obj.saturation_fraction(),
+        wall_time_s=wall,
+    )
+    return RunResult(scenario=scenario, plant=plant_obj.name, log=log, metrics=metrics)
+
+
+def _record(
+    row: Array,
+    t: float,
+    pa: Array,
+    pb: Array,
+    vb: float,
+    wb: float,
+    u: Array,
+    readings: tuple[float, float, float, float, float],
+) -> None:
+    err = posture_error(pa, pb)
+    row[_COL["t"]] = t
+    row[_COL["x_a"] : _COL["psi_a"] + 1] = pa
+    row[_COL["x_b"] : _COL["psi_b"] + 1] = pb
+    row[_COL["v_b"]] = vb
+    row[_COL["w_b"]] = wb
+    row[_COL["v_cmd"]] = u[0]
+    row[_COL["w_cmd"]] = u[1]
+    row[_COL["v_a"] : _COL["w_a"] + 1] = readings[:2]
+    row[_COL["e_x"] : _COL["e_psi"] + 1] = err
+    row[_COL["pitch"]] = readings[2]
+    row[_COL["torque_left"]] = readings[3]
+    row[_COL["torque_right"]] = readings[4]
+
+
+def write_log_csv(result: RunResult, path: str) -> None:
+    """Writes the run log as CSV with a header naming each column and its unit."""
+    from twr.io import atomic_write
+
+    units = {"t": "s", "psi_a": "rad", "psi_b": "rad", "e_psi": "rad", "pitch": "rad",
+             "v_b": "m/s", "v_cmd": "m/s", "v_a": "m/s", "w_b": "rad/s", "w_cmd": "rad/s",
+             "w_a": "rad/s", "torque_left": "N m", "torque_right": "N m"}  # fmt: skip
+    header = ",".join(f"{c} [{units.get(c, 'm')}]" for c in LOG_COLUMNS)
+    data = np.column_stack([result.log[c] for c in LOG_COLUMNS])
+
+    def write(f):
+        np.savetxt(f, data, delimiter=",", header=header, comments="", fmt="%.9g")
+
+    atomic_write(path, write, binary=False)

@@ -1,0 +1,275 @@
+"""Trajectory tracking controllers (the outer loop), paper section III.
+
+Each controller maps the postures of TWR-A and TWR-B and TWR-B's velocities to
+a velocity command ``(v_a, w_a)`` for TWR-A. None of them knows about MuJoCo.
+All work on one robot (postures ``(3,)``) or a batch (``(N, 3)``) with the same
+code, returning ``(2,)`` or ``(N, 2)``.
+
+The LQR laws are the two-degree-of-freedom form of eq. (32),
+
+.. math:: u = u_q - K z,\\qquad z = R_{AI} (\\xi_b - \\xi_a),
+
+with ``K = R^{-1} B^T P`` from the algebraic Riccati equation (45)-(47) of the
+linearized error dynamics (27)-(31). They differ in ``u_q`` and in where ``K``
+is designed:
+
+========== =========================================== ======================
+kind       u_q                                         K designed at
+========== =========================================== ======================
+paper      fixed (v_q, w_q) = (1 m/s, 0 rad/s), eq. 52 the same fixed point
+feedforward (v_b(t), w_b(t)) of the reference           the fixed point
+scheduled  (v_b(t), w_b(t))                            (v_b(t), w_b(t))
+========== =========================================== ======================
+
+``kanayama`` is the nonlinear law of Kanayama et al. (1990), the paper's ref. [1].
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from functools import lru_cache
+
+import control
+import numpy as np
+from numpy.typing import ArrayLike
+
+from twr.errors import ConfigError, DesignError
+from twr.kinematics import Array, body_error, error_jacobians
+
+KINDS = ("paper", "feedforward", "scheduled", "kanayama")
+"""Names of the tracking controllers."""
+
+PAPER_Q = (300.0, 500.0, 100.0)
+"""Diagonal of the state weight Q of eq. (53)."""
+
+PAPER_R = (10.0, 1.0)
+"""Diagonal of the input weight R of eq. (53)."""
+
+PAPER_DESIGN_POINT = (1.0, 0.0)
+"""The design point (v_q m/s, w_q rad/s) of eq. (52)."""
+
+KANAYAMA_GAINS = (10.0, 25.0, 10.0)
+"""Default (K_x 1/s, K_y 1/m^2, K_theta 1/m) of the Kanayama law.
+
+With K_theta = 2 sqrt(K_y) the linearized lateral error is critically damped at
+every reference speed, with a double pole at -v_r sqrt(K_y) (-5 1/s at 1 m/s).
+"""
+
+_SCHEDULE_MIN_SPEED = 0.1  # m/s; below it the scheduled design uses this speed
+
+
+def lqr_gain(
+    v_q: float, w_q: float, q: Sequence[float] = PAPER_Q, r: Sequence[float] = PAPER_R
+) -> tuple[Array, Array]:
+    """Returns the LQR gain K and closed-loop eigenvalues of the linearized error dynamics.
+
+    The linearization (27)-(28) is taken at z_q = 0, u_q = (v_q, w_q), v_b = v_q.
+
+    Raises
+    ------
+    DesignError
+        If the pair (A, B) is not stabilizable at this point (v_q = w_q = 0) or
+        the closed loop is not stable.
+    """
+    a, b = error_jacobians(np.zeros(3), np.array([v_q, w_q]), v_q)
+    if np.linalg.matrix_rank(control.ctrb(a, b)) < 3:
+        raise DesignError(
+            f"error dynamics uncontrollable at (v, w) = ({v_q:g} m/s, {w_q:g} rad/s): "
+            "the lateral error cannot be corrected without forward or turning motion"
+        )
+    try:
+        k, _, eig = control.lqr(a, b, np.diag(q), np.diag(r))
+    except Exception as exc:  # python-control raises several types for a bad pair
+        raise DesignError(f"LQR failed at ({v_q:g} m/s, {w_q:g} rad/s): {exc}") from exc
+    eig = np.asarray(eig)
+    if not np.all(eig.real < 0.0):
+        raise DesignError(f"closed loop not stable at ({v_q:g}, {w_q:g}): eigenvalues {eig}")
+    return np.asarray(k, dtype=float), eig
+
+
+def _check_weights(q: Sequence[float], r: Sequence[float]) -> tuple[tuple, tuple]:
+    q = tuple(float(x) for x in q)
+    r = tuple(float(x) for x in r)
+    if len(q) != 3 or not all(math.isfinite(x) and x >= 0.0 for x in q):
+        raise ConfigError("controller.Q", f"needs 3 finite values >= 0, got {list(q)}")
+    if len(r) != 2 or not all(math.isfinite(x) and x > 0.0 for x in r):
+        raise ConfigError(
+            "controller.R", f"must be positive definite: 2 finite values > 0, got {list(r)}"
+        )
+    return q, r
+
+
+def _check_limit(name: str, value: float) -> float:
+    value = float(value)
+    if math.isnan(value) or value <= 0.0:
+        raise ConfigError(f"controller.{name}", f"must be > 0 (inf allowed), got {value}")
+    return value
+
+
+class TrackingController:
+    """Base of the tracking controllers: limits, reset, and the common call.
+
+    Parameters
+    ----------
+    v_max
+        Limit on |v_a|, m/s (``inf`` for none).
+    w_max
+        Limit on |w_a|, rad/s (``inf`` for none).
+    """
+
+    kind = ""
+
+    def __init__(self, *, v_max: float = math.inf, w_max: float = math.inf):
+        self.v_max = _check_limit("v_max", v_max)
+        self.w_max = _check_limit("w_max", w_max)
+
+    def reset(self) -> None:
+        """Forgets any internal state (the laws here have none)."""
+
+    def command(
+        self, posture_a: ArrayLike, posture_b: ArrayLike, v_b: ArrayLike, w_b: ArrayLike
+    ) -> Array:
+        """Returns the limited command ``(v_a m/s, w_a rad/s)`` for TWR-A."""
+        z = body_error(posture_a, posture_b)
+        u = self._law(z, np.asarray(v_b, dtype=float), np.asarray(w_b, dtype=float))
+        u[..., 0] = np.clip(u[..., 0], -self.v_max, self.v_max)
+        u[..., 1] = np.clip(u[..., 1], -self.w_max, self.w_max)
+        return u
+
+    def _law(self, z: Array, v_b: Array, w_b: Array) -> Array:
+        raise NotImplementedError
+
+
+class PaperController(TrackingController):
+    """The published law: u = u_q - K z with K and u_q at the fixed point (1 m/s, 0), eq. (32).
+
+    Without reference feedforward the robot tracks a turn only through the error
+    it builds up: this is where the paper's Fig. 5 errors come from.
+    """
+
+    kind = "paper"
+
+    def __init__(
+        self,
+        *,
+        Q: Sequence[float] = PAPER_Q,  # noqa: N803 (the paper's names)
+        R: Sequence[float] = PAPER_R,  # noqa: N803
+        design_point: Sequence[float] = PAPER_DESIGN_POINT,
+        **limits: float,
+    ):
+        super().__init__(**limits)
+        self.Q, self.R = _check_weights(Q, R)
+        self.design_point = (float(design_point[0]), float(design_point[1]))
+        try:
+            self.K, self.eigenvalues = lqr_gain(*self.design_point, self.Q, self.R)
+        except DesignError as exc:
+            raise ConfigError("controller.Q", f"gives no stabilizing gain: {exc}") from exc
+
+    def _feedforward(self, v_b: Array, w_b: Array) -> Array:
+        u_q = np.asarray(self.design_point)
+        return np.broadcast_to(u_q, (*np.broadcast_shapes(v_b.shape, w_b.shape), 2))
+
+    def _law(self, z: Array, v_b: Array, w_b: Array) -> Array:
+        # u = u_q - K z, eq. (32)
+        return self._feedforward(v_b, w_b) - z @ self.K.T
+
+
+class FeedforwardController(PaperController):
+    """The paper's K with u_q = (v_b(t), w_b(t)), the equilibrium input of eqs. (23)-(25)."""
+
+    kind = "feedforward"
+
+    def _feedforward(self, v_b: Array, w_b: Array) -> Array:
+        return np.stack(np.broadcast_arrays(v_b, w_b), axis=-1)
+
+
+class ScheduledController(FeedforwardController):
+    """Feedforward with K re-solved at (v_b(t), w_b(t)) along the reference (gain scheduling).
+
+    At v_b = w_b = 0 the linearization is uncontrollable (the lateral error has
+    no input). There, and wherever |v_b| is below 0.1 m/s, the gain is designed
+    at v = 0.1 m/s with the sign of v_b (forward when v_b = 0): a finite gain
+    that is continuous through zero speed from the forward side. Gains are
+    cached per design point, as references are piecewise constant.
+    """
+
+    kind = "scheduled"
+
+    def _law(self, z: Array, v_b: Array, w_b: Array) -> Array:
+        shape = np.broadcast_shapes(z.shape[:-1], v_b.shape, w_b.shape)
+        vb = np.broadcast_to(v_b, shape).ravel()
+        wb = np.broadcast_to(w_b, shape).ravel()
+        zz = np.broadcast_to(z, (*shape, 3)).reshape(-1, 3)
+        u = np.stack([vb, wb], axis=-1)
+        for i in range(len(vb)):
+            k = self._gain(float(vb[i]), float(wb[i]))
+            u[i] -= k @ zz[i]
+        return u.reshape(*shape, 2)
+
+    def _gain(self, v_b: float, w_b: float) -> Array:
+        v = v_b if abs(v_b) >= _SCHEDULE_MIN_SPEED else math.copysign(_SCHEDULE_MIN_SPEED, v_b)
+        return _cached_gain(v, w_b, self.Q, self.R)
+
+
+@lru_cache(maxsize=4096)
+def _cached_gain(v: float, w: float, q: tuple, r: tuple) -> Array:
+    k, _ = lqr_gain(v, w, q, r)
+    k.setflags(write=False)
+    return k
+
+
+class KanayamaController(TrackingController):
+    """Kanayama et al. (1990), the paper's ref. [1], as a baseline.
+
+    .. math::
+        v_a = v_b \\cos z_3 + K_x z_1,\\qquad
+        w_a = w_b + v_b (K_y z_2 + K_\\theta \\sin z_3)
+
+    Parameters
+    ----------
+    gains
+        ``(K_x 1/s, K_y 1/m^2, K_theta 1/m)``, all > 0 for stability.
+    """
+
+    kind = "kanayama"
+
+    def __init__(self, *, gains: Sequence[float] = KANAYAMA_GAINS, **limits: float):
+        super().__init__(**limits)
+        gains = tuple(float(g) for g in gains)
+        if len(gains) != 3 or not all(math.isfinite(g) and g > 0.0 for g in gains):
+            raise ConfigError("controller.gains", f"needs 3 finite values > 0, got {list(gains)}")
+        self.gains = gains
+
+    def _law(self, z: Array, v_b: Array, w_b: Array) -> Array:
+        kx, ky, kth = self.gains
+        v = v_b * np.cos(z[..., 2]) + kx * z[..., 0]
+        w = w_b + v_b * (ky * z[..., 1] + kth * np.sin(z[..., 2]))
+        return np.stack(np.broadcast_arrays(v, w), axis=-1)
+
+
+_CLASSES = {
+    "paper": PaperController,
+    "feedforward": FeedforwardController,
+    "scheduled": ScheduledController,
+    "kanayama": KanayamaController,
+}
+
+
+def make_controller(
+    kind: str,
+    *,
+    Q: Sequence[float] = PAPER_Q,  # noqa: N803
+    R: Sequence[float] = PAPER_R,  # noqa: N803
+    gains: Sequence[float] = KANAYAMA_GAINS,
+    v_max: float = math.inf,
+    w_max: float = math.inf,
+) -> TrackingController:
+    """Returns the tracking controller named ``kind`` (one of :data:`KINDS`)."""
+    if kind not in _CLASSES:
+        raise ConfigError("controller.kind", f"unknown {kind!r}; allowed: {', '.join(KINDS)}")
+    if kind == "kanayama":
+        # Q and R still validated: a bad value given is an error whatever the kind.
+        _check_weights(Q, R)
+        return KanayamaController(gains=gains, v_max=v_max, w_max=w_max)
+    return _CLASSES[kind](Q=Q, R=R, v_max=v_max, w_max=w_max)
