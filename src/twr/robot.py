@@ -1,0 +1,479 @@
+"""MuJoCo wrapper of the balancing robot TWR-A.
+
+This is the only module that indexes ``qpos`` / ``qvel``. Everything is read from
+the model by name (see the private ``_..._NAME`` constants), so an edited model
+(other masses, wheel size, torque limits) changes the derived quantities and the
+linearization, and a model that lacks a named element fails at construction with
+:class:`~twr.errors.ModelError`.
+
+Conventions (SI units, radians): x forward, y left, z up. Heading is measured
+counter-clockwise from the inertial +x axis; pitch is positive when the chassis
+leans forward (a positive rotation about the axle, which is the chassis +y axis);
+a positive wheel velocity rolls that wheel forward relative to the chassis.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from twr.errors import ModelError
+
+DEFAULT_SCENE = Path(__file__).resolve().parents[2] / "models" / "scene.xml"
+"""The scene the package ships: robot, floor, light and the ``track`` camera."""
+
+BALANCE_STATE = ("pitch", "pitch_rate", "forward_velocity", "yaw_rate")
+"""Order of the reduced state ``s`` of the inner (balance) loop, SI units.
+
+- ``pitch``: chassis pitch, rad, positive leaning forward (ZYX Euler angle).
+- ``pitch_rate``: its time derivative, rad/s.
+- ``forward_velocity``: velocity of the axle midpoint along the heading, m/s.
+- ``yaw_rate``: time derivative of the heading, rad/s, positive CCW seen from
+  above (turning left).
+
+Both velocities are those of the chassis in the heading frame, not the wheels'
+rolling speeds. With MuJoCo's soft contacts a torque first spins the wheel up
+against the floor (tyre slip) and moves the chassis only through the contact
+force; a state of wheel rolling speeds would carry that fast slip transient into
+the 4-state model, whose lift assumes no slip. Measured on ``models/scene.xml``
+at 500 Hz with the default weights, the two slow closed-loop poles (-2.4 and
+-9.4 rad/s) of the full 16-state tangent model under the reduced gain agree with
+the reduced model's to 0.7 % with chassis velocities, but only to 25 % and 1 %
+with wheel rolling speeds (:meth:`Robot.wheel_state`).
+``tests/test_robot.py`` keeps that check.
+"""
+
+_ROOT_JOINT = "root"
+_WHEEL_JOINTS = ("left_wheel", "right_wheel")
+_MOTORS = ("left_motor", "right_motor")
+_CHASSIS_BODY = "chassis"
+_WHEEL_BODIES = ("left_wheel_body", "right_wheel_body")
+_WHEEL_GEOMS = ("left_wheel_collision", "right_wheel_collision")
+_IMU_SITE = "imu"
+_FD_EPS = 1e-6  # finite-difference step of mjd_transitionFD (tangent units)
+
+
+def _quat_from_heading_pitch(heading: float, pitch: float) -> np.ndarray:
+    """Returns the chassis quaternion Rz(heading) Ry(pitch), MuJoCo (w, x, y, z) order."""
+    qz = np.array([np.cos(heading / 2), 0.0, 0.0, np.sin(heading / 2)])
+    qy = np.array([np.cos(pitch / 2), 0.0, np.sin(pitch / 2), 0.0])
+    out = np.zeros(4)
+    mujoco.mju_mulQuat(out, qz, qy)
+    return out
+
+
+def wrap_angle(angle: float) -> float:
+    """Returns ``angle`` wrapped to (-pi, pi]."""
+    wrapped = (angle + np.pi) % (2 * np.pi) - np.pi
+    return float(np.pi if wrapped == -np.pi else wrapped)
+
+
+class Robot:
+    """The balancing robot in a MuJoCo scene, read by name.
+
+    Parameters
+    ----------
+    model : str, Path or mujoco.MjModel
+        Path to an MJCF scene (default: the package's ``models/scene.xml``) or an
+        already compiled model (tests edit a model through :class:`mujoco.MjSpec`).
+
+    Raises
+    ------
+    ModelError
+        Missing file, invalid MJCF, or a named joint/actuator/body/geom/site missing
+        or of the wrong kind.
+    """
+
+    def __init__(self, model: str | Path | mujoco.MjModel = DEFAULT_SCENE):
+        if isinstance(model, mujoco.MjModel):
+            self._model = model
+        else:
+            path = Path(model)
+            if not path.is_file():
+                raise ModelError(f"model file not found: {path}")
+            try:
+                self._model = mujoco.MjModel.from_xml_path(str(path))
+            except ValueError as exc:  # mujoco reports XML and compile errors this way
+                first = str(exc).strip().splitlines()[0] if str(exc).strip() else "?"
+                raise ModelError(f"cannot load model {path}: {first}") from None
+        self._data = mujoco.MjData(self._model)
+        self._bind_names()
+        self._ground_sink = self._find_ground_sink()
+        # MuJoCo puts the contact point midway through the penetration, so a wheel
+        # rolls without slip at this radius, not at the sphere radius.
+        self._rolling_radius = self._wheel_radius - 0.5 * self._ground_sink
+        self.reset()
+
+    @classmethod
+    def from_model(cls, model: mujoco.MjModel) -> Robot:
+        """Returns a robot wrapping an already compiled model."""
+        return cls(model)
+
+    @classmethod
+    def from_xml_string(cls, xml: str) -> Robot:
+        """Returns a robot compiled from an MJCF string (no ``include`` of relative files)."""
+        try:
+            model = mujoco.MjModel.from_xml_string(xml)
+        except ValueError as exc:
+            raise ModelError(f"cannot compile model: {str(exc).strip().splitlines()[0]}") from None
+        return cls(model)
+
+    # -- name binding -------------------------------------------------------------------
+
+    def _id(self, obj: mujoco.mjtObj, name: str, kind: str) -> int:
+        index = mujoco.mj_name2id(self._model, obj, name)
+        if index < 0:
+            raise ModelError(f"model has no {kind} named '{name}'")
+        return index
+
+    def _bind_names(self) -> None:
+        m = self._model
+        root = self._id(mujoco.mjtObj.mjOBJ_JOINT, _ROOT_JOINT, "joint")
+        if m.jnt_type[root] != mujoco.mjtJoint.mjJNT_FREE:
+            raise ModelError(f"joint '{_ROOT_JOINT}' must be a free joint")
+        self._root_qadr = int(m.jnt_qposadr[root])
+        self._root_dadr = int(m.jnt_dofadr[root])
+        wheels = [self._id(mujoco.mjtObj.mjOBJ_JOINT, n, "joint") for n in _WHEEL_JOINTS]
+        for j, name in zip(wheels, _WHEEL_JOINTS, strict=True):
+            if m.jnt_type[j] != mujoco.mjtJoint.mjJNT_HINGE:
+                raise ModelError(f"joint '{name}' must be a hinge")
+            if not np.allclose(m.jnt_axis[j], [0.0, 1.0, 0.0]):
+                raise ModelError(f"joint '{name}' must turn about the chassis +y axis (0 1 0)")
+        self._wheel_qadr = np.array([m.jnt_qposadr[j] for j in wheels])
+        self._wheel_dadr = np.array([m.jnt_dofadr[j] for j in wheels])
+        self._actuators = np.array(
+            [self._id(mujoco.mjtObj.mjOBJ_ACTUATOR, n, "actuator") for n in _MOTORS]
+        )
+        for a, j, name in zip(self._actuators, wheels, _MOTORS, strict=True):
+            if m.actuator_trnid[a, 0] != j:
+                raise ModelError(
+                    f"actuator '{name}' must drive joint '{_WHEEL_JOINTS[list(wheels).index(j)]}'"
+                )
+            if not m.actuator_ctrllimited[a]:
+                raise ModelError(f"actuator '{name}' must be ctrllimited (torque limit in N m)")
+            lo, hi = m.actuator_ctrlrange[a]
+            if not np.isclose(lo, -hi) or hi <= 0:
+                raise ModelError(f"actuator '{name}' ctrlrange must be symmetric, got [{lo}, {hi}]")
+        self._gear = m.actuator_gear[self._actuators, 0].copy()
+        self._chassis = self._id(mujoco.mjtObj.mjOBJ_BODY, _CHASSIS_BODY, "body")
+        self._wheel_bodies = [self._id(mujoco.mjtObj.mjOBJ_BODY, n, "body") for n in _WHEEL_BODIES]
+        geoms = [self._id(mujoco.mjtObj.mjOBJ_GEOM, n, "geom") for n in _WHEEL_GEOMS]
+        for g, name in zip(geoms, _WHEEL_GEOMS, strict=True):
+            if m.geom_type[g] != mujoco.mjtGeom.mjGEOM_SPHERE:
+                raise ModelError(f"geom '{name}' must be a sphere (a cylinder scrubs in turns)")
+        radii = m.geom_size[geoms, 0]
+        if not np.isclose(radii[0], radii[1]):
+            raise ModelError(f"wheel radii differ: {radii[0]} m and {radii[1]} m")
+        self._wheel_radius = float(radii[0])
+        offsets = m.body_pos[self._wheel_bodies]
+        self._track_width = float(offsets[0, 1] - offsets[1, 1])
+        if self._track_width <= 0:
+            raise ModelError("the left wheel must sit at +y of the right wheel (track width > 0)")
+        self._imu = self._id(mujoco.mjtObj.mjOBJ_SITE, _IMU_SITE, "site")
+
+    def _find_ground_sink(self) -> float:
+        """Returns how far the axle sits below the wheel radius at rest (soft contact), m.
+
+        Bisects the chassis height, upright and at rest, until the vertical
+        acceleration vanishes: that is the static equilibrium the linearization and
+        :meth:`reset` use, so a reset robot does not bounce.
+        """
+        m, d = self._model, self._data
+        lo, hi = -0.02, 0.0  # sink range, m: 2 cm is far beyond any sane soft contact
+        z_dof = self._root_dadr + 2
+        for _ in range(50):
+            mid = 0.5 * (lo + hi)
+            self._set_pose(0.0, 0.0, 0.0, 0.0, sink=-mid)
+            d.qvel[:] = 0.0
+            mujoco.mj_forward(m, d)
+            if d.qacc[z_dof] > 0.0:  # pushed up: too deep
+                lo = mid
+            else:
+                hi = mid
+        return -0.5 * (lo + hi)
+
+    # -- properties -----------------------------------------------------------------------
+
+    @property
+    def model(self) -> mujoco.MjModel:
+        """Returns the MuJoCo model."""
+        return self._model
+
+    @property
+    def data(self) -> mujoco.MjData:
+        """Returns the MuJoCo data."""
+        return self._data
+
+    @property
+    def timestep(self) -> float:
+        """Returns the physics timestep, s."""
+        return float(self._model.opt.timestep)
+
+    @property
+    def time(self) -> float:
+        """Returns the simulated time, s."""
+        return float(self._data.time)
+
+    @property
+    def wheel_radius(self) -> float:
+        """Returns the wheel (collision sphere) radius, m."""
+        return self._wheel_radius
+
+    @property
+    def track_width(self) -> float:
+        """Returns the distance between the wheel contact points, m."""
+        return self._track_width
+
+    @property
+    def torque_limit(self) -> float:
+        """Returns the per-wheel torque limit, N m (actuator ctrlrange times gear)."""
+        limits = self._model.actuator_ctrlrange[self._actuators, 1] * np.abs(self._gear)
+        return float(np.min(limits))
+
+    @property
+    def rolling_radius(self) -> float:
+        """Returns the effective rolling radius, m: sphere radius minus half the sink."""
+        return self._rolling_radius
+
+    @property
+    def ground_sink(self) -> float:
+        """Returns the static soft-contact penetration of the wheels, m."""
+        return self._ground_sink
+
+    @property
+    def chassis_body(self) -> int:
+        """Returns the chassis body id."""
+        return self._chassis
+
+    # -- state ------------------------------------------------------------------------------
+
+    def _set_pose(self, x: float, y: float, heading: float, pitch: float, *, sink: float) -> None:
+        q = self._data.qpos
+        a = self._root_qadr
+        q[a : a + 3] = (x, y, self._wheel_radius - sink)  # spheres: axle height is pitch-free
+        q[a + 3 : a + 7] = _quat_from_heading_pitch(heading, pitch)
+        q[self._wheel_qadr] = 0.0
+
+    def reset(
+        self,
+        x: float = 0.0,
+        y: float = 0.0,
+        heading: float = 0.0,
+        speed: float = 0.0,
+        pitch: float = 0.0,
+    ) -> None:
+        """Places the robot on the floor and computes the derived quantities.
+
+        Parameters
+        ----------
+        x, y : float
+            Axle midpoint in the plane, m.
+        heading : float
+            Heading, rad, counter-clockwise from +x.
+        speed : float
+            Forward speed along the heading, m/s; the wheels spin at ``speed / r``
+            (``r`` the :attr:`rolling_radius`) so they roll without slip.
+        pitch : float
+            Initial pitch, rad (positive leaning forward); the wheels stay on the floor.
+        """
+        values = np.array([x, y, heading, speed, pitch], dtype=float)
+        if not np.all(np.isfinite(values)):
+            raise ValueError(f"reset values must be finite, got {values.tolist()}")
+        m, d = self._model, self._data
+        mujoco.mj_resetData(m, d)
+        self._set_pose(x, y, heading, pitch, sink=self._ground_sink)
+        b = self._root_dadr
+        d.qvel[b : b + 3] = (speed * np.cos(heading), speed * np.sin(heading), 0.0)
+        d.qvel[self._wheel_dadr] = speed / self._rolling_radius
+        mujoco.mj_forward(m, d)
+
+    def reset_to_keyframe(self, name: str = "home") -> None:
+        """Resets to a named keyframe of the model (``home``: standing at the origin)."""
+        key = self._id(mujoco.mjtObj.mjOBJ_KEY, name, "keyframe")
+        mujoco.mj_resetDataKeyframe(self._model, self._data, key)
+        mujoco.mj_forward(self._model, self._data)
+
+    def _euler(self) -> tuple[float, float, float]:
+        """Returns (roll, pitch, heading) of the chassis, ZYX Euler angles, rad."""
+        r = self._data.xmat[self._chassis].reshape(3, 3)
+        heading = np.arctan2(r[1, 0], r[0, 0])
+        pitch = np.arctan2(-r[2, 0], np.hypot(r[2, 1], r[2, 2]))
+        roll = np.arctan2(r[2, 1], r[2, 2])
+        return float(roll), float(pitch), float(heading)
+
+    def _body_rate(self) -> np.ndarray:
+        """Returns the chassis angular velocity in the chassis frame, rad/s."""
+        b = self._root_dadr
+        return self._data.qvel[b + 3 : b + 6].copy()
+
+    def _wheel_spin(self) -> np.ndarray:
+        """Returns the absolute spin of (left, right) wheel about the axle, rad/s."""
+        return self._body_rate()[1] + self._data.qvel[self._wheel_dadr]
+
+    def posture(self) -> np.ndarray:
+        """Returns (x m, y m, heading rad) of the axle midpoint, heading in (-pi, pi]."""
+        a = self._root_qadr
+        x, y = self._data.qpos[a : a + 2]
+        return np.array([x, y, wrap_angle(self._euler()[2])])
+
+    def pitch(self) -> float:
+        """Returns the chassis pitch, rad, positive leaning forward."""
+        return self._euler()[1]
+
+    def roll(self) -> float:
+        """Returns the chassis roll, rad, positive leaning right (about +x)."""
+        return self._euler()[0]
+
+    def pitch_rate(self) -> float:
+        """Returns the pitch Euler rate, rad/s."""
+        roll = self._euler()[0]
+        w = self._body_rate()
+        return float(np.cos(roll) * w[1] - np.sin(roll) * w[2])
+
+    def heading_rate(self) -> float:
+        """Returns the time derivative of the heading (from the chassis motion), rad/s."""
+        roll, pitch, _ = self._euler()
+        w = self._body_rate()
+        return float((np.sin(roll) * w[1] + np.cos(roll) * w[2]) / np.cos(pitch))
+
+    def chassis_velocity(self) -> float:
+        """Returns the axle-midpoint velocity along the heading, m/s."""
+        b = self._root_dadr
+        heading = self._euler()[2]
+        vx, vy = self._data.qvel[b : b + 2]
+        return float(np.cos(heading) * vx + np.sin(heading) * vy)
+
+    def balance_state(self) -> np.ndarray:
+        """Returns the reduced state of the inner loop, order :data:`BALANCE_STATE`."""
+        return np.array(
+            [self.pitch(), self.pitch_rate(), self.chassis_velocity(), self.heading_rate()]
+        )
+
+    def wheel_state(self) -> np.ndarray:
+        """Returns (forward m/s, yaw rad/s) rolling speeds from the wheel spins (encoders)."""
+        spin = self._wheel_spin()
+        r = self._rolling_radius
+        forward = r * 0.5 * (spin[0] + spin[1])
+        yaw = r * (spin[1] - spin[0]) / self._track_width
+        return np.array([forward, yaw])
+
+    def wheel_velocities(self) -> np.ndarray:
+        """Returns (left, right) wheel joint velocities relative to the chassis, rad/s."""
+        return self._data.qvel[self._wheel_dadr].copy()
+
+    def torques(self) -> np.ndarray:
+        """Returns the (left, right) wheel torques currently applied, N m."""
+        return self._data.actuator_force[self._actuators].copy()
+
+    # -- actuation and stepping ----------------------------------------------------------
+
+    def set_torques(self, left: float, right: float) -> None:
+        """Sets the wheel torques, N m; MuJoCo clamps them to the actuator ctrlrange."""
+        self._data.ctrl[self._actuators] = np.array([left, right]) / self._gear
+
+    def apply(self, torques: np.ndarray) -> None:
+        """Sets the (left, right) wheel torques from an array of shape (2,), N m."""
+        left, right = np.asarray(torques, dtype=float).reshape(2)
+        self.set_torques(left, right)
+
+    def step(self, n: int = 1) -> None:
+        """Advances the physics by ``n`` timesteps, holding the torques."""
+        mujoco.mj_step(self._model, self._data, nstep=int(n))
+
+    def has_warning(self) -> bool:
+        """Returns True if any MuJoCo warning counter is non-zero."""
+        return bool(any(w.number > 0 for w in self._data.warning))
+
+    def warnings(self) -> dict[str, int]:
+        """Returns the non-zero MuJoCo warning counters by name."""
+        return {
+            mujoco.mjtWarning(i).name: int(w.number)
+            for i, w in enumerate(self._data.warning)
+            if w.number > 0
+        }
+
+    # -- linearization ----------------------------------------------------------------
+
+    def steps_per(self, dt: float) -> int:
+        """Returns dt / timestep, checking that dt is a positive multiple of the timestep."""
+        n = round(dt / self.timestep)
+        if not np.isfinite(dt) or n < 1 or not np.isclose(n * self.timestep, dt, rtol=1e-9):
+            raise ValueError(f"dt = {dt} s must be a positive multiple of {self.timestep} s")
+        return int(n)
+
+    def tangent_model(
+        self, dt: float, speed: float = 0.0
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Returns the full tangent-space model over a torque hold and the reduction maps.
+
+        With :math:`x_{k+1} = A x_k + B u_k` the one-physics-step transition from
+        ``mjd_transitionFD`` (tangent space, ``2 nv`` states; ``u`` in N m), a
+        zero-order hold of ``n = dt / timestep`` steps gives
+
+        .. math::
+
+            A_n = A^n, \\qquad B_n = \\sum_{k=0}^{n-1} A^k B .
+
+        ``P`` (4 x 2nv) maps a tangent state to :data:`BALANCE_STATE`; ``L``
+        (2nv x 4) lifts a reduced state to a rolling-without-slip tangent state
+        (chassis velocity equal to the rolling speed), with ``P L = I``.
+        Linearized upright at the soft-contact equilibrium, heading 0, driving
+        at ``speed`` m/s; the robot's state is restored afterwards.
+        """
+        n = self.steps_per(dt)
+        m, d = self._model, self._data
+        saved = (d.time, d.qpos.copy(), d.qvel.copy(), d.act.copy(), d.ctrl.copy())
+        self.reset(speed=speed)
+        d.ctrl[:] = 0.0
+        nx = 2 * m.nv + m.na
+        a1 = np.zeros((nx, nx))
+        b1 = np.zeros((nx, m.nu))
+        mujoco.mjd_transitionFD(m, d, _FD_EPS, True, a1, b1, None, None)
+        d.time, d.qpos[:], d.qvel[:], d.act[:], d.ctrl[:] = saved
+        mujoco.mj_forward(m, d)
+        b1 = b1[:, self._actuators] / self._gear  # per N m of wheel torque
+        an = np.eye(nx)
+        bn = np.zeros_like(b1)
+        for _ in range(n):
+            bn = bn + an @ b1
+            an = a1 @ an
+        p, lift = self._reduction_maps(nx)
+        return an, bn, p, lift
+
+    def _reduction_maps(self, nx: int) -> tuple[np.ndarray, np.ndarray]:
+        """Returns (P, L) between the tangent state and :data:`BALANCE_STATE` at heading 0."""
+        nv = self._model.nv
+        r, b = self._rolling_radius, self._track_width
+        rot = self._root_dadr + 3  # tangent rotation of the free joint, chassis frame
+        wy = nv + self._root_dadr + 4  # chassis pitch rate (chassis frame)
+        wz = nv + self._root_dadr + 5
+        vx = nv + self._root_dadr  # axle velocity along +x (world)
+        left, right = nv + self._wheel_dadr
+        p = np.zeros((4, nx))
+        p[0, rot + 1] = 1.0
+        p[1, wy] = 1.0
+        p[2, vx] = 1.0
+        p[3, wz] = 1.0
+        lift = np.zeros((nx, 4))
+        lift[rot + 1, 0] = 1.0
+        lift[[wy, left, right], 1] = (1.0, -1.0, -1.0)  # pitching about the axle, no rolling
+        lift[[vx, left, right], 2] = (1.0, 1.0 / r, 1.0 / r)
+        lift[[wz, left, right], 3] = (1.0, -b / (2 * r), b / (2 * r))
+        return p, lift
+
+    def linearize(self, dt: float, speed: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """Returns the discrete reduced model (A, B) over a torque hold of ``dt`` s.
+
+        .. math:: s_{k+1} = A s_k + B \\tau_k, \\qquad A = P A_n L, \\quad B = P B_n,
+
+        with ``s`` in :data:`BALANCE_STATE` order, ``tau`` = (left, right) wheel
+        torques in N m, and ``A_n, B_n, P, L`` from :meth:`tangent_model`. The
+        reduced state leaves out the cyclic coordinates (x, y, heading, wheel
+        angles: their unit-circle modes make the discrete Riccati equation
+        unsolvable) and the fast, stable modes (tyre slip, vertical bounce, roll),
+        which the lift ``L`` sets to their rolling-without-slip values.
+        """
+        an, bn, p, lift = self.tangent_model(dt, speed)
+        return p @ an @ lift, p @ bn

@@ -1,0 +1,269 @@
+"""Tests of the inner LQR loop on the MuJoCo robot and of its design from the model."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from twr import balance_cmd
+from twr.balance import (
+    BalanceController,
+    balance_controller_for,
+    discretize_zoh,
+    dlqr,
+    wip_model,
+)
+from twr.errors import ConfigError, DesignError
+from twr.robot import BALANCE_STATE, DEFAULT_SCENE, Robot
+
+RATE_HZ = 500.0
+DT = 1.0 / RATE_HZ
+PITCH = BALANCE_STATE.index("pitch")
+FORWARD = BALANCE_STATE.index("forward_velocity")
+YAW = BALANCE_STATE.index("yaw_rate")
+
+
+@pytest.fixture(scope="module")
+def robot() -> Robot:
+    return Robot()
+
+
+@pytest.fixture(scope="module")
+def controller(robot) -> BalanceController:
+    return balance_controller_for(robot, RATE_HZ)
+
+
+def simulate(robot, controller, seconds, **kw):
+    return balance_cmd.simulate(robot, controller, duration=seconds, **kw)
+
+
+# -- closed-loop behaviour on the MuJoCo model ------------------------------------------
+
+
+@pytest.mark.parametrize("tilt_deg", [10.0, -10.0])
+def test_recovers_from_tilt(robot, controller, tilt_deg):
+    """From +-10 deg, |pitch| < 0.5 deg from 3 s on (checked until 5 s)."""
+    t, s, _ = simulate(robot, controller, 5.0, pitch0=math.radians(tilt_deg))
+    late = t >= 3.0
+    assert np.max(np.abs(np.degrees(s[late, PITCH]))) < 0.5
+    assert not robot.has_warning()
+
+
+def test_forward_velocity_step(robot, controller):
+    """Step 0 -> 1 m/s: within 5 % from 2 s on (checked until 4 s)."""
+    t, s, _ = simulate(robot, controller, 4.0, v_ref=1.0)
+    late = t >= 2.0
+    assert np.max(np.abs(s[late, FORWARD] - 1.0)) < 0.05
+
+
+def test_yaw_rate_step_measured_from_physics(robot, controller):
+    """Step 0 -> 0.8 rad/s: the heading rate of the chassis, and the heading actually
+    turned (finite difference of the posture), are within 5 % from 1 s on."""
+    n_sub = robot.steps_per(controller.dt)
+    robot.reset()
+    headings, times = [], []
+    for _ in range(int(2.0 / controller.dt)):
+        robot.apply(controller.step(robot.balance_state(), 0.0, 0.8))
+        robot.step(n_sub)
+        headings.append(robot.posture()[2])
+        times.append(robot.time)
+    t = np.array(times)
+    rate = np.gradient(np.unwrap(headings), t)
+    late = t >= 1.0
+    assert np.max(np.abs(rate[late] - 0.8)) < 0.04
+    assert robot.heading_rate() == pytest.approx(0.8, rel=0.05)
+
+
+def test_standing_still_drifts_less_than_a_centimetre(robot, controller):
+    """10 s standing from the ``home`` keyframe (axle at r, so the robot first sinks
+    0.5 mm into the soft floor): the axle moves < 1 cm and the heading < 0.1 deg.
+
+    There is no position feedback, so this catches creep from the soft contacts or
+    an inconsistent rest state (a settling bounce that tips the body).
+    """
+    n_sub = robot.steps_per(controller.dt)
+    robot.reset_to_keyframe("home")
+    for _ in range(int(10.0 / controller.dt)):
+        robot.apply(controller.step(robot.balance_state(), 0.0, 0.0))
+        robot.step(n_sub)
+    x, y, heading = robot.posture()
+    assert math.hypot(x, y) < 0.01
+    assert abs(math.degrees(heading)) < 0.1
+    assert not robot.has_warning()
+
+
+def test_torques_respect_actuator_limits(robot, controller):
+    """The controller's limit is the actuators' ctrlrange, and no command exceeds it,
+    even when the law saturates (a 20 deg tilt and a 2 m/s step do)."""
+    m = robot.model
+    for name in ("left_motor", "right_motor"):
+        np.testing.assert_allclose(
+            m.actuator(name).ctrlrange, [-controller.torque_limit, controller.torque_limit]
+        )
+        np.testing.assert_allclose(m.actuator(name).forcerange, m.actuator(name).ctrlrange)
+    saturated = False
+    for kw in ({"pitch0": math.radians(20.0)}, {"v_ref": 2.0}):
+        _, _, tau = simulate(robot, controller, 1.0, **kw)
+        assert np.max(np.abs(tau)) <= controller.torque_limit
+        saturated |= np.max(np.abs(tau)) == controller.torque_limit
+        assert np.max(np.abs(robot.torques())) <= controller.torque_limit
+    assert saturated  # the check above was exercised at the limit
+
+
+# -- design ---------------------------------------------------------------------------
+
+
+def _model_with_chassis_mass_scale(scale: float) -> mujoco.MjModel:
+    spec = mujoco.MjSpec.from_file(str(DEFAULT_SCENE))
+    body = spec.body("chassis")
+    body.mass = body.mass * scale
+    body.inertia = np.asarray(body.inertia) * scale
+    return spec.compile()
+
+
+def test_gains_follow_the_model(controller):
+    """A heavier chassis (mass and inertia x2, same COM height) raises the gravity
+    torque M g l per radian of lean, so the pitch gain must grow in magnitude; the
+    gain is recomputed from the edited model, not stored."""
+    heavy = balance_controller_for(Robot(_model_with_chassis_mass_scale(2.0)), RATE_HZ)
+    light = balance_controller_for(Robot(_model_with_chassis_mass_scale(0.5)), RATE_HZ)
+    k = [abs(c.K[0, PITCH]) for c in (light, controller, heavy)]
+    assert k[0] < k[1] < k[2]
+    assert np.all(np.sign(heavy.K) == np.sign(controller.K))
+
+
+def _analytic_model(robot: Robot):
+    m = robot.model
+    chassis, wheel = m.body("chassis"), m.body("left_wheel_body")
+    return wip_model(
+        body_mass=float(chassis.mass[0]),
+        body_com_height=float(chassis.ipos[2]),
+        body_pitch_inertia=float(chassis.inertia[1]),
+        body_yaw_inertia=float(chassis.inertia[2]),
+        wheel_mass=float(wheel.mass[0]),
+        wheel_radius=float(m.geom("left_wheel_collision").size[0]),
+        wheel_spin_inertia=float(wheel.inertia[1]),
+        wheel_yaw_inertia=float(wheel.inertia[2]),
+        track_width=float(m.body("left_wheel_body").pos[1] - m.body("right_wheel_body").pos[1]),
+        gravity=float(-m.opt.gravity[2]),
+    )
+
+
+def test_design_agrees_with_analytic_wip_model(robot, controller):
+    """Gains and closed-loop poles designed on MuJoCo's linearization agree with those of
+    the analytic wheeled inverted pendulum (same parameters read from the MjModel, ZOH
+    at the same rate, same Q and R) within 3 %.
+
+    Why 3 %: the MuJoCo model rolls at r minus half the 0.5 mm contact sink (0.3 %),
+    its soft tyre contact slips a little under torque (about 1 % less effective B,
+    measured), and its 1 ms integration step is not the exact exponential (error of
+    order omega dt = 9 rad/s x 1 ms, ~1 %). Measured: gains within 0.5 %, poles 1.5 %.
+    """
+    ad, bd = discretize_zoh(*_analytic_model(robot), DT)
+    analytic = BalanceController.design(
+        ad, bd, DT, Q=controller.Q, R=controller.R, torque_limit=3.0
+    )
+    np.testing.assert_allclose(controller.K, analytic.K, rtol=0.03)
+    s_mj = np.sort(np.log(controller.closed_loop_poles().astype(complex)).real / DT)
+    s_an = np.sort(np.log(analytic.closed_loop_poles().astype(complex)).real / DT)
+    np.testing.assert_allclose(s_mj, s_an, rtol=0.03)
+
+
+def test_lqr_cost_matches_riccati(controller):
+    """On the linear model the simulated cost sum s'Qs + u'Ru equals s0' P s0 (closed form,
+    dm_control style); 1e-6 relative covers the truncation after 20 s of decay."""
+    a, b, q, r, k = controller.A, controller.B, controller.Q, controller.R, controller.K
+    s0 = np.array([0.05, -0.1, 0.2, 0.1])
+    s, cost = s0.copy(), 0.0
+    for _ in range(int(20.0 / DT)):
+        u = -k @ s
+        cost += s @ q @ s + u @ r @ u
+        s = a @ s + b @ u
+    assert cost == pytest.approx(s0 @ controller.P @ s0, rel=1e-6)
+
+
+def test_design_rejects_unstabilizable_and_bad_weights(controller):
+    a = controller.A
+    with pytest.raises(DesignError):
+        BalanceController.design(a, np.zeros((4, 2)), DT, torque_limit=3.0)
+    with pytest.raises(ConfigError, match="R"):
+        BalanceController.design(a, controller.B, DT, R=(1.0, -1.0), torque_limit=3.0)
+    with pytest.raises(ConfigError, match="Q"):
+        BalanceController.design(a, controller.B, DT, Q=(1.0, 2.0), torque_limit=3.0)
+    with pytest.raises(DesignError, match="spectral radius|Riccati"):
+        dlqr(np.diag([1.1, 1.0]), np.array([[0.0], [1.0]]), np.eye(2), np.eye(1))
+
+
+def test_rate_must_divide_the_timestep(robot):
+    with pytest.raises(ConfigError, match="rate"):
+        balance_controller_for(robot, 300.0)
+
+
+def test_batch_step_equals_single_steps(controller):
+    """Same code for one robot and a batch: rows of the batch equal single calls."""
+    rng = np.random.default_rng(7)
+    s = rng.normal(scale=[0.2, 1.0, 1.0, 1.0], size=(16, 4))
+    v = rng.normal(size=16)
+    w = rng.normal(size=16)
+    batch = controller.step(s, v, w)
+    sat = controller.saturated.copy()
+    assert batch.shape == (16, 2) and sat.shape == (16,)
+    for i in range(16):
+        np.testing.assert_allclose(controller.step(s[i], v[i], w[i]), batch[i])
+        assert controller.saturated == sat[i]
+
+
+def test_reference_is_an_equilibrium(controller):
+    """At s = s_ref(v, w) the law commands zero torque (no steady-state error)."""
+    np.testing.assert_allclose(controller.step(controller.reference(1.3, -0.4), 1.3, -0.4), 0.0)
+
+
+# -- the `balance` command -------------------------------------------------------------
+
+
+def test_step_metrics_of_a_first_order_step():
+    """1 - exp(-t/tau): rise 10-90 % = tau ln 9, 5 % settling = tau ln 20, no overshoot.
+    Tolerance is the 1 ms sampling."""
+    tau = 0.3
+    t = np.arange(0.0, 3.0, 0.001)
+    m = balance_cmd.step_metrics(t, 2.0 * (1 - np.exp(-t / tau)), 0.0, 2.0)
+    assert m["rise_time_s"] == pytest.approx(tau * math.log(9), abs=2e-3)
+    assert m["settling_time_s"] == pytest.approx(tau * math.log(20), abs=2e-3)
+    assert m["overshoot_pct"] == 0.0 and m["undershoot_pct"] == 0.0
+
+
+def _args(**kw):
+    parser = argparse.ArgumentParser()
+    balance_cmd.add_parser(parser.add_subparsers())
+    argv = ["balance"]
+    for key, value in kw.items():
+        argv += [f"--{key.replace('_', '-')}", str(value)]
+    return parser.parse_args(argv)
+
+
+@pytest.mark.parametrize(
+    ("option", "value", "field"),
+    [
+        ("duration", -1.0, "duration"),
+        ("rate", 0.0, "rate"),
+        ("tilt", "nan", "tilt"),
+        ("rate", 300.0, "rate"),
+        ("w_step", "inf", "w_step"),
+    ],
+)
+def test_balance_command_rejects_bad_options(option, value, field):
+    with pytest.raises(ConfigError) as info:
+        balance_cmd.run(_args(**{option: value}))
+    assert info.value.field == field
+
+
+def test_balance_command_prints_table_and_plots(tmp_path, capsys):
+    png = tmp_path / "steps.png"
+    assert balance_cmd.run(_args(duration=1.0, plot=png)) == 0
+    out = capsys.readouterr().out
+    assert "tilt" in out and "velocity" in out and "yaw" in out
+    assert png.stat().st_size > 10_000

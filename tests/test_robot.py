@@ -1,0 +1,203 @@
+"""Tests of the MuJoCo wrapper: loading by name, conventions, warnings, linearization."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from twr.balance import balance_controller_for
+from twr.errors import ModelError
+from twr.robot import BALANCE_STATE, DEFAULT_SCENE, Robot, wrap_angle
+
+RATE_HZ = 500.0
+DT = 1.0 / RATE_HZ
+
+
+@pytest.fixture(scope="module")
+def robot() -> Robot:
+    return Robot()
+
+
+@pytest.fixture(scope="module")
+def controller(robot):
+    return balance_controller_for(robot, RATE_HZ)
+
+
+def run(robot, controller, seconds, v=0.0, w=0.0, noise=None, rng=None):
+    """Closed loop with held torques; returns per-update (t, state, posture, torque)."""
+    n_sub = robot.steps_per(controller.dt)
+    rows = []
+    for _ in range(int(round(seconds / controller.dt))):
+        s = robot.balance_state()
+        tau = controller.step(s, v, w)
+        if noise is not None:
+            tau = tau + noise * rng.standard_normal(2)
+        robot.apply(tau)
+        robot.step(n_sub)
+        rows.append((robot.time, s, robot.posture(), tau))
+    t = np.array([r[0] for r in rows])
+    return (
+        t,
+        np.array([r[1] for r in rows]),
+        np.array([r[2] for r in rows]),
+        np.array([r[3] for r in rows]),
+    )
+
+
+def test_reads_parameters_by_name(robot):
+    """The derived quantities are the MJCF's (exact: they are read, not computed)."""
+    m = robot.model
+    assert robot.timestep == pytest.approx(0.001)
+    assert robot.wheel_radius == pytest.approx(m.geom("left_wheel_collision").size[0])
+    assert robot.track_width == pytest.approx(0.30)
+    assert robot.torque_limit == pytest.approx(m.actuator("left_motor").ctrlrange[1])
+    assert 0.0 < robot.ground_sink < 0.002  # a soft contact sinks, but by < 2 mm
+    assert (
+        m.key("home") is not None
+        and m.camera("track").mode == mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM
+    )
+
+
+def test_missing_file_raises_model_error(tmp_path):
+    with pytest.raises(ModelError, match="not found"):
+        Robot(tmp_path / "nope.xml")
+
+
+def test_bad_xml_raises_model_error(tmp_path):
+    bad = tmp_path / "bad.xml"
+    bad.write_text("<mujoco><worldbody><body></mujoco>")
+    with pytest.raises(ModelError, match="cannot load"):
+        Robot(bad)
+
+
+def test_missing_named_element_raises_model_error():
+    xml = (DEFAULT_SCENE.parent / "twr.xml").read_text().replace('"right_motor"', '"motor_r"')
+    with pytest.raises(ModelError, match="no actuator named 'right_motor'"):
+        Robot.from_xml_string(xml)
+
+
+def test_reset_sets_posture_speed_and_pitch(robot):
+    """reset() places what it is told; heading is wrapped to (-pi, pi]."""
+    robot.reset(x=1.0, y=-2.0, heading=4.0, speed=0.7, pitch=0.1)
+    np.testing.assert_allclose(robot.posture(), [1.0, -2.0, 4.0 - 2 * math.pi], atol=1e-12)
+    s = robot.balance_state()
+    assert s[BALANCE_STATE.index("pitch")] == pytest.approx(0.1, abs=1e-12)
+    assert s[BALANCE_STATE.index("forward_velocity")] == pytest.approx(0.7, abs=1e-12)
+    # wheels spin consistently: rolling speed equals chassis speed
+    np.testing.assert_allclose(robot.wheel_state(), [0.7, 0.0], atol=1e-12)
+    assert wrap_angle(-math.pi) == pytest.approx(math.pi)
+
+
+def test_rolling_start_does_not_slip(robot):
+    """Coasting with zero torque from reset(speed) keeps the speed (no slip transient).
+
+    Tolerance 1e-4 m/s: upright and torque-free the robot is at an (unstable)
+    equilibrium and measured to keep 1 m/s to 1e-10; spinning the wheels at speed / r
+    with the sphere radius instead of the rolling radius loses 6e-4 m/s in 0.1 s.
+    """
+    robot.reset(speed=1.0)
+    robot.set_torques(0.0, 0.0)
+    robot.step(100)
+    assert robot.chassis_velocity() == pytest.approx(1.0, abs=1e-4)
+    assert not robot.has_warning()
+
+
+def test_positive_torque_rolls_forward_and_tips_back(robot):
+    """Sign convention of the actuators: +torque drives the wheels forward, the body back."""
+    robot.reset()
+    robot.set_torques(0.5, 0.5)
+    robot.step(50)
+    assert robot.chassis_velocity() > 0.0
+    assert robot.pitch() < 0.0
+
+
+def test_five_seconds_under_noise_raise_no_warning(robot, controller):
+    """menagerie-style: 5 s balanced, with seeded torque noise, no MuJoCo warning at all."""
+    rng = np.random.default_rng(20240601)
+    robot.reset()
+    run(robot, controller, 5.0, noise=0.3, rng=rng)
+    assert not robot.has_warning(), robot.warnings()
+    assert abs(robot.pitch()) < math.radians(5.0)  # still balancing
+
+
+def test_five_seconds_driving_raise_no_warning(robot, controller):
+    robot.reset()
+    run(robot, controller, 5.0, v=1.0, w=0.787)
+    assert not robot.has_warning(), robot.warnings()
+
+
+def test_forward_lean_drives_forward(robot, controller):
+    """A forward lean (positive pitch) makes the controller drive the wheels forward."""
+    robot.reset(pitch=math.radians(5.0))
+    _, s, _, tau = run(robot, controller, 0.1)
+    assert np.all(tau[0] > 0.0)
+    assert s[-1, BALANCE_STATE.index("forward_velocity")] > 0.0
+
+
+def test_forward_velocity_is_along_heading(robot, controller):
+    """At heading 90 deg a forward command moves the robot along +y."""
+    robot.reset(heading=math.pi / 2)
+    _, _, posture, _ = run(robot, controller, 2.0, v=1.0)
+    assert posture[-1, 1] > 1.0
+    assert abs(posture[-1, 0]) < 0.01
+
+
+def test_positive_yaw_rate_turns_left(robot, controller):
+    """Positive yaw-rate command: heading increases (CCW seen from above)."""
+    robot.reset()
+    _, _, posture, _ = run(robot, controller, 0.5, w=0.8)
+    assert posture[-1, 2] > 0.3
+
+
+def test_velocity_step_starts_backwards(robot, controller):
+    """Non-minimum phase: to accelerate forward the wheels first roll backwards."""
+    robot.reset()
+    _, s, _, _ = run(robot, controller, 0.3, v=1.0)
+    v = s[:, BALANCE_STATE.index("forward_velocity")]
+    assert v.min() < -0.05 and v[-1] > 0.0
+
+
+def test_linearize_rejects_bad_dt(robot):
+    with pytest.raises(ValueError, match="multiple"):
+        robot.linearize(0.0015)
+
+
+def test_reduced_model_removes_cyclic_coordinates(robot):
+    """The full tangent model has 5 unit-circle modes (x, y, heading, 2 wheel angles)
+    that the reduced model must not carry; the reduced one keeps the pitch pair.
+
+    Tolerances: the cyclic eigenvalues are exactly 1 up to finite-difference noise
+    (1e-6); the pitch poles are the pendulum's +-9.09 rad/s (1 % covers the 1 ms
+    Euler-type integration).
+    """
+    an, _, _, _ = robot.tangent_model(DT)
+    full = np.linalg.eigvals(an)
+    assert np.sum(np.abs(full - 1.0) < 1e-6) >= 5
+    a, b = robot.linearize(DT)
+    poles = np.sort(np.log(np.linalg.eigvals(a).real) / DT)
+    assert poles[-1] == pytest.approx(9.09, rel=0.01)
+    assert poles[0] == pytest.approx(-9.09, rel=0.01)
+    assert a.shape == (4, 4) and b.shape == (4, 2)
+
+
+def test_reduced_model_keeps_full_closed_loop_poles(robot, controller):
+    """The reduced gain applied to the full 16-state tangent model, K P, must give a stable
+    loop (the 5 cyclic modes stay at 1) whose slow poles are the reduced model's.
+
+    Tolerance 2 %: the slow poles (-2.4 and -9.4 rad/s) are measured to agree to
+    0.7 %; the reduction drops tyre slip (time constant ~10 ms) and roll modes, which
+    can shift them only by their coupling at 2 ms holds. Fast poles (> 20 rad/s)
+    mix with those dropped modes and are only checked to be stable.
+    """
+    an, bn, p, _ = robot.tangent_model(DT)
+    closed = np.linalg.eigvals(an - bn @ controller.K @ p)
+    not_cyclic = closed[np.abs(closed - 1.0) > 1e-6]
+    assert not_cyclic.size == closed.size - 5
+    assert np.max(np.abs(not_cyclic)) < 1.0
+    s_full = np.log(closed.astype(complex)) / DT
+    s_red = np.log(controller.closed_loop_poles().astype(complex)) / DT
+    for pole in s_red[np.abs(s_red) < 20.0]:
+        assert np.min(np.abs(s_full - pole)) / abs(pole) < 0.02, (pole, np.sort_complex(s_full))
