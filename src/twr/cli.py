@@ -112,12 +112,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
             quality=args.quality,
             duration=scenario.duration,
         )
-    result = simulate(
-        scenario,
-        plant=args.plant,
-        progress=_progress(f"simulating {scenario.name}"),
-        on_update=recorder.on_update if recorder else None,
-    )
+    try:
+        result = simulate(
+            scenario,
+            plant=args.plant,
+            # One progress bar at a time: the video's, when there is one.
+            progress=None if recorder else _progress(f"simulating {scenario.name}"),
+            on_update=recorder.on_update if recorder else None,
+        )
+    except BaseException:
+        if recorder:
+            recorder.abort()
+        raise
     print(_summary(result.metrics))
     # Every requested output is written, fall or not.
     if args.metrics:

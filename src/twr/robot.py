@@ -232,6 +232,14 @@ class Robot:
         limits = self._model.actuator_ctrlrange[self._actuators, 1] * np.abs(self._gear)
         return float(np.min(limits))
 
+    def set_torque_limit(self, limit: float) -> None:
+        """Sets the per-wheel torque limit, N m, in the actuators' ctrlrange and forcerange."""
+        if not (np.isfinite(limit) and limit > 0):
+            raise ValueError(f"torque limit must be a finite number > 0 N m, got {limit}")
+        a = self._actuators
+        self._model.actuator_ctrlrange[a] = np.outer(1.0 / np.abs(self._gear), [-limit, limit])
+        self._model.actuator_forcerange[a] = [-limit, limit]
+
     @property
     def rolling_radius(self) -> float:
         """Returns the effective rolling radius, m: sphere radius minus half the sink."""
@@ -288,6 +296,20 @@ class Robot:
         d.qvel[b : b + 3] = (speed * np.cos(heading), speed * np.sin(heading), 0.0)
         d.qvel[self._wheel_dadr] = speed / self._rolling_radius
         mujoco.mj_forward(m, d)
+
+    def com_height(self) -> float:
+        """Returns the height of the robot's centre of mass above the floor, upright at rest, m.
+
+        Computed on a scratch MjData, so the simulation state is untouched.
+        """
+        scratch = mujoco.MjData(self._model)
+        scratch.qpos[:] = self._model.qpos0
+        a = self._root_qadr
+        scratch.qpos[a : a + 3] = (0.0, 0.0, self._wheel_radius - self._ground_sink)
+        scratch.qpos[a + 3 : a + 7] = _quat_from_heading_pitch(0.0, 0.0)
+        mujoco.mj_kinematics(self._model, scratch)
+        mujoco.mj_comPos(self._model, scratch)
+        return float(scratch.subtree_com[self._chassis][2])
 
     def reset_to_keyframe(self, name: str = "home") -> None:
         """Resets to a named keyframe of the model (``home``: standing at the origin)."""

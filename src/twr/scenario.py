@@ -15,6 +15,7 @@ Headings are degrees in files and radians here.
     [robot]                        # TWR-A
     start = [-5.0, 2.0, 90.0]
     speed = 1.0                    # m/s
+    torque_limit = 3.0             # N m per wheel (optional: default is the model's)
     [controller]
     kind = "paper"                 # paper | feedforward | scheduled | kanayama
     Q = [300.0, 500.0, 100.0]
@@ -69,6 +70,7 @@ class RobotConfig:
 
     start: Posture = (1.0, 1.0, math.pi / 2)
     speed: float = 1.0
+    torque_limit: float | None = None  # N m per wheel; None keeps the model's actuator limit
 
 
 @dataclass(frozen=True)
@@ -264,7 +266,13 @@ def from_dict(data: Mapping[str, Any]) -> Scenario:
     t = top.table("robot")
     d = RobotConfig()
     robot = RobotConfig(
-        start=_posture(t, "start", d.start), speed=t.number("speed", d.speed, unit=" m/s")
+        start=_posture(t, "start", d.start),
+        speed=t.number("speed", d.speed, unit=" m/s"),
+        torque_limit=(
+            t.number("torque_limit", 1.0, positive=True, unit=" N m")
+            if t.has("torque_limit")
+            else None
+        ),
     )
     t.finish()
 

@@ -140,9 +140,17 @@ def simulate(
     """
     c = scenario.controller
     plant_obj = make_plant(plant, scenario) if isinstance(plant, str) else plant
-    if plant_obj.name != "kinematic" and not (math.isfinite(c.v_max) and math.isfinite(c.w_max)):
-        raise ConfigError("controller.v_max", "inf is allowed only on the kinematic plant")
-    controller = make_controller(c.kind, Q=c.Q, R=c.R, gains=c.gains, v_max=c.v_max, w_max=c.w_max)
+    # A plant that cannot accelerate at will says how fast it can (BalancingPlant.limits).
+    limits = getattr(plant_obj, "limits", None)
+    controller = make_controller(
+        c.kind,
+        Q=c.Q,
+        R=c.R,
+        gains=c.gains,
+        v_max=c.v_max,
+        w_max=c.w_max,
+        accel_max=limits.braking_accel if limits is not None else math.inf,
+    )
     reference = scenario.reference.build()
     dt = scenario.simulation.timestep
     steps_per_update = round(1.0 / (c.rate_hz * dt))

@@ -116,13 +116,24 @@ class TrackingController:
         Limit on |v_a|, m/s (``inf`` for none).
     w_max
         Limit on |w_a|, rad/s (``inf`` for none).
+    accel_max
+        Deceleration the robot can achieve, m/s^2 (``inf`` for an ideal unicycle).
+        When finite, the along-track correction ``v_a - v_ff`` is bounded by
+        ``sqrt(2 accel_max |z_1|)``: the speed from which the robot can still stop
+        at the reference within the remaining distance. Below
+        ``|z_1| = 2 accel_max / K_x^2`` (9 cm for the paper's gain at 1.38 m/s^2)
+        the law is untouched. Without the bound a balancing robot, whose speed
+        reference is slew-limited, overshoots and falls into a limit cycle.
     """
 
     kind = ""
 
-    def __init__(self, *, v_max: float = math.inf, w_max: float = math.inf):
+    def __init__(
+        self, *, v_max: float = math.inf, w_max: float = math.inf, accel_max: float = math.inf
+    ):
         self.v_max = _check_limit("v_max", v_max)
         self.w_max = _check_limit("w_max", w_max)
+        self.accel_max = _check_limit("accel_max", accel_max)
 
     def reset(self) -> None:
         """Forgets any internal state (the laws here have none)."""
@@ -132,7 +143,15 @@ class TrackingController:
     ) -> Array:
         """Returns the limited command ``(v_a m/s, w_a rad/s)`` for TWR-A."""
         z = body_error(posture_a, posture_b)
-        u = self._law(z, np.asarray(v_b, dtype=float), np.asarray(w_b, dtype=float))
+        v_b = np.asarray(v_b, dtype=float)
+        u = self._law(z, v_b, np.asarray(w_b, dtype=float))
+        if math.isfinite(self.accel_max):
+            # The part of v_a not due to z_1: the same law with the along-track error removed.
+            z_lateral = z.copy()
+            z_lateral[..., 0] = 0.0
+            v_ff = self._law(z_lateral, v_b, np.asarray(w_b, dtype=float))[..., 0]
+            bound = np.sqrt(2.0 * self.accel_max * np.abs(z[..., 0]))
+            u[..., 0] = v_ff + np.clip(u[..., 0] - v_ff, -bound, bound)
         u[..., 0] = np.clip(u[..., 0], -self.v_max, self.v_max)
         u[..., 1] = np.clip(u[..., 1], -self.w_max, self.w_max)
         return u
@@ -264,6 +283,7 @@ def make_controller(
     gains: Sequence[float] = KANAYAMA_GAINS,
     v_max: float = math.inf,
     w_max: float = math.inf,
+    accel_max: float = math.inf,
 ) -> TrackingController:
     """Returns the tracking controller named ``kind`` (one of :data:`KINDS`)."""
     if kind not in _CLASSES:
@@ -271,5 +291,5 @@ def make_controller(
     if kind == "kanayama":
         # Q and R still validated: a bad value given is an error whatever the kind.
         _check_weights(Q, R)
-        return KanayamaController(gains=gains, v_max=v_max, w_max=w_max)
-    return _CLASSES[kind](Q=Q, R=R, v_max=v_max, w_max=w_max)
+        return KanayamaController(gains=gains, v_max=v_max, w_max=w_max, accel_max=accel_max)
+    return _CLASSES[kind](Q=Q, R=R, v_max=v_max, w_max=w_max, accel_max=accel_max)

@@ -1,0 +1,791 @@
+"""Offscreen rendering of a run to an MP4: TWR-A, TWR-B as a ghost, both traces.
+
+A :class:`VideoRecorder` is handed to :func:`twr.sim.simulate` as ``on_update``.
+It renders a frame each time the *simulated* time crosses the next frame time
+``k / fps`` (the first at t = 0), draws TWR-B kinematically as translucent decor
+geoms added to the renderer's :class:`mujoco.MjvScene` (the physics model is never
+changed), burns a text overlay into the pixels, and streams the frames to ffmpeg
+(h264, yuv420p) through :class:`mediapy.VideoWriter`. The video goes to a temporary
+file beside the target that only :meth:`VideoRecorder.finish` renames into place.
+
+``MUJOCO_GL`` is read when ``mujoco`` is first imported, so it is set here before
+that import; if ``mujoco`` was imported earlier with another backend (for instance
+glfw, which needs a display), the renderer is still built on EGL or OSMesa (see
+:func:`_make_renderer`).
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # before anything imports mujoco
+
+import copy  # noqa: E402
+import importlib  # noqa: E402
+import math  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from collections.abc import Sequence  # noqa: E402
+from pathlib import Path  # noqa: E402
+from typing import Any, TextIO  # noqa: E402
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+from twr.errors import ConfigError, TwrError  # noqa: E402
+
+QUALITIES = ("preview", "high")
+"""Render qualities: ``preview`` turns shadows, reflections and multisampling off
+(about 7x faster on llvmpipe); ``high`` keeps the model's visual defaults."""
+
+_BACKENDS = ("egl", "osmesa")  # headless GL backends tried in this order
+_CRF = {"preview": 28, "high": 22}  # h264 constant rate factor: higher is smaller
+_PRESET = {"preview": "veryfast", "high": "medium"}  # x264 speed / size trade-off
+
+_GHOST_RGBA = (0.55, 0.8, 1.0, 0.35)  # TWR-B: translucent light blue
+_TRACE_A_RGBA = (0.9, 0.15, 0.1, 1.0)  # TWR-A's path: red
+_TRACE_B_RGBA = (0.15, 0.35, 1.0, 1.0)  # TWR-B's path: blue
+_TRACE_Z = {"a": 0.012, "b": 0.004}  # m above the floor: no z-fighting with it, and
+# A's line drawn over B's where A tracks B exactly (equal heights give dashes)
+_TRACE_SPACING = 0.02  # m, initial minimum distance between stored trace points
+_TRACE_POINTS = 300  # points kept per trace; past that the trace is subsampled 2:1
+
+# Chase camera: behind and above TWR-A, pulled back to keep TWR-B in view.
+_CAM_ELEVATION_DEG = -22.0
+_CAM_DISTANCE = (3.0, 15.0)  # m, min and max
+_CAM_LOOKAT_Z = 0.25  # m
+_CAM_TAU_POS = 0.5  # s, low-pass time constant of look-at point and distance
+_CAM_TAU_YAW = 1.0  # s, low-pass time constant of the azimuth (heading of A)
+
+# Fallback ghost when the model has no visual geoms in the chassis subtree: the
+# shipped twr.xml's chassis box and tyres (chassis frame, axle midpoint origin).
+_FALLBACK_GHOST = (
+    (mujoco.mjtGeom.mjGEOM_BOX, (0.06, 0.11, 0.2), (0.0, 0.0, 0.2), "z"),
+    (mujoco.mjtGeom.mjGEOM_CYLINDER, (0.09, 0.015, 0.0), (0.0, 0.15, 0.0), "y"),
+    (mujoco.mjtGeom.mjGEOM_CYLINDER, (0.09, 0.015, 0.0), (0.0, -0.15, 0.0), "y"),
+)
+_FALLBACK_WHEEL_RADIUS = 0.09  # m
+_GHOST_TYPES = {
+    mujoco.mjtGeom.mjGEOM_BOX,
+    mujoco.mjtGeom.mjGEOM_CYLINDER,
+    mujoco.mjtGeom.mjGEOM_CAPSULE,
+    mujoco.mjtGeom.mjGEOM_SPHERE,
+    mujoco.mjtGeom.mjGEOM_ELLIPSOID,
+}
+
+
+class RenderError(TwrError):
+    """No headless OpenGL backend works, so nothing can be rendered."""
+
+
+# -- GL backend ---------------------------------------------------------------------------
+
+_working_backend: str | None = None
+
+
+def _gl_context_class(backend: str) -> type:
+    """Returns the GLContext class of a MuJoCo backend (``egl`` or ``osmesa``)."""
+    return importlib.import_module(f"mujoco.{backend}").GLContext
+
+
+def _make_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Renderer:
+    """Returns a ``mujoco.Renderer`` on the first headless backend that works.
+
+    ``mujoco.Renderer`` builds its context from the module global
+    ``mujoco.rendering.classic.gl_context.GLContext``, fixed by ``MUJOCO_GL`` at
+    ``import mujoco``. When that is not a headless backend (mujoco imported before
+    ``MUJOCO_GL`` was set: glfw, which needs a display), the global is swapped for
+    the construction only; the renderer keeps its own context afterwards.
+
+    Raises
+    ------
+    RenderError
+        If neither EGL nor OSMesa can create a context.
+    """
+    global _working_backend
+    from mujoco.rendering.classic import gl_context
+
+    chosen = os.environ.get("MUJOCO_GL", "").lower().strip()
+    order = [_working_backend] if _working_backend else []
+    order += [b for b in ((chosen,) + _BACKENDS) if b in _BACKENDS and b not in order]
+    failures = []
+    for backend in order:
+        saved = getattr(gl_context, "GLContext", None)
+        try:
+            cls = _gl_context_class(backend)
+            gl_context.GLContext = cls
+            renderer = mujoco.Renderer(model, height, width)
+        except Exception as exc:  # ImportError, OSError, RuntimeError, GLError...
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            failures.append(f"{backend}: {first}")
+            continue
+        finally:
+            gl_context.GLContext = saved
+        _working_backend = backend
+        return renderer
+    raise RenderError(
+        "no headless OpenGL backend works (tried "
+        + "; ".join(failures)
+        + "); install EGL (apt-get install libegl1 libgl1-mesa-dri) or OSMesa (libosmesa6)"
+        " and set MUJOCO_GL=egl or MUJOCO_GL=osmesa"
+    )
+
+
+# -- text overlay: a 5x7 bitmap font ------------------------------------------------------
+
+_FONT_ROWS = {
+    "0": ".###. #...# #..## #.#.# ##..# #...# .###.",
+    "1": "..#.. .##.. ..#.. ..#.. ..#.. ..#.. .###.",
+    "2": ".###. #...# ....# ...#. ..#.. .#... #####",
+    "3": "##### ...#. ..#.. ...#. ....# #...# .###.",
+    "4": "...#. ..##. .#.#. #..#. ##### ...#. ...#.",
+    "5": "##### #.... ####. ....# ....# #...# .###.",
+    "6": "..##. .#... #.... ####. #...# #...# .###.",
+    "7": "##### ....# ...#. ..#.. .#... .#... .#...",
+    "8": ".###. #...# #...# .###. #...# #...# .###.",
+    "9": ".###. #...# #...# .#### ....# ...#. .##..",
+    "A": ".###. #...# #...# ##### #...# #...# #...#",
+    "B": "####. #...# #...# ####. #...# #...# ####.",
+    "C": ".###. #...# #.... #.... #.... #...# .###.",
+    "D": "###.. #..#. #...# #...# #...# #..#. ###..",
+    "E": "##### #.... #.... ####. #.... #.... #####",
+    "F": "##### #.... #.... ####. #.... #.... #....",
+    "G": ".###. #...# #.... #.### #...# #...# .####",
+    "H": "#...# #...# #...# ##### #...# #...# #...#",
+    "I": ".###. ..#.. ..#.. ..#.. ..#.. ..#.. .###.",
+    "J": "..### ...#. ...#. ...#. ...#. #..#. .##..",
+    "K": "#...# #..#. #.#.. ##... #.#.. #..#. #...#",
+    "L": "#.... #.... #.... #.... #.... #.... #####",
+    "M": "#...# ##.## #.#.# #.#.# #...# #...# #...#",
+    "N": "#...# #...# ##..# #.#.# #..## #...# #...#",
+    "O": ".###. #...# #...# #...# #...# #...# .###.",
+    "P": "####. #...# #...# ####. #.... #.... #....",
+    "Q": ".###. #...# #...# #...# #.#.# #..#. .##.#",
+    "R": "####. #...# #...# ####. #.#.. #..#. #...#",
+    "S": ".#### #.... #.... .###. ....# ....# ####.",
+    "T": "##### ..#.. ..#.. ..#.. ..#.. ..#.. ..#..",
+    "U": "#...# #...# #...# #...# #...# #...# .###.",
+    "V": "#...# #...# #...# #...# #...# .#.#. ..#..",
+    "W": "#...# #...# #...# #.#.# #.#.# #.#.# .#.#.",
+    "X": "#...# #...# .#.#. ..#.. .#.#. #...# #...#",
+    "Y": "#...# #...# .#.#. ..#.. ..#.. ..#.. ..#..",
+    "Z": "##### ....# ...#. ..#.. .#... #.... #####",
+    ".": "..... ..... ..... ..... ..... .##.. .##..",
+    "-": "..... ..... ..... ##### ..... ..... .....",
+    "+": "..... ..#.. ..#.. ##### ..#.. ..#.. .....",
+    ":": "..... .##.. .##.. ..... .##.. .##.. .....",
+    "/": "..... ....# ...#. ..#.. .#... #.... .....",
+    " ": "..... ..... ..... ..... ..... ..... .....",
+    "?": ".###. #...# ....# ...#. ..#.. ..... ..#..",
+}
+_FONT = {
+    ch: np.array([[c == "#" for c in row] for row in rows.split()], dtype=bool)
+    for ch, rows in _FONT_ROWS.items()
+}
+_GLYPH_H, _GLYPH_W = 7, 5
+
+
+def text_mask(text: str, scale: int = 2) -> np.ndarray:
+    """Returns a boolean (7 s, 6 s len - s) mask of ``text`` in the 5x7 font, scale ``s``.
+
+    Letters are drawn upper-case; a character outside the font is drawn as ``?``.
+    """
+    glyphs = [_FONT.get(ch, _FONT["?"]) for ch in text.upper()]
+    gap = np.zeros((_GLYPH_H, 1), dtype=bool)
+    parts = []
+    for i, glyph in enumerate(glyphs):
+        parts.append(glyph)
+        if i < len(glyphs) - 1:
+            parts.append(gap)
+    mask = np.hstack(parts) if parts else np.zeros((_GLYPH_H, 0), dtype=bool)
+    return np.kron(mask, np.ones((scale, scale), dtype=bool)).astype(bool)
+
+
+def draw_text(
+    image: np.ndarray,
+    lines: Sequence[tuple[str, tuple[int, int, int]]],
+    *,
+    scale: int = 2,
+    origin: tuple[int, int] = (6, 6),
+) -> None:
+    """Burns ``(text, rgb)`` lines into ``image`` in place, on a darkened panel."""
+    masks = [(text_mask(text, scale), color) for text, color in lines]
+    if not masks:
+        return
+    pad, spacing = 2 * scale, 3 * scale
+    line_h = _GLYPH_H * scale
+    panel_h = len(masks) * line_h + (len(masks) - 1) * spacing + 2 * pad
+    panel_w = max(m.shape[1] for m, _ in masks) + 2 * pad
+    r0, c0 = origin
+    r1, c1 = min(image.shape[0], r0 + panel_h), min(image.shape[1], c0 + panel_w)
+    if r1 <= r0 or c1 <= c0:
+        return
+    panel = image[r0:r1, c0:c1]
+    panel[:] = (panel.astype(np.uint16) * 2 // 5).astype(np.uint8)  # 60 % darker
+    for i, (mask, color) in enumerate(masks):
+        top = r0 + pad + i * (line_h + spacing)
+        left = c0 + pad
+        h = max(0, min(mask.shape[0], image.shape[0] - top))
+        w = max(0, min(mask.shape[1], image.shape[1] - left))
+        region = image[top : top + h, left : left + w]
+        region[mask[:h, :w]] = color
+
+
+# -- the frame renderer ----------------------------------------------------------------------
+
+
+def _axis_mat(axis: str) -> np.ndarray:
+    """Returns the rotation taking the geom's z axis onto the chassis ``axis``."""
+    if axis == "y":  # z -> y: rotate -90 deg about x
+        return np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+    return np.eye(3)
+
+
+def _rot_z(angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _wrap(angle: float) -> float:
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+class _Trace:
+    """A decimated polyline: points at least ``spacing`` apart, at most ``_TRACE_POINTS``."""
+
+    def __init__(self) -> None:
+        self.points: list[tuple[float, float]] = []
+        self._spacing = _TRACE_SPACING
+
+    def add(self, x: float, y: float) -> None:
+        if self.points:
+            px, py = self.points[-1]
+            if math.hypot(x - px, y - py) < self._spacing:
+                return
+        self.points.append((x, y))
+        if len(self.points) > _TRACE_POINTS:
+            # Subsample the whole path 2:1 (keeping its end) and coarsen new points
+            # alike, so the full path stays drawn within a fixed geom budget.
+            self.points = self.points[::-1][::2][::-1]
+            self._spacing *= 2.0
+
+
+class FrameRenderer:
+    """Renders frames of the robot scene with TWR-B's ghost, both traces and a text overlay.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+        The robot's model. It is copied: the visual settings of ``quality`` and the
+        offscreen buffer size are applied to the copy, never to the physics.
+    size : (int, int)
+        Frame (width, height), pixels.
+    quality : str
+        One of :data:`QUALITIES`.
+    camera : str
+        ``"chase"`` (a smoothed free camera behind and above TWR-A that pulls back
+        to keep TWR-B in view) or the name of a camera of the model (``"track"``).
+    show_ghost, show_traces : bool
+        Draw TWR-B's ghost; draw both robots' paths (A red, B blue).
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        size: tuple[int, int] = (640, 480),
+        *,
+        quality: str = "preview",
+        camera: str = "chase",
+        show_ghost: bool = True,
+        show_traces: bool = True,
+    ) -> None:
+        width, height = _check_size(size)
+        if quality not in QUALITIES:
+            raise ConfigError("quality", f"must be one of {', '.join(QUALITIES)}, got {quality!r}")
+        vis_model = copy.deepcopy(model)
+        vis_model.vis.global_.offwidth = max(int(vis_model.vis.global_.offwidth), width)
+        vis_model.vis.global_.offheight = max(int(vis_model.vis.global_.offheight), height)
+        self._preview = quality == "preview"
+        if self._preview:
+            vis_model.vis.quality.shadowsize = 0
+            vis_model.vis.quality.offsamples = 0
+        self._model = vis_model
+        self._camera_id = -1
+        if camera != "chase":
+            self._camera_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
+            if self._camera_id < 0:
+                raise ConfigError("camera", f"'chase' or a camera of the model, got {camera!r}")
+        self._renderer = _make_renderer(vis_model, height, width)
+        self.width, self.height = width, height
+        self.show_ghost, self.show_traces = show_ghost, show_traces
+        self._ghost, self._axle_height = _ghost_template(model)
+        self._trace_a, self._trace_b = _Trace(), _Trace()
+        self._cam = mujoco.MjvCamera()
+        mujoco.mjv_defaultFreeCamera(vis_model, self._cam)
+        self._cam_t: float | None = None
+        self._cam_yaw = 0.0
+        self.scale = max(1, height // 240)
+
+    def close(self) -> None:
+        """Frees the GL context."""
+        self._renderer.close()
+
+    def add_trace_points(self, posture_a: np.ndarray, posture_b: np.ndarray) -> None:
+        """Extends both traces with the current (x, y) of TWR-A and TWR-B."""
+        self._trace_a.add(float(posture_a[0]), float(posture_a[1]))
+        self._trace_b.add(float(posture_b[0]), float(posture_b[1]))
+
+    def render(
+        self,
+        t: float,
+        data: mujoco.MjData,
+        posture_a: np.ndarray,
+        posture_b: np.ndarray,
+        lines: Sequence[tuple[str, tuple[int, int, int]]] = (),
+    ) -> np.ndarray:
+        """Returns the (height, width, 3) uint8 frame at simulated time ``t`` s."""
+        r = self._renderer
+        if self._camera_id >= 0:
+            r.update_scene(data, camera=self._camera_id)
+        else:
+            self._follow(t, posture_a, posture_b)
+            r.update_scene(data, camera=self._cam)
+        scene = r.scene
+        if self._preview:
+            scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
+            scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
+        if self.show_ghost:
+            self._add_ghost(scene, posture_b)
+        if self.show_traces:
+            self._add_trace(scene, self._trace_a, posture_a, _TRACE_A_RGBA, _TRACE_Z["a"])
+            self._add_trace(scene, self._trace_b, posture_b, _TRACE_B_RGBA, _TRACE_Z["b"])
+        frame = r.render()
+        if lines:
+            draw_text(frame, lines, scale=self.scale, origin=(3 * self.scale, 3 * self.scale))
+        return frame
+
+    def _follow(self, t: float, posture_a: np.ndarray, posture_b: np.ndarray) -> None:
+        """Moves the chase camera towards its target, first-order low-pass in sim time."""
+        a = np.asarray(posture_a[:2], dtype=float)
+        b = np.asarray(posture_b[:2], dtype=float)
+        sep = float(np.linalg.norm(b - a))
+        lookat = np.array([*(0.5 * (a + b)), _CAM_LOOKAT_Z])
+        distance = float(np.clip(2.5 + 1.2 * sep, *_CAM_DISTANCE))
+        yaw = float(posture_a[2])
+        cam = self._cam
+        if self._cam_t is None:
+            cam.lookat[:], cam.distance, self._cam_yaw = lookat, distance, yaw
+        else:
+            dt = max(0.0, t - self._cam_t)
+            k_pos = 1.0 - math.exp(-dt / _CAM_TAU_POS)
+            k_yaw = 1.0 - math.exp(-dt / _CAM_TAU_YAW)
+            cam.lookat[:] = cam.lookat + k_pos * (lookat - cam.lookat)
+            cam.distance += k_pos * (distance - cam.distance)
+            self._cam_yaw += k_yaw * _wrap(yaw - self._cam_yaw)
+        self._cam_t = t
+        cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+        cam.azimuth = math.degrees(self._cam_yaw)  # looks along A's heading: from behind
+        cam.elevation = _CAM_ELEVATION_DEG
+
+    def _add_ghost(self, scene: mujoco.MjvScene, posture_b: np.ndarray) -> None:
+        x, y, heading = (float(v) for v in posture_b[:3])
+        rot = _rot_z(heading)
+        origin = np.array([x, y, self._axle_height])
+        rgba = np.array(_GHOST_RGBA, dtype=np.float32)
+        for gtype, size, pos, mat in self._ghost:
+            if scene.ngeom >= scene.maxgeom:
+                return
+            geom = scene.geoms[scene.ngeom]
+            world_mat = rot @ mat
+            mujoco.mjv_initGeom(geom, gtype, size, origin + rot @ pos, world_mat.ravel(), rgba)
+            geom.category = mujoco.mjtCatBit.mjCAT_DECOR
+            geom.transparent = 1
+            scene.ngeom += 1
+
+    def _add_trace(
+        self,
+        scene: mujoco.MjvScene,
+        trace: _Trace,
+        current: np.ndarray,
+        rgba: tuple[float, ...],
+        z: float,
+    ) -> None:
+        points = [*trace.points, (float(current[0]), float(current[1]))]
+        budget = (scene.maxgeom - scene.ngeom) // 2  # leave room for the other trace
+        if len(points) < 2 or budget < 1:
+            return
+        step = max(1, math.ceil((len(points) - 1) / budget))
+        points = points[::-step][::-1]
+        color = np.array(rgba, dtype=np.float32)
+        width = 2.0 * self.scale  # pixels (mjGEOM_LINE)
+        zero3, eye9 = np.zeros(3), np.eye(3).ravel()
+        for (x0, y0), (x1, y1) in zip(points[:-1], points[1:], strict=True):
+            if scene.ngeom >= scene.maxgeom:
+                return
+            geom = scene.geoms[scene.ngeom]
+            mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_LINE, zero3, zero3, eye9, color)
+            mujoco.mjv_connector(
+                geom,
+                mujoco.mjtGeom.mjGEOM_LINE,
+                width,
+                np.array([x0, y0, z]),
+                np.array([x1, y1, z]),
+            )
+            geom.category = mujoco.mjtCatBit.mjCAT_DECOR
+            scene.ngeom += 1
+
+
+def _ghost_template(
+    model: mujoco.MjModel,
+) -> tuple[list[tuple[int, np.ndarray, np.ndarray, np.ndarray]], float]:
+    """Returns the ghost's geoms (type, size, pos, mat in the chassis frame) and axle height.
+
+    The ghost copies the visual-only primitive geoms (contype = conaffinity = 0) of
+    the ``chassis`` subtree, posed at qpos0 on a private MjData; without a chassis
+    body or such geoms it falls back to the shipped robot's box and two tyres.
+    """
+    chassis = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "chassis")
+    geoms: list[tuple[int, np.ndarray, np.ndarray, np.ndarray]] = []
+    axle_height = _FALLBACK_WHEEL_RADIUS
+    if chassis >= 0:
+        data = mujoco.MjData(model)
+        mujoco.mj_kinematics(model, data)
+        c_pos, c_mat = data.xpos[chassis], data.xmat[chassis].reshape(3, 3)
+        for g in range(model.ngeom):
+            in_subtree = _in_subtree(model, int(model.geom_bodyid[g]), chassis)
+            visual = model.geom_contype[g] == 0 and model.geom_conaffinity[g] == 0
+            if not (in_subtree and visual and model.geom_type[g] in _GHOST_TYPES):
+                continue
+            pos = c_mat.T @ (data.geom_xpos[g] - c_pos)
+            mat = c_mat.T @ data.geom_xmat[g].reshape(3, 3)
+            geoms.append((int(model.geom_type[g]), model.geom_size[g].copy(), pos, mat))
+        wheels = [
+            g
+            for g in range(model.ngeom)
+            if int(model.body_parentid[model.geom_bodyid[g]]) == chassis
+            and model.geom_type[g] in (mujoco.mjtGeom.mjGEOM_SPHERE, mujoco.mjtGeom.mjGEOM_CYLINDER)
+        ]
+        if wheels:
+            axle_height = float(max(model.geom_size[g, 0] for g in wheels))
+    if not geoms:
+        geoms = [
+            (int(t), np.array(s, dtype=float), np.array(p, dtype=float), _axis_mat(a))
+            for t, s, p, a in _FALLBACK_GHOST
+        ]
+    return geoms, axle_height
+
+
+def _in_subtree(model: mujoco.MjModel, body: int, root: int) -> bool:
+    """Returns True if ``body`` is ``root`` or one of its descendants."""
+    while body > 0:
+        if body == root:
+            return True
+        body = int(model.body_parentid[body])
+    return False
+
+
+def _check_size(size: Sequence[int]) -> tuple[int, int]:
+    """Returns (width, height), checked positive and even (yuv420p needs even sizes)."""
+    try:
+        width, height = (int(v) for v in size)
+    except (TypeError, ValueError):
+        raise ConfigError("size", f"must be (width, height) in pixels, got {size!r}") from None
+    if width <= 0 or height <= 0 or width % 2 or height % 2:
+        raise ConfigError(
+            "size", f"width and height must be positive and even, got {width}x{height}"
+        )
+    return width, height
+
+
+# -- progress ---------------------------------------------------------------------------------
+
+
+class _Progress:
+    """Frames done / expected on a stream: a live bar on a TTY, else a line every 10 %."""
+
+    def __init__(self, total: int | None, stream: TextIO | None) -> None:
+        self.total = total
+        self.stream = stream
+        self._tty = bool(stream is not None and getattr(stream, "isatty", lambda: False)())
+        self._last_decile = -1
+        self._last_draw = 0.0
+        self._t0 = time.perf_counter()
+
+    def update(self, done: int, *, final: bool = False) -> None:
+        if self.stream is None:
+            return
+        total = self.total
+        if self._tty:
+            now = time.perf_counter()
+            if not final and now - self._last_draw < 0.1:  # redraw at most 10 times a second
+                return
+            self._last_draw = now
+            rate = done / max(now - self._t0, 1e-9)
+            if total:
+                filled = int(30 * min(done, total) / total)
+                bar = "#" * filled + "-" * (30 - filled)
+                text = f"\rrendering video [{bar}] {done}/{total} frames {rate:5.1f} fps"
+            else:
+                text = f"\rrendering video: {done} frames {rate:5.1f} fps"
+            self.stream.write(text + ("\n" if final else ""))
+            self.stream.flush()
+        elif total:
+            decile = min(10, 10 * done // total)
+            if decile > self._last_decile and (decile > 0 or done == 1):
+                self._last_decile = decile
+                self.stream.write(f"rendering video: {10 * decile}% ({done}/{total} frames)\n")
+                self.stream.flush()
+
+
+# -- the recorder -----------------------------------------------------------------------------
+
+
+class VideoRecorder:
+    """Renders a run to an MP4, one frame per ``1 / fps`` s of simulated time.
+
+    Parameters
+    ----------
+    path : str or Path
+        Target ``.mp4`` file. Written only by :meth:`finish` (an atomic rename of a
+        temporary file beside it); :meth:`abort` deletes the temporary file.
+    fps : float
+        Frames per second of simulated time (and of playback), > 0.
+    size : (int, int)
+        Frame (width, height), pixels, positive and even.
+    quality : str
+        ``"preview"`` (fast: no shadows, reflections or multisampling; crf 28) or
+        ``"high"`` (the model's visual defaults; crf 22).
+    duration : float, optional
+        Simulated duration of the run, s: frames ``k`` with ``k / fps < duration``
+        are written (so a 1 s run at 30 fps gives 30 frames) and the progress shows
+        frames done / expected. Without it every crossed frame time is written.
+    show_ghost, show_traces : bool
+        Draw TWR-B's translucent ghost; draw both robots' paths.
+    camera : str
+        ``"chase"`` or the name of a camera of the model (see :class:`FrameRenderer`).
+    progress : bool
+        Report progress on stderr.
+
+    Notes
+    -----
+    ``on_update(t, plant, posture_b)`` reads ``plant.robot`` (a :class:`twr.robot.Robot`:
+    ``model``, ``data``, ``posture()``, ``pitch()``). A plant without ``robot`` but
+    with ``posture()`` (the kinematic plant) is drawn by posing a private robot.
+    ``finish(result)`` needs nothing from ``result``.
+
+    Raises
+    ------
+    ConfigError
+        Bad fps, size or quality.
+    RenderError
+        No headless OpenGL backend (raised at construction, before a run is spent).
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        fps: float = 30.0,
+        size: tuple[int, int] = (640, 480),
+        quality: str = "preview",
+        duration: float | None = None,
+        *,
+        show_ghost: bool = True,
+        show_traces: bool = True,
+        camera: str = "chase",
+        progress: bool = True,
+    ) -> None:
+        if not (isinstance(fps, int | float) and math.isfinite(fps) and fps > 0):
+            raise ConfigError("fps", f"must be a positive number, got {fps!r}")
+        if quality not in QUALITIES:
+            raise ConfigError("quality", f"must be one of {', '.join(QUALITIES)}, got {quality!r}")
+        if duration is not None and not (math.isfinite(duration) and duration > 0):
+            raise ConfigError("duration", f"must be positive and finite, got {duration!r}")
+        self.path = Path(path)
+        self.fps = float(fps)
+        self.size = _check_size(size)
+        self.quality = quality
+        self.duration = duration
+        self._options: dict[str, Any] = {
+            "quality": quality,
+            "camera": camera,
+            "show_ghost": show_ghost,
+            "show_traces": show_traces,
+        }
+        self.tmp_path = self.path.with_name(f".{self.path.name}.{os.getpid()}.part.mp4")
+        self.expected_frames = (
+            max(1, math.ceil(duration * self.fps - 1e-9)) if duration is not None else None
+        )
+        self.frames_written = 0
+        self._next_frame = 0
+        self._frames: FrameRenderer | None = None
+        self._writer: Any = None
+        self._shadow_robot: Any = None
+        self._closed = False
+        self._progress = _Progress(self.expected_frames, sys.stderr if progress else None)
+        _probe_backend()
+
+    # -- the callback ---------------------------------------------------------------------
+
+    def on_update(self, t: float, plant: Any, posture_b: np.ndarray) -> None:
+        """Records the state at simulated time ``t`` s; writes the frames due by then."""
+        if self._closed:
+            raise RuntimeError("VideoRecorder.on_update after finish() or abort()")
+        robot = self._robot_of(plant)
+        pa = np.asarray(robot.posture(), dtype=float)
+        pb = np.asarray(posture_b, dtype=float)
+        if self._frames is None:
+            self._frames = FrameRenderer(robot.model, self.size, **self._options)
+        self._frames.add_trace_points(pa, pb)
+        due = 0
+        while self._due(self._next_frame + due, t):
+            due += 1
+        if due == 0:
+            return
+        frame = self._frames.render(t, robot.data, pa, pb, _overlay(t, pa, pb, robot.pitch()))
+        if self._writer is None:
+            self._writer = self._open_writer()
+        for _ in range(due):  # an update coarser than the frame rate repeats the frame
+            self._writer.add_image(frame)
+            self.frames_written += 1
+            self._progress.update(self.frames_written)
+        self._next_frame += due
+
+    def _due(self, k: int, t: float) -> bool:
+        if self.expected_frames is not None and k >= self.expected_frames:
+            return False
+        return t >= k / self.fps - 1e-9  # t is on a rounded grid: tolerate its last bit
+
+    def _robot_of(self, plant: Any) -> Any:
+        robot = getattr(plant, "robot", None)
+        if robot is not None:
+            return robot
+        if self._shadow_robot is None:
+            from twr.robot import Robot
+
+            self._shadow_robot = Robot()
+        x, y, heading = (float(v) for v in np.asarray(plant.posture())[:3])
+        self._shadow_robot.reset(x=x, y=y, heading=heading)
+        return self._shadow_robot
+
+    def _open_writer(self) -> Any:
+        import imageio_ffmpeg
+        import mediapy
+
+        mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
+        width, height = self.size
+        writer = mediapy.VideoWriter(
+            self.tmp_path,
+            (height, width),
+            codec="h264",
+            fps=self.fps,
+            crf=_CRF[self.quality],
+            encoded_format="yuv420p",
+            ffmpeg_args=["-preset", _PRESET[self.quality], "-movflags", "+faststart"],
+        )
+        writer.__enter__()
+        return writer
+
+    # -- ending -------------------------------------------------------------------------------
+
+    def finish(self, result: Any = None) -> Path:
+        """Closes the video and moves it to :attr:`path`; returns that path.
+
+        ``result`` (the run's result) is accepted for the CLI and not needed.
+        """
+        del result
+        if self._closed:
+            raise RuntimeError("VideoRecorder.finish after finish() or abort()")
+        if self._writer is None:
+            self.abort()
+            raise RuntimeError("no frame was rendered: on_update was never called")
+        try:
+            self._writer.close()
+            self._writer = None
+            os.replace(self.tmp_path, self.path)
+        except BaseException:
+            self.abort()
+            raise
+        self._progress.update(self.frames_written, final=True)
+        self._release()
+        return self.path
+
+    def abort(self) -> None:
+        """Stops recording and deletes the partial video; the target is left untouched."""
+        if self._writer is not None:
+            try:
+                self._writer.close()
+            except Exception:  # a broken ffmpeg pipe: the file is deleted anyway
+                pass
+            self._writer = None
+        self.tmp_path.unlink(missing_ok=True)
+        self._release()
+
+    def _release(self) -> None:
+        self._closed = True
+        if self._frames is not None:
+            self._frames.close()
+            self._frames = None
+
+    def __enter__(self) -> VideoRecorder:
+        return self
+
+    def __exit__(self, exc_type: Any, *_: Any) -> None:
+        if not self._closed and exc_type is not None:
+            self.abort()
+
+    def __del__(self) -> None:
+        if not getattr(self, "_closed", True):
+            self.abort()
+
+
+def _overlay(
+    t: float, pa: np.ndarray, pb: np.ndarray, pitch: float
+) -> list[tuple[str, tuple[int, int, int]]]:
+    """Returns the overlay lines: time, position error, heading error, pitch, legend."""
+    e_pos = float(np.hypot(pb[0] - pa[0], pb[1] - pa[1]))  # TWR-B minus TWR-A, eq. (6)
+    e_psi_deg = math.degrees(_wrap(float(pb[2] - pa[2])))
+    white = (255, 255, 255)
+    return [
+        (f"T       {t:7.2f} S", white),
+        (f"POS ERR {e_pos:7.3f} M", white),
+        (f"HDG ERR {e_psi_deg:+7.1f} DEG", white),
+        (f"PITCH   {math.degrees(pitch):+7.1f} DEG", white),
+        ("A ROBOT", (255, 90, 70)),
+        ("B REFERENCE", (110, 150, 255)),
+    ]
+
+
+def _probe_backend() -> None:
+    """Raises :class:`RenderError` now if no GL backend works (cached after the first)."""
+    if _working_backend is not None:
+        return
+    model = mujoco.MjModel.from_xml_string("<mujoco><worldbody/></mujoco>")
+    _make_renderer(model, 16, 16).close()
+
+
+def render_fps(quality: str, size: tuple[int, int] = (640, 480), frames: int = 60) -> float:
+    """Returns the rendering throughput on the shipped robot scene, frames per second.
+
+    Renders ``frames`` frames (after one warm-up frame) of the full pipeline (scene
+    update, ghost, traces, overlay), without video encoding, with the robot
+    driving a circle so the camera and traces move.
+    """
+    from twr.robot import Robot
+
+    robot = Robot()
+    frames_renderer = FrameRenderer(robot.model, size, quality=quality)
+    try:
+        dt = 1.0 / 30.0
+        start = 0.0
+        for k in range(frames + 1):
+            if k == 1:
+                start = time.perf_counter()
+            t = k * dt
+            robot.reset(x=math.cos(0.5 * t), y=math.sin(0.5 * t), heading=0.5 * t + math.pi / 2)
+            pa = robot.posture()
+            pb = np.array([pa[0] + 0.5, pa[1] + 0.3, pa[2]])
+            frames_renderer.add_trace_points(pa, pb)
+            frames_renderer.render(t, robot.data, pa, pb, _overlay(t, pa, pb, robot.pitch()))
+        return frames / (time.perf_counter() - start)
+    finally:
+        frames_renderer.close()

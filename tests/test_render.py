@@ -1,0 +1,160 @@
+"""Tests of twr.render: the MP4 decodes to the frames asked for, shows the ghost, and
+never leaves a partial file behind.
+
+The recorder is driven without the simulation loop: a fake plant holding a real
+``Robot`` posed kinematically (``Robot.reset``) on the 10 ms grid of the outer loop.
+Videos are read back with ``imageio_ffmpeg.read_frames`` (``mediapy.read_video``
+fails with the shipped ffmpeg).
+"""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import imageio_ffmpeg
+import numpy as np
+import pytest
+
+from twr import render
+from twr.errors import ConfigError
+from twr.render import RenderError, VideoRecorder
+from twr.robot import Robot
+
+_UPDATE_DT = 0.01  # s, the simulation loop's default outer-loop period
+_B_OFFSET = (0.8, 0.35)  # m, TWR-B ahead and to the left of A: inside the chase view
+
+
+@pytest.fixture(scope="module")
+def robot() -> Robot:
+    return Robot()
+
+
+def _recorder(path, **kwargs) -> VideoRecorder:
+    """Returns a recorder, skipping the test only if no GL backend exists."""
+    kwargs.setdefault("progress", False)
+    try:
+        return VideoRecorder(path, **kwargs)
+    except RenderError as exc:
+        pytest.skip(f"no OpenGL backend: {exc}")
+
+
+def _drive(rec: VideoRecorder, robot: Robot, duration: float, update_dt: float = _UPDATE_DT):
+    """Feeds ``rec`` a straight run at 0.5 m/s with TWR-B offset ahead, t on a grid."""
+    plant = SimpleNamespace(robot=robot)
+    n = round(duration / update_dt)
+    for k in range(n + 1):
+        t = round(k * update_dt, 9)  # as simulate() snaps t
+        x = 0.5 * t
+        robot.reset(x=x, y=0.0, heading=0.0, speed=0.5)
+        rec.on_update(t, plant, np.array([x + _B_OFFSET[0], _B_OFFSET[1], 0.2]))
+
+
+def _read(path) -> tuple[dict, np.ndarray]:
+    """Returns (ffmpeg metadata, frames as a (n, h, w, 3) uint8 array)."""
+    gen = imageio_ffmpeg.read_frames(str(path))
+    meta = next(gen)
+    w, h = meta["size"]
+    frames = [np.frombuffer(f, dtype=np.uint8).reshape(h, w, 3) for f in gen]
+    return meta, np.stack(frames)
+
+
+def test_one_second_decodes_to_30_frames_and_shows_the_ghost(tmp_path, robot, capsys):
+    with_ghost = tmp_path / "ghost.mp4"
+    rec = _recorder(with_ghost, fps=30.0, size=(320, 240), duration=1.0, progress=True)
+    _drive(rec, robot, 1.0)
+    assert not with_ghost.exists()  # nothing at the target before finish()
+    assert rec.finish(SimpleNamespace(metrics={}, log={})) == with_ghost
+    assert not rec.tmp_path.exists()
+    # stderr is not a TTY under pytest: one line per 10 %, ending at the total.
+    assert "100% (30/30 frames)" in capsys.readouterr().err
+
+    meta, frames = _read(with_ghost)
+    # Frames k/fps < 1 s, k = 0..29: exactly 30, whatever the codec does.
+    assert frames.shape == (30, 240, 320, 3)
+    assert meta["size"] == (320, 240)
+    # A blank (or single-colour) frame has std 0; the checker floor, sky and text
+    # give ~30 grey levels; 10 leaves room for darker scenes but not for blank ones.
+    assert frames.reshape(30, -1).std(axis=1).min() > 10.0
+    # Under 100 kB per second of video: the 2 MB budget of a 20 s 640x480 clip,
+    # at a quarter of the pixels, with a 4x margin (measured: about 10 kB here).
+    assert with_ghost.stat().st_size < 100_000
+
+    without = tmp_path / "plain.mp4"
+    rec = _recorder(without, fps=30.0, size=(320, 240), duration=1.0, show_ghost=False)
+    _drive(rec, robot, 1.0)
+    rec.finish()
+    _, plain = _read(without)
+    assert plain.shape == frames.shape
+    # Same run, same encoder: only the ghost differs. Compression noise between the
+    # two encodes stays well under 40 grey levels; the translucent ghost over the
+    # floor changes 0.7 % of each frame (measured) by more than that; two encodes of
+    # one run give 0 %. 0.3 % (230 px) fails if the ghost vanishes or shrinks 2x.
+    changed = (np.abs(frames.astype(int) - plain.astype(int)).max(axis=3) > 40).mean(axis=(1, 2))
+    assert changed.min() > 0.003
+
+
+def test_640x480_file_has_that_size(tmp_path, robot):
+    path = tmp_path / "big.mp4"
+    rec = _recorder(path, fps=30.0, size=(640, 480), duration=0.2)
+    _drive(rec, robot, 0.2)
+    rec.finish()
+    meta, frames = _read(path)
+    assert meta["size"] == (640, 480)
+    assert frames.shape == (6, 480, 640, 3)  # k/30 < 0.2 s: k = 0..5
+
+
+def test_frames_follow_simulated_time_not_updates(tmp_path, robot):
+    # Updates every 40 ms are coarser than the 33 ms frame period: each crossed frame
+    # time still gets a frame (repeated), so the clip lasts as long as the run.
+    path = tmp_path / "coarse.mp4"
+    rec = _recorder(path, fps=30.0, size=(160, 120), duration=1.0, show_traces=False)
+    _drive(rec, robot, 1.0, update_dt=0.04)
+    rec.finish()
+    assert rec.frames_written == 30
+    _, frames = _read(path)
+    assert len(frames) == 30
+
+
+def test_abort_leaves_no_file(tmp_path, robot):
+    path = tmp_path / "aborted.mp4"
+    rec = _recorder(path, fps=30.0, size=(160, 120), duration=1.0)
+    _drive(rec, robot, 0.3)
+    assert rec.tmp_path.exists()  # frames were being streamed to the temporary file
+    rec.abort()
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_no_backend_raises_render_error_naming_the_backends(monkeypatch):
+    def broken(backend: str) -> type:
+        raise ImportError(f"lib{backend} not found")
+
+    monkeypatch.setattr(render, "_working_backend", None)
+    monkeypatch.setattr(render, "_gl_context_class", broken)
+    with pytest.raises(RenderError, match="egl: libegl not found.*osmesa: libosmesa not found"):
+        render._probe_backend()
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"size": (321, 240)}, "size"),
+        ({"fps": 0.0}, "fps"),
+        ({"fps": math.nan}, "fps"),
+        ({"quality": "ultra"}, "quality"),
+        ({"duration": -1.0}, "duration"),
+    ],
+)
+def test_bad_arguments_name_the_field(tmp_path, kwargs, field):
+    with pytest.raises(ConfigError) as info:
+        VideoRecorder(tmp_path / "x.mp4", **kwargs)
+    assert info.value.field == field
+
+
+def test_font_has_5x7_glyphs_and_text_mask_width():
+    assert all(g.shape == (7, 5) for g in render._FONT.values())
+    # 3 glyphs of 5 columns and 2 one-column gaps, scaled 2x.
+    assert render.text_mask("1.5", scale=2).shape == (14, 34)
+    # Digits are distinct: a glyph typo would make two numbers read the same.
+    digits = [render._FONT[str(d)].tobytes() for d in range(10)]
+    assert len(set(digits)) == 10

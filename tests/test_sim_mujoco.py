@@ -1,0 +1,93 @@
+"""Closed-loop tracking on the balancing robot (issue 4), against the kinematic oracle."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from twr import scenario as sc
+from twr.sim import simulate
+
+
+@pytest.fixture(scope="module")
+def runs():
+    """The built-in runs used below, each simulated once on each plant that needs it."""
+    cases = {
+        ("paper-1", "feedforward", "mujoco"),
+        ("paper-1", "paper", "mujoco"),
+        ("paper-1", "paper", "kinematic"),
+        ("paper-2", "feedforward", "mujoco"),
+        ("figure8", "feedforward", "mujoco"),
+    }
+    return {
+        case: simulate(sc.BUILTIN[case[0]][1].with_controller(kind=case[1]), plant=case[2]).metrics
+        for case in cases
+    }
+
+
+def test_paper_1_feedforward_tracks_tightly(runs):
+    # The issue's bounds: with feedforward the only error is the inner loop's lag in the turn.
+    m = runs[("paper-1", "feedforward", "mujoco")]
+    assert not m["fell"]
+    assert m["max_position_error_m"] <= 0.02
+    assert m["max_heading_error_deg"] <= 1.5
+
+
+def test_paper_1_published_law_and_cost_of_balancing(runs):
+    m = runs[("paper-1", "paper", "mujoco")]
+    k = runs[("paper-1", "paper", "kinematic")]
+    assert not m["fell"]
+    assert m["max_position_error_m"] <= 0.06 and m["max_heading_error_deg"] <= 5.0
+    # Balancing costs something: the robot must lean before it can turn or speed up, so
+    # it trails the ideal unicycle that executes the same law exactly.
+    assert m["max_position_error_m"] > k["max_position_error_m"]
+    assert m["rms_position_error_m"] > k["rms_position_error_m"]
+
+
+def test_paper_2_feedforward_catches_up(runs):
+    m = runs[("paper-2", "feedforward", "mujoco")]
+    assert not m["fell"]
+    assert m["final_position_error_m"] <= 0.01
+    assert m["settling_time_s"] is not None and m["settling_time_s"] <= 15.0
+    assert m["max_pitch_deg"] <= 35.0
+
+
+def test_figure8_rms(runs):
+    m = runs[("figure8", "feedforward", "mujoco")]
+    assert not m["fell"] and m["rms_position_error_m"] <= 0.02
+
+
+@pytest.mark.parametrize("kind", ["scheduled", "kanayama"])
+def test_every_controller_runs_on_the_balancing_robot(kind):
+    # Not a performance bound: each law closes the loop on this plant without a fall.
+    m = simulate(sc.BUILTIN["paper-1"][1].with_controller(kind=kind), plant="mujoco").metrics
+    assert not m["fell"]
+    assert m["max_position_error_m"] < 0.2
+
+
+def test_provoked_fall_is_reported_with_outputs(tmp_path):
+    # Motors of 0.05 N m cannot hold a 4.8 kg robot asked to catch up 6 m: it must fall.
+    (tmp_path / "weak.toml").write_text(
+        'name = "weak"\nduration = 10.0\n[robot]\nstart = [-5.0, 2.0, 90.0]\ntorque_limit = 0.05\n'
+        '[controller]\nkind = "feedforward"\n'
+    )
+    out = {k: tmp_path / f"o.{k}" for k in ("json", "csv", "png")}
+    proc = subprocess.run(
+        [sys.executable, "-m", "twr", "run", str(tmp_path / "weak.toml"), "--metrics",
+         str(out["json"]), "--log", str(out["csv"]), "--plot", str(out["png"])],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    m = json.loads(out["json"].read_text())
+    assert m["fell"] is True and 0 < m["fall_time_s"] < 10.0
+    assert m["duration_s"] == pytest.approx(m["fall_time_s"], abs=0.011)
+    assert out["csv"].stat().st_size > 0 and out["png"].stat().st_size > 0
+
+
+def test_inf_limit_refused_on_mujoco():
+    from twr.errors import ConfigError
+
+    s = sc.BUILTIN["paper-1"][1].with_controller(v_max=float("inf"))
+    with pytest.raises(ConfigError, match="controller.v_max"):
+        simulate(s, plant="mujoco")
