@@ -10,6 +10,13 @@ from pathlib import Path
 from typing import IO, Any
 
 
+def _umask_mode() -> int:
+    """Returns the mode a newly created file gets here (0o666 less the umask)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 def atomic_write(path: str | Path, write: Callable[[IO], None], *, binary: bool = True) -> None:
     """Calls ``write`` on a temporary file beside ``path``, then renames it into place.
 
@@ -22,22 +29,11 @@ def atomic_write(path: str | Path, write: Callable[[IO], None], *, binary: bool 
     try:
         with os.fdopen(fd, "wb" if binary else "w") as f:
             write(f)
+        os.chmod(tmp, _umask_mode())  # mkstemp makes 0600; outputs are ordinary files
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
-
-
-def temporary_sibling(path: str | Path) -> Path:
-    """Returns an unused temporary path beside ``path`` with the same suffix (for writers
-    that want a file name, such as ffmpeg); rename it into place with :func:`os.replace`."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(
-        prefix=f".{path.stem}.", suffix=f".part{path.suffix}", dir=path.parent
-    )
-    os.close(fd)
-    return Path(tmp)
 
 
 def write_json(path: str | Path, data: Any) -> None:

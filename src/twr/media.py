@@ -1,27 +1,110 @@
-"""The main job: reproduce the paper and write every media file (``scripts/make_media.py``)."""
+"""The main job: reproduce the paper and write every media file (``scripts/make_media.py``).
+
+Writes, into ``media/``:
+
+- ``fig4``-``fig7``: the paper's figures on the kinematic plant (:mod:`twr.paper`);
+- for each of :data:`MUJOCO_RUNS` on the balancing robot: an MP4, a one-page plot
+  (trajectories, posture errors, commands and pitch) and the metrics JSON.
+"""
 
 from __future__ import annotations
 
 import argparse
 import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
 from twr import paper
+from twr import scenario as sc
+from twr.io import write_json
+from twr.plots import plot_run
+from twr.sim import simulate
+from twr.tracking import KINDS
+
+MUJOCO_RUNS = (("paper-1", "paper"), ("paper-2", "paper"), ("figure8", "feedforward"))
+"""(built-in scenario, controller) pairs shown on the balancing robot."""
+
+
+def make_mujoco_media(out: Path, *, video: bool = True, fps: float = 30.0) -> list[Path]:
+    """Runs :data:`MUJOCO_RUNS` on the MuJoCo plant and writes MP4, PNG and JSON for each."""
+    written = []
+    for name, kind in MUJOCO_RUNS:
+        scenario = sc.BUILTIN[name][1].with_controller(kind=kind)
+        stem = out / f"{name}-{kind}-mujoco"
+        recorder = None
+        if video:
+            from twr.render import VideoRecorder
+
+            recorder = VideoRecorder(
+                stem.with_suffix(".mp4"), fps=fps, quality="preview", duration=scenario.duration
+            )
+        try:
+            result = simulate(scenario, plant="mujoco", on_update=recorder and recorder.on_update)
+        except BaseException:
+            if recorder:
+                recorder.abort()
+            raise
+        m = result.metrics
+        print(
+            f"{name} ({kind}) on mujoco: rms {m['rms_position_error_m']:.4f} m, "
+            f"max {m['max_position_error_m']:.4f} m, final {m['final_position_error_m']:.4f} m, "
+            f"max pitch {m['max_pitch_deg']:.1f} deg, fell={m['fell']}",
+            flush=True,
+        )
+        write_json(stem.with_suffix(".json"), m)
+        plot_run(result, stem.with_suffix(".png"))
+        written += [stem.with_suffix(".json"), stem.with_suffix(".png")]
+        if recorder:
+            written.append(recorder.finish(result))
+    return written
+
+
+def scenario_table(plants: Sequence[str] = ("kinematic", "mujoco")) -> str:
+    """Returns a Markdown table of every built-in scenario x controller x plant."""
+    head = (
+        "| scenario | controller | plant | fell | rms m | max m | final m | max heading deg "
+        "| settling s | max pitch deg | realtime x |\n|---|---|---|---|---|---|---|---|---|---|---|"
+    )
+    rows = [head]
+    for name in sc.BUILTIN:
+        for kind in KINDS:
+            for plant in plants:
+                s = sc.BUILTIN[name][1].with_controller(kind=kind)
+                m = simulate(s, plant=plant).metrics
+                settle = "never" if m["settling_time_s"] is None else f"{m['settling_time_s']:.2f}"
+                rows.append(
+                    f"| {name} | {kind} | {plant} | {'yes' if m['fell'] else 'no'} "
+                    f"| {m['rms_position_error_m']:.4f} | {m['max_position_error_m']:.4f} "
+                    f"| {m['final_position_error_m']:.4f} | {m['max_heading_error_deg']:.2f} "
+                    f"| {settle} | {m['max_pitch_deg']:.2f} | {m['realtime_factor']:.1f} |"
+                )
+    return "\n".join(rows)
 
 
 def main(argv: Sequence[str] = ()) -> int:
-    """Writes the paper's Figs. 4-7 and the metrics of each run into ``--out`` (media/)."""
-    parser = argparse.ArgumentParser(prog="make_media", description=__doc__)
+    """Writes the paper's Figs. 4-7 and the balancing robot's media into ``--out``."""
+    parser = argparse.ArgumentParser(prog="make_media", description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="media", help="output directory (default media/)")
+    parser.add_argument("--no-video", action="store_true", help="skip the MP4s")
+    parser.add_argument("--table", action="store_true", help="print the scenario table only")
     args = parser.parse_args(list(argv))
+    if args.table:
+        print(scenario_table())
+        return 0
     out = Path(args.out)
+    t0 = time.perf_counter()
 
     print("== the paper's results on the kinematic plant ==", flush=True)
     results = paper.run_batches()
     print(paper.report(results))
-    for path in paper.write_figures(results, out):
+    written = paper.write_figures(results, out)
+
+    print("== the balancing robot in MuJoCo ==", flush=True)
+    written += make_mujoco_media(out, video=not args.no_video)
+    for path in written:
         print(f"wrote {path}")
+    print(f"main job done in {time.perf_counter() - t0:.1f} s")
     return 0
 
 
