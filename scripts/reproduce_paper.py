@@ -1,0 +1,8 @@
+"""Prints the paper's gain, eigenvalues and error amplitudes beside ours; writes Figs. 4-7."""
+
+import sys
+
+from twr.cli import main
+
+if __name__ == "__main__":
+    sys.exit(main(["paper", *sys.argv[1:]]))
