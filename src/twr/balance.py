@@ -43,6 +43,8 @@ DEFAULT_R = (1.0, 1.0)
 """Default diagonal torque weight, 1/(N m)^2."""
 DEFAULT_RATE_HZ = 500.0
 
+_SCALARS = (float, int)  # one command (numpy float64 and bool are subclasses), not a batch
+
 
 def _weight(value: Any, n: int, name: str, *, definite: bool) -> np.ndarray:
     """Returns a validated (n, n) weight from a diagonal (n,) or a full (n, n) array."""
@@ -121,10 +123,7 @@ class BalanceController:
     """
 
     def __init__(self, K: np.ndarray, *, rate_hz: float, torque_limit: float):
-        gain = np.asarray(K, dtype=float)
-        if gain.shape != (N_INPUT, N_STATE) or not np.all(np.isfinite(gain)):
-            raise ConfigError("K", f"must be a finite {N_INPUT}x{N_STATE} array, got {gain.shape}")
-        self.K = gain
+        self.K = K
         self.rate_hz = _positive(rate_hz, "rate_hz")
         self.torque_limit = _positive(torque_limit, "torque_limit")
         self.A: np.ndarray | None = None
@@ -184,6 +183,21 @@ class BalanceController:
         return ctrl
 
     @property
+    def K(self) -> np.ndarray:
+        """Returns the state-feedback gain (2, 4), N m per unit of each state (read-only)."""
+        return self._K
+
+    @K.setter
+    def K(self, value: np.ndarray) -> None:
+        gain = np.array(value, dtype=float)
+        if gain.shape != (N_INPUT, N_STATE) or not np.all(np.isfinite(gain)):
+            raise ConfigError("K", f"must be a finite {N_INPUT}x{N_STATE} array, got {gain.shape}")
+        # Read-only, so the float copy that the single-state path uses cannot go stale.
+        gain.setflags(write=False)
+        self._K = gain
+        self._k_rows = tuple(tuple(row) for row in gain.tolist())
+
+    @property
     def dt(self) -> float:
         """Returns the update period, s."""
         return 1.0 / self.rate_hz
@@ -225,12 +239,33 @@ class BalanceController:
             Torques clipped to +-``torque_limit``; :attr:`saturated` is a bool
             (or an (N,) bool array) telling whether a wheel hit the limit.
         """
+        if (
+            type(s) is np.ndarray
+            and s.shape == (N_STATE,)
+            and isinstance(v_ref, _SCALARS)
+            and isinstance(w_ref, _SCALARS)
+        ):
+            return self._step_single(s.tolist(), float(v_ref), float(w_ref))
         state = np.asarray(s, dtype=float)
         error = state - self.reference(v_ref, w_ref)
         raw = -error @ self.K.T  # tau = -K (s - s_ref)
         sat = np.any(np.abs(raw) >= self.torque_limit, axis=-1)
         self.saturated = bool(sat) if sat.ndim == 0 else sat
         return np.clip(raw, -self.torque_limit, self.torque_limit)
+
+    def _step_single(self, s: list[float], v_ref: float, w_ref: float) -> np.ndarray:
+        """Returns :meth:`step` for one state, in float arithmetic.
+
+        The inner loop calls this 500 times per simulated second; numpy's
+        per-call overhead on (4,) arrays cost more than the physics (issue 6).
+        """
+        e = (s[0], s[1], s[2] - v_ref, s[3] - w_ref)  # s - s_ref, s_ref = (0, 0, v, w)
+        (k0, k1, k2, k3), (j0, j1, j2, j3) = self._k_rows
+        left = -(k0 * e[0] + k1 * e[1] + k2 * e[2] + k3 * e[3])
+        right = -(j0 * e[0] + j1 * e[1] + j2 * e[2] + j3 * e[3])
+        limit = self.torque_limit
+        self.saturated = abs(left) >= limit or abs(right) >= limit
+        return np.array([min(max(left, -limit), limit), min(max(right, -limit), limit)])
 
 
 class _Linearizable(Protocol):

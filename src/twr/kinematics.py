@@ -7,9 +7,17 @@ Every function accepts one posture of shape ``(3,)`` or a batch of shape
 the same code, so the tracking controllers run on many robots at once.
 
 Errors are TWR-B minus TWR-A, as in eqs. (6)-(7).
+
+The simulation loop works on one robot, thousands of times per run, where
+numpy's per-call overhead on ``(3,)`` arrays dominates. So the functions it
+calls take a float fast path for one posture, and the ``..._floats`` functions
+are the same formulas on plain floats; the results agree with the array code
+to the last bit or so (issue 6).
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -28,6 +36,19 @@ def wrap_angle(angle: ArrayLike) -> Array:
     angle = np.asarray(angle, dtype=float)
     wrapped = np.pi - np.mod(np.pi - angle, 2.0 * np.pi)
     return wrapped
+
+
+def wrap_angle_float(angle: float) -> float:
+    """Returns ``angle`` wrapped to (-pi, pi], rad: :func:`wrap_angle` for one float."""
+    return math.pi - (math.pi - angle) % (2.0 * math.pi)
+
+
+def single_posture(posture: ArrayLike) -> tuple[float, float, float] | None:
+    """Returns ``posture`` as three floats if it is one posture array of shape (3,), else None."""
+    if type(posture) is np.ndarray and posture.shape == (3,):
+        x, y, psi = posture.tolist()
+        return x, y, psi
+    return None
 
 
 def unicycle_rates(posture: ArrayLike, v: ArrayLike, w: ArrayLike) -> Array:
@@ -52,6 +73,9 @@ def unicycle_advance(posture: ArrayLike, v: ArrayLike, w: ArrayLike, dt: float) 
     and the same with ``sin`` for ``y``; ``psi_1 = psi_0 + w dt``. The ``sinc``
     form has no division by ``w`` and so no special case at ``w = 0``.
     """
+    one = single_posture(posture)
+    if one is not None and isinstance(v, float | int) and isinstance(w, float | int):
+        return np.array(unicycle_advance_floats(*one, float(v), float(w), float(dt)))
     posture = np.asarray(posture, dtype=float)
     v = np.asarray(v, dtype=float)
     w = np.asarray(w, dtype=float)
@@ -68,11 +92,31 @@ def unicycle_advance(posture: ArrayLike, v: ArrayLike, w: ArrayLike, dt: float) 
     )
 
 
+def unicycle_advance_floats(
+    x: float, y: float, psi: float, v: float, w: float, dt: float
+) -> tuple[float, float, float]:
+    """Returns :func:`unicycle_advance` of one posture ``(x m, y m, psi rad)``, as floats."""
+    half = 0.5 * w * dt
+    # numpy's sinc(u) = sin(pi u) / (pi u), with u = 0 replaced by 1e-20: the same here.
+    u = half / math.pi
+    arg = math.pi * (u if u != 0.0 else 1.0e-20)
+    chord = v * dt * (math.sin(arg) / arg)
+    mid = psi + half
+    return x + chord * math.cos(mid), y + chord * math.sin(mid), psi + w * dt
+
+
 def posture_error(posture_a: ArrayLike, posture_b: ArrayLike) -> Array:
     """Returns the inertial posture error B - A, eqs. (6)-(8), heading error wrapped."""
     diff = np.asarray(posture_b, dtype=float) - np.asarray(posture_a, dtype=float)
     diff[..., PSI] = wrap_angle(diff[..., PSI])
     return diff
+
+
+def posture_error_floats(
+    a: tuple[float, float, float], b: tuple[float, float, float]
+) -> tuple[float, float, float]:
+    """Returns :func:`posture_error` B - A of one pair of postures, as floats."""
+    return b[0] - a[0], b[1] - a[1], wrap_angle_float(b[2] - a[2])
 
 
 def rotation_ai(psi_a: ArrayLike) -> Array:
@@ -106,6 +150,15 @@ def body_error(posture_a: ArrayLike, posture_b: ArrayLike) -> Array:
         ],
         axis=-1,
     )
+
+
+def body_error_floats(
+    a: tuple[float, float, float], b: tuple[float, float, float]
+) -> tuple[float, float, float]:
+    """Returns :func:`body_error` z = R_AI (xi_b - xi_a) of one pair of postures, as floats."""
+    ex, ey, epsi = posture_error_floats(a, b)
+    c, s = math.cos(a[2]), math.sin(a[2])
+    return c * ex + s * ey, -s * ex + c * ey, epsi
 
 
 def error_dynamics(z: ArrayLike, u: ArrayLike, v_b: ArrayLike, w_b: ArrayLike) -> Array:

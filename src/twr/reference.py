@@ -8,13 +8,20 @@ it is never integrated numerically and never touched by the physics.
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from twr.kinematics import Array, unicycle_advance, wrap_angle
+from twr.kinematics import (
+    Array,
+    unicycle_advance,
+    unicycle_advance_floats,
+    wrap_angle,
+    wrap_angle_float,
+)
 
 
 @dataclass(frozen=True)
@@ -85,25 +92,40 @@ class Reference:
         self._p0 = np.array(postures[:-1])
         # Posture change over one period, applied as a rigid motion for periodic references.
         self._period_end = postures[-1]
+        # Plain-float copies for the per-step lookups (a bisect on a list and float
+        # arithmetic cost a fraction of numpy's searchsorted on a tiny array).
+        self._t0_list = self._t0.tolist()
+        self._vw_list = list(zip(self._v.tolist(), self._w.tolist(), strict=True))
+        self._cycle_starts: tuple[int, list] = (0, self._p0.tolist())
 
-    def _locate(self, t: float) -> tuple[int, float, Array]:
+    def _starts(self, cycles: int) -> list:
+        """Returns the segment start postures of cycle ``cycles`` (0 is the first), cached."""
+        if self._cycle_starts[0] != cycles:
+            shifted = _repeat_start(self.start, self._period_end, cycles, self._p0)
+            self._cycle_starts = (cycles, shifted.tolist())
+        return self._cycle_starts[1]
+
+    def _locate(self, t: float) -> tuple[int, float, list]:
         """Returns the segment index, time into it, and its start posture at time ``t``."""
-        start = self._p0
+        cycles = 0
         if self.periodic and t >= self.period:
             cycles, t = divmod(t, self.period)
-            start = _repeat_start(self.start, self._period_end, int(cycles), self._p0)
-        i = max(0, int(np.searchsorted(self._t0, t, side="right")) - 1)
-        return i, t - self._t0[i], start[i]
+        i = max(0, bisect.bisect_right(self._t0_list, t) - 1)
+        return i, t - self._t0_list[i], self._starts(int(cycles))[i]
 
     def velocity(self, t: float) -> tuple[float, float]:
         """Returns ``(v_b, w_b)`` at time ``t`` s."""
         i, _, _ = self._locate(t)
-        return float(self._v[i]), float(self._w[i])
+        return self._vw_list[i]
 
     def posture(self, t: float) -> Array:
         """Returns TWR-B's posture ``(x, y, psi)`` at time ``t`` s, heading wrapped."""
-        i, tau, p0 = self._locate(t)
-        p = unicycle_advance(p0, self._v[i], self._w[i], tau)
+        i, tau, (x0, y0, psi0) = self._locate(t)
+        v, w = self._vw_list[i]
+        if isinstance(tau, float | int):
+            x, y, psi = unicycle_advance_floats(x0, y0, psi0, v, w, float(tau))
+            return np.array([x, y, wrap_angle_float(psi)])
+        p = unicycle_advance(np.array([x0, y0, psi0]), v, w, tau)
         p[2] = wrap_angle(p[2])
         return p
 

@@ -21,6 +21,7 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")  # before anything imports mujoco
 
 import copy  # noqa: E402
+import functools  # noqa: E402
 import importlib  # noqa: E402
 import math  # noqa: E402
 import sys  # noqa: E402
@@ -185,6 +186,13 @@ _FONT = {
 _GLYPH_H, _GLYPH_W = 7, 5
 
 
+@functools.lru_cache(maxsize=1024)
+def _cached_text_mask(text: str, scale: int) -> np.ndarray:
+    mask = text_mask(text, scale)
+    mask.setflags(write=False)
+    return mask
+
+
 def text_mask(text: str, scale: int = 2) -> np.ndarray:
     """Returns a boolean (7 s, 6 s len - s) mask of ``text`` in the 5x7 font, scale ``s``.
 
@@ -209,7 +217,8 @@ def draw_text(
     origin: tuple[int, int] = (6, 6),
 ) -> None:
     """Burns ``(text, rgb)`` lines into ``image`` in place, on a darkened panel."""
-    masks = [(text_mask(text, scale), color) for text, color in lines]
+    # Cached: most lines (legend, labels) repeat from frame to frame.
+    masks = [(_cached_text_mask(text, scale), color) for text, color in lines]
     if not masks:
         return
     pad, spacing = 2 * scale, 3 * scale
@@ -244,6 +253,16 @@ def _axis_mat(axis: str) -> np.ndarray:
 def _rot_z(angle: float) -> np.ndarray:
     c, s = math.cos(angle), math.sin(angle)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _shadow_map_size(width: int, height: int) -> int:
+    """Returns the largest useful shadow map for a frame of this size, texels per side.
+
+    Twice the larger frame side, rounded up to a power of two: beyond that the shadow
+    edges do not get sharper on screen, but llvmpipe still fills the whole map each
+    frame (MuJoCo's default 4096 costs 30 % of a 640x480 ``high`` frame; issue 6).
+    """
+    return 1 << math.ceil(math.log2(2 * max(width, height)))
 
 
 def _wrap(angle: float) -> float:
@@ -309,6 +328,9 @@ class FrameRenderer:
         if self._preview:
             vis_model.vis.quality.shadowsize = 0
             vis_model.vis.quality.offsamples = 0
+        else:
+            visual = vis_model.vis.quality
+            visual.shadowsize = min(int(visual.shadowsize), _shadow_map_size(width, height))
         self._model = vis_model
         self._camera_id = -1
         if camera != "chase":
@@ -419,20 +441,21 @@ class FrameRenderer:
         color = np.array(rgba, dtype=np.float32)
         width = 2.0 * self.scale  # pixels (mjGEOM_LINE)
         zero3, eye9 = np.zeros(3), np.eye(3).ravel()
+        # Up to 600 segments a frame: reuse the endpoint arrays and hoist the lookups
+        # (this loop was 10 % of a preview video's wall time; issue 6).
+        start, end = np.array([0.0, 0.0, z]), np.array([0.0, 0.0, z])
+        line, decor = mujoco.mjtGeom.mjGEOM_LINE, mujoco.mjtCatBit.mjCAT_DECOR
+        geoms, n, n_max = scene.geoms, scene.ngeom, scene.maxgeom
         for (x0, y0), (x1, y1) in zip(points[:-1], points[1:], strict=True):
-            if scene.ngeom >= scene.maxgeom:
-                return
-            geom = scene.geoms[scene.ngeom]
-            mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_LINE, zero3, zero3, eye9, color)
-            mujoco.mjv_connector(
-                geom,
-                mujoco.mjtGeom.mjGEOM_LINE,
-                width,
-                np.array([x0, y0, z]),
-                np.array([x1, y1, z]),
-            )
-            geom.category = mujoco.mjtCatBit.mjCAT_DECOR
-            scene.ngeom += 1
+            if n >= n_max:
+                break
+            geom = geoms[n]
+            mujoco.mjv_initGeom(geom, line, zero3, zero3, eye9, color)
+            start[0], start[1], end[0], end[1] = x0, y0, x1, y1
+            mujoco.mjv_connector(geom, line, width, start, end)
+            geom.category = decor
+            n += 1
+        scene.ngeom = n
 
 
 def _ghost_template(

@@ -14,6 +14,7 @@ a positive wheel velocity rolls that wheel forward relative to the chassis.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import mujoco
@@ -100,6 +101,7 @@ class Robot:
                 raise ModelError(f"cannot load model {path}: {first}") from None
         self._data = mujoco.MjData(self._model)
         self._bind_names()
+        self._bind_views()
         self._ground_sink = self._find_ground_sink()
         # MuJoCo puts the contact point midway through the penetration, so a wheel
         # rolls without slip at this radius, not at the sphere radius.
@@ -172,6 +174,21 @@ class Robot:
         if self._track_width <= 0:
             raise ModelError("the left wheel must sit at +y of the right wheel (track width > 0)")
         self._imu = self._id(mujoco.mjtObj.mjOBJ_SITE, _IMU_SITE, "site")
+
+    def _bind_views(self) -> None:
+        # The loop reads the state and writes the torques thousands of times per
+        # simulated second: views into MjData (which never reallocates its buffers)
+        # and plain-float constants make each access one call instead of several
+        # index computations and temporary arrays (issue 6).
+        d = self._data
+        a, b = self._root_qadr, self._root_dadr
+        self._root_qpos = d.qpos[a : a + 7]  # x, y, z, quaternion (w, x, y, z)
+        self._root_qvel = d.qvel[b : b + 6]  # world linear velocity, chassis-frame rates
+        self._chassis_xmat = d.xmat[self._chassis]  # row-major 3x3, flat
+        self._ctrl = d.ctrl
+        self._ctrl_index = tuple(int(i) for i in self._actuators)
+        self._gear_floats = tuple(float(g) for g in self._gear)
+        self._warning_counts = d.warning.number  # one int per mjtWarning
 
     def _find_ground_sink(self) -> float:
         """Returns how far the axle sits below the wheel radius at rest (soft contact), m.
@@ -319,16 +336,15 @@ class Robot:
 
     def _euler(self) -> tuple[float, float, float]:
         """Returns (roll, pitch, heading) of the chassis, ZYX Euler angles, rad."""
-        r = self._data.xmat[self._chassis].reshape(3, 3)
-        heading = np.arctan2(r[1, 0], r[0, 0])
-        pitch = np.arctan2(-r[2, 0], np.hypot(r[2, 1], r[2, 2]))
-        roll = np.arctan2(r[2, 1], r[2, 2])
-        return float(roll), float(pitch), float(heading)
+        r00, _, _, r10, _, _, r20, r21, r22 = self._chassis_xmat.tolist()
+        heading = math.atan2(r10, r00)
+        pitch = math.atan2(-r20, math.hypot(r21, r22))
+        roll = math.atan2(r21, r22)
+        return roll, pitch, heading
 
     def _body_rate(self) -> np.ndarray:
         """Returns the chassis angular velocity in the chassis frame, rad/s."""
-        b = self._root_dadr
-        return self._data.qvel[b + 3 : b + 6].copy()
+        return self._root_qvel[3:6].copy()
 
     def _wheel_spin(self) -> np.ndarray:
         """Returns the absolute spin of (left, right) wheel about the axle, rad/s."""
@@ -336,8 +352,7 @@ class Robot:
 
     def posture(self) -> np.ndarray:
         """Returns (x m, y m, heading rad) of the axle midpoint, heading in (-pi, pi]."""
-        a = self._root_qadr
-        x, y = self._data.qpos[a : a + 2]
+        x, y = self._root_qpos[:2].tolist()
         return np.array([x, y, wrap_angle(self._euler()[2])])
 
     def pitch(self) -> float:
@@ -350,28 +365,36 @@ class Robot:
 
     def pitch_rate(self) -> float:
         """Returns the pitch Euler rate, rad/s."""
-        roll = self._euler()[0]
-        w = self._body_rate()
-        return float(np.cos(roll) * w[1] - np.sin(roll) * w[2])
+        return self._balance_floats()[1]
 
     def heading_rate(self) -> float:
         """Returns the time derivative of the heading (from the chassis motion), rad/s."""
-        roll, pitch, _ = self._euler()
-        w = self._body_rate()
-        return float((np.sin(roll) * w[1] + np.cos(roll) * w[2]) / np.cos(pitch))
+        return self._balance_floats()[3]
 
     def chassis_velocity(self) -> float:
         """Returns the axle-midpoint velocity along the heading, m/s."""
-        b = self._root_dadr
-        heading = self._euler()[2]
-        vx, vy = self._data.qvel[b : b + 2]
-        return float(np.cos(heading) * vx + np.sin(heading) * vy)
+        return self._balance_floats()[2]
+
+    def _balance_floats(self) -> tuple[float, float, float, float]:
+        """Returns :data:`BALANCE_STATE` as floats, from one read of the chassis pose and rates.
+
+        Euler rates of ZYX angles from the chassis-frame angular velocity w:
+        pitch' = cos(roll) w_y - sin(roll) w_z and
+        heading' = (sin(roll) w_y + cos(roll) w_z) / cos(pitch).
+        """
+        roll, pitch, heading = self._euler()
+        vx, vy, _, _, wy, wz = self._root_qvel.tolist()
+        c, s = math.cos(roll), math.sin(roll)
+        return (
+            pitch,
+            c * wy - s * wz,
+            math.cos(heading) * vx + math.sin(heading) * vy,
+            (s * wy + c * wz) / math.cos(pitch),
+        )
 
     def balance_state(self) -> np.ndarray:
         """Returns the reduced state of the inner loop, order :data:`BALANCE_STATE`."""
-        return np.array(
-            [self.pitch(), self.pitch_rate(), self.chassis_velocity(), self.heading_rate()]
-        )
+        return np.array(self._balance_floats())
 
     def wheel_state(self) -> np.ndarray:
         """Returns (forward m/s, yaw rad/s) rolling speeds from the wheel spins (encoders)."""
@@ -393,20 +416,28 @@ class Robot:
 
     def set_torques(self, left: float, right: float) -> None:
         """Sets the wheel torques, N m; MuJoCo clamps them to the actuator ctrlrange."""
-        self._data.ctrl[self._actuators] = np.array([left, right]) / self._gear
+        i_left, i_right = self._ctrl_index
+        g_left, g_right = self._gear_floats
+        self._ctrl[i_left] = left / g_left
+        self._ctrl[i_right] = right / g_right
 
     def apply(self, torques: np.ndarray) -> None:
         """Sets the (left, right) wheel torques from an array of shape (2,), N m."""
-        left, right = np.asarray(torques, dtype=float).reshape(2)
+        if type(torques) is np.ndarray and torques.shape == (2,):
+            left, right = torques.tolist()  # the inner loop's case: no temporary arrays
+        else:
+            left, right = np.asarray(torques, dtype=float).reshape(2).tolist()
         self.set_torques(left, right)
 
     def step(self, n: int = 1) -> None:
         """Advances the physics by ``n`` timesteps, holding the torques."""
-        mujoco.mj_step(self._model, self._data, nstep=int(n))
+        mujoco.mj_step(self._model, self._data, int(n))
 
     def has_warning(self) -> bool:
         """Returns True if any MuJoCo warning counter is non-zero."""
-        return bool(any(w.number > 0 for w in self._data.warning))
+        # One vectorized read of the counters: iterating data.warning builds a
+        # Python wrapper per warning, which cost more than the physics (issue 6).
+        return any(self._warning_counts.tolist())
 
     def warnings(self) -> dict[str, int]:
         """Returns the non-zero MuJoCo warning counters by name."""

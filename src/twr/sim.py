@@ -23,7 +23,7 @@ import numpy as np
 
 from twr import metrics as met
 from twr.errors import ConfigError
-from twr.kinematics import Array, posture_error, unicycle_advance, wrap_angle
+from twr.kinematics import Array, posture_error_floats, unicycle_advance, wrap_angle
 from twr.scenario import PLANTS, Scenario
 from twr.tracking import make_controller
 
@@ -39,8 +39,6 @@ LOG_COLUMNS = (
     "torque_left", "torque_right",  # N m, last inner-loop torques
 )  # fmt: skip
 """Columns of the run log, in order, with their units."""
-
-_COL = {name: i for i, name in enumerate(LOG_COLUMNS)}
 
 
 class Plant(Protocol):
@@ -171,7 +169,7 @@ def simulate(
         pb = reference.posture(t)
         vb, wb = reference.velocity(t)
         done = step >= total_steps or plant_obj.fell
-        u = np.array([np.nan, np.nan]) if done else controller.command(pa, pb, vb, wb)
+        u = (math.nan, math.nan) if done else controller.command(pa, pb, vb, wb)
         _record(rows[k], t, pa, pb, vb, wb, u, plant_obj.readings())
         if on_update is not None:
             on_update(t, plant_obj, pb)
@@ -206,22 +204,26 @@ def _record(
     pb: Array,
     vb: float,
     wb: float,
-    u: Array,
+    u: Array | tuple[float, float],
     readings: tuple[float, float, float, float, float],
 ) -> None:
-    err = posture_error(pa, pb)
-    row[_COL["t"]] = t
-    row[_COL["x_a"] : _COL["psi_a"] + 1] = pa
-    row[_COL["x_b"] : _COL["psi_b"] + 1] = pb
-    row[_COL["v_b"]] = vb
-    row[_COL["w_b"]] = wb
-    row[_COL["v_cmd"]] = u[0]
-    row[_COL["w_cmd"]] = u[1]
-    row[_COL["v_a"] : _COL["w_a"] + 1] = readings[:2]
-    row[_COL["e_x"] : _COL["e_psi"] + 1] = err
-    row[_COL["pitch"]] = readings[2]
-    row[_COL["torque_left"]] = readings[3]
-    row[_COL["torque_right"]] = readings[4]
+    # Plain floats and one row assignment: this runs at every outer update.
+    a = tuple(np.asarray(pa, dtype=float).tolist())
+    b = tuple(np.asarray(pb, dtype=float).tolist())
+    e_x, e_y, e_psi = posture_error_floats(a, b)  # B - A, eqs. (6)-(7)
+    v_a, w_a, pitch, torque_left, torque_right = readings
+    values = {
+        "t": t,
+        "x_a": a[0], "y_a": a[1], "psi_a": a[2],
+        "x_b": b[0], "y_b": b[1], "psi_b": b[2],
+        "v_b": vb, "w_b": wb,
+        "v_cmd": u[0], "w_cmd": u[1],
+        "v_a": v_a, "w_a": w_a,
+        "e_x": e_x, "e_y": e_y, "e_psi": e_psi,
+        "pitch": pitch,
+        "torque_left": torque_left, "torque_right": torque_right,
+    }  # fmt: skip
+    row[:] = [values[name] for name in LOG_COLUMNS]
 
 
 def write_log_csv(result: RunResult, path: str) -> None:

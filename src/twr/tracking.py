@@ -35,7 +35,13 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from twr.errors import ConfigError, DesignError
-from twr.kinematics import Array, body_error, error_jacobians
+from twr.kinematics import (
+    Array,
+    body_error,
+    body_error_floats,
+    error_jacobians,
+    single_posture,
+)
 
 KINDS = ("paper", "feedforward", "scheduled", "kanayama")
 """Names of the tracking controllers."""
@@ -142,6 +148,9 @@ class TrackingController:
         self, posture_a: ArrayLike, posture_b: ArrayLike, v_b: ArrayLike, w_b: ArrayLike
     ) -> Array:
         """Returns the limited command ``(v_a m/s, w_a rad/s)`` for TWR-A."""
+        a, b = single_posture(posture_a), single_posture(posture_b)
+        if a is not None and b is not None and _is_number(v_b) and _is_number(w_b):
+            return np.array(self._command_single(a, b, float(v_b), float(w_b)))
         z = body_error(posture_a, posture_b)
         v_b = np.asarray(v_b, dtype=float)
         u = self._law(z, v_b, np.asarray(w_b, dtype=float))
@@ -156,8 +165,29 @@ class TrackingController:
         u[..., 1] = np.clip(u[..., 1], -self.w_max, self.w_max)
         return u
 
+    def _command_single(
+        self, a: tuple[float, float, float], b: tuple[float, float, float], v_b: float, w_b: float
+    ) -> tuple[float, float]:
+        """Returns :meth:`command` for one robot, in float arithmetic (the loop's case)."""
+        z = body_error_floats(a, b)
+        v, w = self._law_single(z, v_b, w_b)
+        if math.isfinite(self.accel_max):
+            v_ff = self._law_single((0.0, z[1], z[2]), v_b, w_b)[0]
+            bound = math.sqrt(2.0 * self.accel_max * abs(z[0]))
+            v = v_ff + min(max(v - v_ff, -bound), bound)
+        v = min(max(v, -self.v_max), self.v_max)
+        w = min(max(w, -self.w_max), self.w_max)
+        return v, w
+
     def _law(self, z: Array, v_b: Array, w_b: Array) -> Array:
         raise NotImplementedError
+
+    def _law_single(
+        self, z: tuple[float, float, float], v_b: float, w_b: float
+    ) -> tuple[float, float]:
+        """Returns :meth:`_law` for one robot as floats; subclasses override it for speed."""
+        v, w = self._law(np.array(z), np.asarray(v_b), np.asarray(w_b)).tolist()
+        return v, w
 
 
 class PaperController(TrackingController):
@@ -193,6 +223,15 @@ class PaperController(TrackingController):
         # u = u_q - K z, eq. (32)
         return self._feedforward(v_b, w_b) - z @ self.K.T
 
+    def _feedforward_single(self, v_b: float, w_b: float) -> tuple[float, float]:
+        return self.design_point
+
+    def _law_single(
+        self, z: tuple[float, float, float], v_b: float, w_b: float
+    ) -> tuple[float, float]:
+        v_q, w_q = self._feedforward_single(v_b, w_b)
+        return _minus_k_z(v_q, w_q, self.K.tolist(), z)
+
 
 class FeedforwardController(PaperController):
     """The paper's K with u_q = (v_b(t), w_b(t)), the equilibrium input of eqs. (23)-(25)."""
@@ -201,6 +240,9 @@ class FeedforwardController(PaperController):
 
     def _feedforward(self, v_b: Array, w_b: Array) -> Array:
         return np.stack(np.broadcast_arrays(v_b, w_b), axis=-1)
+
+    def _feedforward_single(self, v_b: float, w_b: float) -> tuple[float, float]:
+        return v_b, w_b
 
 
 class ScheduledController(FeedforwardController):
@@ -225,6 +267,11 @@ class ScheduledController(FeedforwardController):
             k = self._gain(float(vb[i]), float(wb[i]))
             u[i] -= k @ zz[i]
         return u.reshape(*shape, 2)
+
+    def _law_single(
+        self, z: tuple[float, float, float], v_b: float, w_b: float
+    ) -> tuple[float, float]:
+        return _minus_k_z(v_b, w_b, self._gain(v_b, w_b).tolist(), z)
 
     def _gain(self, v_b: float, w_b: float) -> Array:
         v = v_b if abs(v_b) >= _SCHEDULE_MIN_SPEED else math.copysign(_SCHEDULE_MIN_SPEED, v_b)
@@ -265,6 +312,27 @@ class KanayamaController(TrackingController):
         v = v_b * np.cos(z[..., 2]) + kx * z[..., 0]
         w = w_b + v_b * (ky * z[..., 1] + kth * np.sin(z[..., 2]))
         return np.stack(np.broadcast_arrays(v, w), axis=-1)
+
+    def _law_single(
+        self, z: tuple[float, float, float], v_b: float, w_b: float
+    ) -> tuple[float, float]:
+        kx, ky, kth = self.gains
+        v = v_b * math.cos(z[2]) + kx * z[0]
+        w = w_b + v_b * (ky * z[1] + kth * math.sin(z[2]))
+        return v, w
+
+
+def _is_number(x: object) -> bool:
+    """Returns True for a Python or numpy scalar number (not an array)."""
+    return isinstance(x, float | int)
+
+
+def _minus_k_z(
+    v_q: float, w_q: float, k: list[list[float]], z: tuple[float, float, float]
+) -> tuple[float, float]:
+    """Returns u_q - K z of eq. (32) for one robot, K as nested lists (2 x 3)."""
+    (k0, k1, k2), (j0, j1, j2) = k
+    return v_q - (k0 * z[0] + k1 * z[1] + k2 * z[2]), w_q - (j0 * z[0] + j1 * z[1] + j2 * z[2])
 
 
 _CLASSES = {

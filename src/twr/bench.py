@@ -1,0 +1,263 @@
+"""Performance benchmarks of issue 6, measured in one process run on the shipped robot model.
+
+Timings on a shared machine are noisy, so every figure is the median of several
+repeats, and the closed-loop/bare-physics ratio is taken within each repeat (bare
+physics and the closed-loop run back to back) before the median.
+
+Rows of the table:
+
+a. bare physics: ``mujoco.mj_step(m, d, nstep=N)`` with zero control, on
+   ``models/scene.xml`` at the scenario's timestep, robot upright at rest (it stays
+   on its unstable equilibrium: the same two wheel contacts as a balanced run);
+b. closed loop: :func:`twr.sim.simulate` of ``paper-1`` on the mujoco plant (inner
+   loop 500 Hz, outer 100 Hz, 1 ms physics), physics steps per second of the loop
+   (``wall_time_s`` of the metrics), and b / a;
+c. batched sweep (``twr.sweep.run_sweep``, when it exists);
+d. rendering throughput at 640x480, ``preview`` and ``high``
+   (:func:`twr.render.render_fps`, without video encoding);
+e. wall time of a 20 s ``paper-1`` run: the :func:`~twr.sim.simulate` call (plant
+   construction included), the whole ``twr run`` process (imports included), and
+   ``twr run --video`` with a preview MP4 at 30 fps;
+f. peak resident memory of a ``twr run paper-1`` process.
+
+Run it with ``python scripts/bench.py`` (``--help`` for options).
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import importlib.util
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+_ROOT = Path(__file__).resolve().parents[2]
+_SCENARIO = "paper-1"
+_SIZE = (640, 480)
+_GOALS = {  # issue 6
+    "ratio": 0.5,  # b / a >=
+    "run_s": 0.5,  # 20 s run without video, s <=
+    "video_s": 15.0,  # with a preview MP4 at 30 fps, s <=
+    "preview_fps": 60.0,  # >=
+    "high_fps": 10.0,  # >=
+}
+
+
+def _median(values: Sequence[float]) -> float:
+    return float(statistics.median(values))
+
+
+def bare_steps_per_second(steps: int = 20000, timestep: float = 0.001) -> float:
+    """Returns bare-physics steps/s: one ``mj_step(m, d, nstep=steps)`` with zero control."""
+    import mujoco
+
+    from twr.robot import Robot
+
+    robot = Robot()
+    robot.model.opt.timestep = timestep
+    robot.reset()
+    robot.data.ctrl[:] = 0.0
+    t0 = time.perf_counter()
+    mujoco.mj_step(robot.model, robot.data, nstep=steps)
+    return steps / (time.perf_counter() - t0)
+
+
+def closed_loop_run(scenario_name: str = _SCENARIO) -> tuple[float, float]:
+    """Returns (physics steps/s of the loop, wall time of the whole simulate() call, s)."""
+    from twr.scenario import resolve
+    from twr.sim import simulate
+
+    scenario = resolve(scenario_name)
+    t0 = time.perf_counter()
+    result = simulate(scenario, plant="mujoco")
+    total = time.perf_counter() - t0
+    steps = round(result.metrics["duration_s"] / scenario.simulation.timestep)
+    return steps / result.metrics["wall_time_s"], total
+
+
+def _process_wall(args: Sequence[str]) -> float:
+    """Returns the wall time of a subprocess, s (it must succeed)."""
+    t0 = time.perf_counter()
+    subprocess.run(args, check=True, capture_output=True, cwd=_ROOT)
+    return time.perf_counter() - t0
+
+
+def _twr() -> list[str]:
+    return [sys.executable, "-m", "twr"]
+
+
+_PEAK_RSS = """
+import resource, sys
+from twr.cli import main
+status = main(["run", "paper-1", "--plant", "mujoco"])
+with open("/proc/self/status") as f:
+    hwm = [line.split()[1] for line in f if line.startswith("VmHWM:")]
+print("VmHWM_kB", hwm[0] if hwm else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+sys.exit(status)
+"""
+
+
+def peak_rss_mb() -> float:
+    """Returns the peak resident memory of a fresh ``twr run paper-1`` process, MB."""
+    out = subprocess.run(
+        [sys.executable, "-c", _PEAK_RSS], check=True, capture_output=True, text=True, cwd=_ROOT
+    ).stdout
+    kb = next(line.split()[1] for line in out.splitlines() if line.startswith("VmHWM_kB"))
+    return int(kb) / 1024.0
+
+
+def machine() -> str:
+    """Returns a one-paragraph description of the machine and the software versions."""
+    import mujoco
+
+    cpu = "?"
+    try:
+        with open("/proc/cpuinfo") as f:
+            names = [ln.split(":", 1)[1].strip() for ln in f if ln.startswith("model name")]
+        cpu = names[0] if names else cpu
+    except OSError:
+        pass
+    return (
+        f"{platform.machine()}, {os.cpu_count()} cores (`nproc`), CPU {cpu}, "
+        f"Python {platform.python_version()}, mujoco {mujoco.__version__}, "
+        f"{datetime.date.today().isoformat()}"
+    )
+
+
+def _sweep_row(runs: int = 6) -> tuple[str, str, str]:
+    label = "c. batched sweep"
+    if importlib.util.find_spec("twr.sweep") is None:
+        return (label, "measured when `twr sweep` lands", "")
+    from twr import sweep
+
+    if not hasattr(sweep, "run_sweep"):
+        return (label, "measured when `twr sweep` lands", "")
+    t0 = time.perf_counter()
+    sweep.run_sweep(_SCENARIO, runs, seed=0, box=(1.0, 1.0), workers=os.cpu_count())
+    wall = time.perf_counter() - t0
+    return (
+        f"c. sweep, `run_sweep('{_SCENARIO}', {runs}, box=(1, 1))`, {os.cpu_count()} workers",
+        f"{wall:.1f} s, {runs / wall:.2f} runs/s",
+        "",
+    )
+
+
+def run(
+    *,
+    repeats: int = 5,
+    render: bool = True,
+    video: bool = True,
+    log: Callable[[str], None] = print,
+) -> list[tuple[str, str, str]]:
+    """Runs the benchmarks and returns the table rows (quantity, value, goal)."""
+    ratios, a_values, b_values, sim_walls = [], [], [], []
+    closed_loop_run()  # warm-up: imports, caches
+    for i in range(repeats):
+        # Bare physics just before and after the run, each about as long as the run's
+        # loop, so that the load of other jobs on the machine hits both alike.
+        a_before = bare_steps_per_second(steps=60000)
+        b, wall = closed_loop_run()
+        a = 0.5 * (a_before + bare_steps_per_second(steps=60000))
+        a_values.append(a)
+        b_values.append(b)
+        ratios.append(b / a)
+        sim_walls.append(wall)
+        log(f"repeat {i + 1}/{repeats}: a {a:,.0f} steps/s, b {b:,.0f} steps/s, b/a {b / a:.3f}")
+    ratio = _median(ratios)
+
+    def ok(good: bool) -> str:
+        return "met" if good else "MISSED"
+
+    rows = [
+        ("a. bare physics, mj_step nstep, zero ctrl", f"{_median(a_values):,.0f} steps/s", ""),
+        ("b. closed loop, simulate() paper-1", f"{_median(b_values):,.0f} steps/s", ""),
+        (
+            "b / a (median of per-repeat ratios)",
+            f"{ratio:.2f} (range {min(ratios):.2f}-{max(ratios):.2f})",
+            f">= {_GOALS['ratio']}: {ok(ratio >= _GOALS['ratio'])}",
+        ),
+        _sweep_row(),
+    ]
+    if render:
+        from twr.render import render_fps
+
+        preview = _median([render_fps("preview", _SIZE, frames=60) for _ in range(3)])
+        high = _median([render_fps("high", _SIZE, frames=20) for _ in range(3)])
+        rows += [
+            (
+                "d. render fps 640x480 preview",
+                f"{preview:.0f} fps",
+                f">= {_GOALS['preview_fps']:.0f}: {ok(preview >= _GOALS['preview_fps'])}",
+            ),
+            (
+                "d. render fps 640x480 high",
+                f"{high:.1f} fps",
+                f">= {_GOALS['high_fps']:.0f}: {ok(high >= _GOALS['high_fps'])}",
+            ),
+        ]
+        log(f"render: preview {preview:.0f} fps, high {high:.1f} fps")
+    sim_wall = _median(sim_walls)
+    cli = _median([_process_wall([*_twr(), "run", _SCENARIO]) for _ in range(3)])
+    rows += [
+        (
+            "e. 20 s paper-1, simulate() call (plant built)",
+            f"{sim_wall:.2f} s",
+            f"<= {_GOALS['run_s']}: {ok(sim_wall <= _GOALS['run_s'])}",
+        ),
+        ("e. 20 s paper-1, `twr run` process (imports too)", f"{cli:.2f} s", ""),
+    ]
+    if video:
+        with tempfile.TemporaryDirectory() as tmp:
+            mp4 = os.path.join(tmp, "bench.mp4")
+            args = [*_twr(), "run", _SCENARIO, "--video", mp4, "--fps", "30"]
+            walls = [_process_wall([*args, "--quality", "preview"]) for _ in range(2)]
+        wall = _median(walls)
+        rows.append(
+            (
+                "e. 20 s paper-1 + preview MP4 30 fps, `twr run` process",
+                f"{wall:.1f} s",
+                f"<= {_GOALS['video_s']:.0f}: {ok(wall <= _GOALS['video_s'])}",
+            )
+        )
+        log(f"video run: {wall:.1f} s")
+    rows.append(("e. README main job (`bash scripts/main.sh`)", "not timed (minutes)", ""))
+    rows.append(("f. peak resident memory, `twr run paper-1`", f"{peak_rss_mb():.0f} MB", ""))
+    return rows
+
+
+def table(rows: Sequence[tuple[str, str, str]]) -> str:
+    """Returns the rows as a Markdown table."""
+    lines = ["| quantity | value | goal |", "|---|---|---|"]
+    lines += [f"| {q} | {v} | {g} |" for q, v, g in rows]
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Runs the benchmarks, prints the table, optionally appends it to a Markdown file."""
+    parser = argparse.ArgumentParser(prog="twr bench", description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=5, help="closed-loop repeats (median)")
+    parser.add_argument("--no-render", action="store_true", help="skip the render fps rows")
+    parser.add_argument("--no-video", action="store_true", help="skip the MP4 run")
+    parser.add_argument("--append", metavar="FILE.md", help="append the table to this file")
+    args = parser.parse_args(argv)
+    if args.repeats < 1:
+        parser.error("--repeats must be >= 1")
+    rows = run(repeats=args.repeats, render=not args.no_render, video=not args.no_video)
+    command = "python scripts/bench.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    text = f"{table(rows)}\n\nMachine: {machine()}. Command: `{command.strip()}`.\n"
+    print(text)
+    if args.append:
+        with open(args.append, "a") as f:
+            f.write("\n" + text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
