@@ -79,3 +79,52 @@ def test_scenarios_and_paper(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert "-22.3607" in proc.stdout
     assert len(list(tmp_path.glob("fig*.png"))) == 4
+
+
+@pytest.mark.parametrize(
+    "toml,field",
+    [
+        ("[sensors]\ngyro_noise = -0.1\n", "sensors.gyro_noise"),
+        ("[sensors]\naccel_noise = nan\n", "sensors.accel_noise"),
+        ("[sensors]\nencoder_counts = 10.5\n", "sensors.encoder_counts"),
+        ('[sensors]\nlatency_ms = 3.0\n[estimator]\nkind = "kalman"\n', "sensors.latency_ms"),
+        ("[sensors]\nbias = 1.0\n", "sensors.bias"),
+        ("[sensors]\ngyro_noise = 0.01\n", "estimator.kind"),
+        ('[estimator]\nkind = "ekf"\n', "estimator.kind"),
+        ("[ground]\nslope_deg = 50.0\n", "ground.slope_deg"),
+        ("[ground]\nfriction = 0.0\n", "ground.friction"),
+        ("[mismatch]\nchassis_mass_scale = 0.0\n", "mismatch.chassis_mass_scale"),
+        ("[mismatch]\ncom_height_scale = 9.0\n", "mismatch.com_height_scale"),
+        ("[[push]]\nforce_n = -5.0\n", "push[0].force_n"),
+        ("[[push]]\nduration_s = 0.0\n", "push[0].duration_s"),
+        ('[[push]]\nframe = "body"\n', "push[0].frame"),
+        ("seed = -1\n", "seed"),
+        ("seed = 1.5\n", "seed"),
+        ("[balance]\nintegral_time_s = 0.01\n", "balance.integral_time_s"),
+    ],
+)
+def test_bad_robustness_fields_one_line_exit_2(tmp_path, toml, field):
+    (tmp_path / "s.toml").write_text(toml)
+    proc = twr("run", str(tmp_path / "s.toml"), "--plant", "kinematic")
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and field in lines[0] and "Traceback" not in proc.stderr, proc.stderr
+
+
+@pytest.mark.parametrize(
+    "args,field",
+    [
+        (["--n", "0"], "--n"),
+        (["--n", "many"], "--n"),
+        (["--box", "10", "-1"], "--box"),
+        (["--vary", "mismatch.nothing=0:1"], "--vary mismatch.nothing"),
+        (["--vary", "ground.slope_deg"], "--vary"),
+        (["--seed", "-3"], "--seed"),
+    ],
+)
+def test_bad_sweep_arguments_one_line_exit_2(tmp_path, args, field):
+    proc = twr("sweep", "paper-1", "--plant", "kinematic", "--out", str(tmp_path / "o"), *args)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and field in lines[0] and "Traceback" not in proc.stderr, proc.stderr
+    assert not (tmp_path / "o").exists()

@@ -12,6 +12,13 @@ period it
 3. watches for a fall: pitch beyond ``simulation.pitch_limit_deg``, a
    non-finite state, or a MuJoCo warning (which means the physics is no longer
    trustworthy). A fall stops the plant; it is reported, never raised.
+
+Robustness (issue 5): the balance gains, command limits and estimator are always
+designed on the NOMINAL robot; the simulated robot may differ (``[mismatch]``,
+``[ground]``, :mod:`twr.faults`). Pushes and estimation from noisy sensors
+(:mod:`twr.estimator`) run in a second inner loop, chosen once at construction,
+so an ideal scenario runs the plain loop with no per-step cost. All randomness
+comes from a generator seeded with ``scenario.seed`` at every :meth:`reset`.
 """
 
 from __future__ import annotations
@@ -21,10 +28,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from twr import faults
 from twr.balance import BalanceController, balance_controller_for
 from twr.errors import ConfigError
-from twr.kinematics import Array
-from twr.robot import Robot
+from twr.kinematics import Array, wrap_angle
+from twr.robot import DEFAULT_SCENE, Robot
 from twr.scenario import Scenario
 
 GRAVITY = 9.81  # m/s^2
@@ -118,13 +126,24 @@ class BalancingPlant:
                 "controller.v_max" if not math.isfinite(c.v_max) else "controller.w_max",
                 "inf is allowed only on the kinematic plant; the balancing robot needs a limit",
             )
-        self.robot = robot if robot is not None else Robot()
-        self.robot.model.opt.timestep = sim.timestep
-        if scenario.robot.torque_limit is not None:
-            self.robot.set_torque_limit(scenario.robot.torque_limit)
-        self.balance: BalanceController = balance_controller_for(self.robot, sim.inner_rate_hz)
+        # The controllers' robot: the balance gains and limits are designed on it.
+        self.nominal = robot if robot is not None else Robot()
+        self._configure(self.nominal, scenario)
+        self.balance: BalanceController = balance_controller_for(self.nominal, sim.inner_rate_hz)
         self._steps_per_inner = round(1.0 / (sim.inner_rate_hz * sim.timestep))
-        self.limits = robot_limits(self.robot, c.v_max, c.w_max)
+        self.limits = robot_limits(self.nominal, c.v_max, c.w_max)
+        # The simulated robot: the nominal one unless the scenario changes the world.
+        self.robot = self.nominal
+        if not (scenario.mismatch.nominal and scenario.ground.flat):
+            if robot is not None:
+                raise ConfigError(
+                    "mismatch" if not scenario.mismatch.nominal else "ground",
+                    "needs the plant to build the simulated robot from models/scene.xml; "
+                    "a robot passed in cannot be edited",
+                )
+            model = faults.simulated_model(DEFAULT_SCENE, scenario.mismatch, scenario.ground)
+            self.robot = Robot(model)
+            self._configure(self.robot, scenario)
         self.shaper = CommandShaper(self.limits, self._steps_per_inner * sim.timestep)
         self._pitch_limit = math.radians(sim.pitch_limit_deg)
         self._timestep = sim.timestep
@@ -135,10 +154,71 @@ class BalancingPlant:
         self.fall_reason = ""
         self._inner_updates = 0
         self._saturated_updates = 0
+        self._init_robustness(scenario)
+
+    @staticmethod
+    def _configure(robot: Robot, scenario: Scenario) -> None:
+        robot.model.opt.timestep = scenario.simulation.timestep
+        if scenario.robot.torque_limit is not None:
+            robot.set_torque_limit(scenario.robot.torque_limit)
+
+    def _init_robustness(self, scenario: Scenario) -> None:
+        """Sets up pushes, sensors, estimator and pose noise; picks the inner loop once."""
+        from twr.estimator import SensorReader, make_estimator
+
+        self._seed = scenario.seed
+        self.rng = np.random.default_rng(self._seed)
+        dt_inner = self._steps_per_inner * self._timestep
+        self._pushes = faults.PushSchedule(scenario.pushes, self._timestep)
+        self._has_pushes = bool(self._pushes.events)
+        self.estimator = None
+        self.sensors = None
+        if scenario.estimator.kind != "true":
+            self.sensors = SensorReader(
+                self.robot.model, self.robot.data, scenario.sensors, dt_inner, self.rng
+            )
+            self.estimator = make_estimator(
+                scenario.estimator,
+                scenario.sensors,
+                A=self.balance.A,
+                B=self.balance.B,
+                dt=dt_inner,
+                wheel_radius=self.nominal.rolling_radius,
+                track_width=self.nominal.track_width,
+                imu_height=_imu_height(self.nominal),
+            )
+        sen = scenario.sensors
+        self._pose_std = np.array(
+            [sen.pose_noise_m, sen.pose_noise_m, math.radians(sen.pose_noise_deg)]
+        )
+        if sen.pose_noisy and not _loop_reads_measured_posture():
+            raise ConfigError(
+                "sensors.pose_noise_m" if sen.pose_noise_m else "sensors.pose_noise_deg",
+                "needs the simulation loop to give the tracking law measured_posture() "
+                "(twr.sim does not yet); leave it 0",
+            )
+        ti = scenario.balance.integral_time_s
+        self._ki = dt_inner / ti if ti > 0 else 0.0
+        self._integral_limit = scenario.balance.integral_limit_mps
+        self._v_integral = 0.0
+        if self._has_pushes or self.estimator is not None or self._ki:
+            self.advance = self._advance_robust  # type: ignore[method-assign]
+        self._step = 0
+        self._next_event: float = math.inf
 
     def reset(self, posture: Array, speed: float) -> None:
         x, y, heading = (float(p) for p in posture)
         self.robot.reset(x=x, y=y, heading=heading, speed=speed)
+        # A fresh generator per run: the same scenario and seed give the same run.
+        self.rng = np.random.default_rng(self._seed)
+        if self.sensors is not None:
+            self.sensors.reset(self.rng)
+            self.estimator.reset(speed)
+        self._step = 0
+        self._v_integral = 0.0
+        self._pushes.reset()
+        self._next_event = self._pushes.events[0] if self._has_pushes else math.inf
+        self.robot.data.xfrc_applied[:] = 0.0
         self.balance.reset()
         self.shaper.reset(speed, 0.0)
         self._torques = np.zeros(2)
@@ -177,6 +257,69 @@ class BalancingPlant:
                 self._fall("MuJoCo warning: " + ", ".join(robot.warnings()))
                 return
 
+    def _advance_robust(self, v: float, w: float, steps: int) -> None:
+        """:meth:`advance` with pushes and/or an estimator in the loop."""
+        robot, balance, estimator = self.robot, self.balance, self.estimator
+        while steps > 0 and not self.fell:
+            if self._step == self._next_event:
+                self._switch_pushes()
+            if self._steps_until_inner == 0:
+                truth = robot.balance_state()  # the fall is the simulator's verdict
+                if not np.all(np.isfinite(truth)):
+                    self._fall("non-finite state")
+                    return
+                if abs(truth[0]) > self._pitch_limit:
+                    self._fall(f"pitch {math.degrees(truth[0]):.1f} deg beyond the limit")
+                    return
+                if estimator is None:
+                    s = truth
+                else:
+                    s = estimator.update(self.sensors.read(), self._torques)
+                    if not np.all(np.isfinite(s)):
+                        self._fall("non-finite state estimate")
+                        return
+                v_ref, w_ref = self.shaper.step(v, w)
+                if self._ki:
+                    # Integral action on the speed error: holds a slope or a drag without
+                    # the steady speed error that the proportional LQR alone needs.
+                    self._v_integral += self._ki * (v_ref - s[2])
+                    lim = self._integral_limit
+                    self._v_integral = min(max(self._v_integral, -lim), lim)
+                    v_ref += self._v_integral
+                self._torques = balance.step(s, v_ref, w_ref)
+                self._inner_updates += 1
+                self._saturated_updates += bool(balance.saturated)
+                robot.apply(self._torques)
+                self._steps_until_inner = self._steps_per_inner
+            n = min(steps, self._steps_until_inner)
+            if self._next_event < self._step + n:
+                n = int(self._next_event) - self._step
+            robot.step(n)
+            steps -= n
+            self._step += n
+            self._steps_until_inner -= n
+            if self._step == self._next_event:  # a push ends (or starts) right here
+                self._switch_pushes()
+            if robot.has_warning():
+                self._fall("MuJoCo warning: " + ", ".join(robot.warnings()))
+                return
+
+    def _switch_pushes(self) -> None:
+        """Sets the chassis force of the pushes active from this step on."""
+        robot = self.robot
+        force = self._pushes.force(self._step, float(robot.posture()[2]))
+        robot.data.xfrc_applied[robot.chassis_body, :3] = force
+        nxt = self._pushes.next_event(self._step)
+        self._next_event = math.inf if nxt is None else nxt
+
+    def measured_posture(self) -> Array:
+        """Returns the posture the tracking law sees: the true one plus the pose noise."""
+        p = self.robot.posture()
+        if self._pose_std.any():
+            p = p + self._pose_std * self.rng.standard_normal(3)
+            p[2] = wrap_angle(p[2])
+        return p
+
     def _fall(self, reason: str) -> None:
         self.fell = True
         self.fall_time = self.robot.time
@@ -194,3 +337,19 @@ class BalancingPlant:
 
     def saturation_fraction(self) -> float:
         return self._saturated_updates / self._inner_updates if self._inner_updates else 0.0
+
+
+def _loop_reads_measured_posture() -> bool:
+    """Returns True if :func:`twr.sim.simulate` feeds ``measured_posture`` to the tracking law."""
+    from twr import sim
+
+    code = sim.simulate.__code__
+    return "measured_posture" in code.co_names or "measured_posture" in code.co_consts
+
+
+def _imu_height(robot: Robot) -> float:
+    """Returns the height of the ``imu`` site above the axle on the nominal robot, m."""
+    import mujoco
+
+    site = mujoco.mj_name2id(robot.model, mujoco.mjtObj.mjOBJ_SITE, "imu")
+    return float(robot.model.site_pos[site, 2]) if site >= 0 else 0.0

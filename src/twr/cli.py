@@ -203,6 +203,10 @@ def build_parser() -> argparse.ArgumentParser:
         from twr import balance_cmd
 
         balance_cmd.add_parser(sub)
+    if importlib.util.find_spec("twr.sweep") is not None:
+        from twr import sweep
+
+        sweep.add_parser(sub)
     return parser
 
 

@@ -28,6 +28,39 @@ Headings are degrees in files and radians here.
     timestep = 0.001               # s, physics step
     inner_rate_hz = 500.0          # balance controller
     pitch_limit_deg = 45.0         # beyond it the robot has fallen
+
+Robustness tables (issue 5), all optional; leaving them out gives the ideal robot:
+
+.. code-block:: toml
+
+    seed = 0                       # integer >= 0: every random draw of the run comes from it
+    [[push]]                       # any number of pushes on the chassis COM
+    force_n = 20.0                 # N, >= 0
+    start_s = 8.0                  # s, >= 0
+    duration_s = 0.1               # s, > 0
+    direction_deg = 0.0            # deg, CCW from the robot's heading at start_s (0 = from behind)
+    frame = "robot"                # "robot": direction relative to the heading; "world": to +x
+    [sensors]                      # what the inner loop measures (used by an estimator)
+    gyro_noise = 0.0               # rad/s, white, std per sample and axis
+    accel_noise = 0.0              # m/s^2, white, std per sample and axis
+    encoder_counts = 0             # counts per wheel revolution, 0 = ideal angle
+    latency_ms = 0.0               # ms, whole inner-loop periods; delays IMU and encoders
+    pose_noise_m = 0.0             # m, white, std of the posture x and y the tracking law sees
+    pose_noise_deg = 0.0           # deg, white, std of the heading the tracking law sees
+    [estimator]
+    kind = "true"                  # true | complementary | kalman
+    tau_s = 0.1                    # s, complementary filter crossover (pitch)
+    [mismatch]                     # simulated robot vs. the nominal one the controllers use
+    chassis_mass_scale = 1.0       # in [0.2, 5]
+    com_height_scale = 1.0         # in [0.2, 5]
+    wheel_radius_scale = 1.0       # in [0.5, 2]
+    [ground]
+    slope_deg = 0.0                # deg in [-45, 45], uphill positive along slope_direction_deg
+    slope_direction_deg = 0.0      # deg, world direction that climbs, CCW from +x
+    friction = 1.0                 # sliding friction coefficient of every contact, > 0
+    [balance]                      # inner loop options
+    integral_time_s = 0.0          # s, integral action on the speed error; 0 = off, else >= 0.1
+    integral_limit_mps = 0.5       # m/s, clamp of the integral's speed correction
 """
 
 from __future__ import annotations
@@ -95,6 +128,105 @@ class SimulationConfig:
     pitch_limit_deg: float = 45.0
 
 
+PUSH_FRAMES = ("robot", "world")
+"""Frames of a push direction: relative to the robot's heading at the push's start, or to +x."""
+
+ESTIMATORS = ("true", "complementary", "kalman")
+"""Sources of the inner loop's state: the simulator's true state, or an estimator on sensors."""
+
+MAX_SLOPE_DEG = 45.0
+"""Steepest ground slope accepted, degrees (beyond it no wheel friction holds a robot)."""
+
+_MASS_SCALE = (0.2, 5.0)
+_WHEEL_SCALE = (0.5, 2.0)
+
+
+@dataclass(frozen=True)
+class PushConfig:
+    """A constant force on the chassis centre of mass, horizontal, for a while."""
+
+    force_n: float = 0.0  # N
+    start_s: float = 0.0  # s
+    duration_s: float = 0.1  # s
+    direction_deg: float = 0.0  # deg, CCW; 0 pushes forward (from behind) in the robot frame
+    frame: str = "robot"  # robot | world
+
+    @property
+    def impulse(self) -> float:
+        """Returns the impulse of the push, N s."""
+        return self.force_n * self.duration_s
+
+
+@dataclass(frozen=True)
+class SensorsConfig:
+    """Sensor imperfections: white noise per sample, encoder quantization, latency."""
+
+    gyro_noise: float = 0.0  # rad/s
+    accel_noise: float = 0.0  # m/s^2
+    encoder_counts: int = 0  # counts per revolution, 0 = ideal
+    latency_ms: float = 0.0  # ms
+    pose_noise_m: float = 0.0  # m
+    pose_noise_deg: float = 0.0  # deg
+
+    @property
+    def imu_or_encoders_imperfect(self) -> bool:
+        """Returns True if any inner-loop sensor (IMU, encoders) is not ideal."""
+        return bool(self.gyro_noise or self.accel_noise or self.encoder_counts or self.latency_ms)
+
+    @property
+    def pose_noisy(self) -> bool:
+        """Returns True if the posture seen by the tracking law is noisy."""
+        return bool(self.pose_noise_m or self.pose_noise_deg)
+
+
+@dataclass(frozen=True)
+class EstimatorConfig:
+    """Where the inner loop's state comes from (:data:`ESTIMATORS`)."""
+
+    kind: str = "true"
+    tau_s: float = 0.1  # s, complementary filter time constant (best of 0.1-2 s measured)
+
+
+@dataclass(frozen=True)
+class MismatchConfig:
+    """Scale factors of the simulated robot against the nominal design model."""
+
+    chassis_mass_scale: float = 1.0
+    com_height_scale: float = 1.0
+    wheel_radius_scale: float = 1.0
+
+    @property
+    def nominal(self) -> bool:
+        """Returns True if the simulated robot is the nominal one."""
+        return (self.chassis_mass_scale, self.com_height_scale, self.wheel_radius_scale) == (
+            1.0,
+            1.0,
+            1.0,
+        )
+
+
+@dataclass(frozen=True)
+class GroundConfig:
+    """The floor: a slope (by tilting gravity) and the friction of every contact."""
+
+    slope_deg: float = 0.0  # deg, uphill positive along slope_direction_deg
+    slope_direction_deg: float = 0.0  # deg, CCW from +x
+    friction: float | None = None  # sliding friction; None keeps the model's
+
+    @property
+    def flat(self) -> bool:
+        """Returns True if the ground is the model's own (level, model friction)."""
+        return self.slope_deg == 0.0 and self.friction is None
+
+
+@dataclass(frozen=True)
+class BalanceConfig:
+    """Optional integral action of the inner loop on the forward speed."""
+
+    integral_time_s: float = 0.0  # s, 0 = off (the proportional LQR alone)
+    integral_limit_mps: float = 0.5  # m/s, clamp of the integral's speed correction
+
+
 @dataclass(frozen=True)
 class Scenario:
     """A complete run description."""
@@ -105,6 +237,13 @@ class Scenario:
     robot: RobotConfig = field(default_factory=RobotConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
+    seed: int = 0
+    pushes: tuple[PushConfig, ...] = ()
+    sensors: SensorsConfig = field(default_factory=SensorsConfig)
+    estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
+    mismatch: MismatchConfig = field(default_factory=MismatchConfig)
+    ground: GroundConfig = field(default_factory=GroundConfig)
+    balance: BalanceConfig = field(default_factory=BalanceConfig)
 
     def replace(self, **changes: Any) -> Scenario:
         """Returns a copy with top-level fields replaced, validated again."""
@@ -175,6 +314,14 @@ class _Table:
             raise ConfigError(self.name(key), f"unknown {value!r}; allowed: {', '.join(allowed)}")
         return value
 
+    def integer(self, key: str, default: int, *, nonnegative: bool = False, unit: str = "") -> int:
+        value = self.raw(key, default)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(self.name(key), f"must be an integer{unit}, got {value!r}")
+        if nonnegative and value < 0:
+            raise ConfigError(self.name(key), f"must be >= 0{unit}, got {value}")
+        return value
+
     def table(self, key: str) -> _Table:
         return _Table(self.raw(key, {}), self.name(key))
 
@@ -235,7 +382,12 @@ def _reference(table: _Table) -> ReferenceConfig:
         periodic = shape in ref.PERIODIC_SHAPES
         return ReferenceConfig(start=start, segments=segments, shape=shape, periodic=periodic)
     raw = table.raw("segments", None)
+    periodic = table.raw("periodic", False)
+    if not isinstance(periodic, bool):
+        raise ConfigError(table.name("periodic"), f"must be true or false, got {periodic!r}")
     if raw is None:
+        if periodic:
+            raise ConfigError(table.name("periodic"), "needs segments to repeat")
         return ReferenceConfig(start=start)
     if not isinstance(raw, list) or not raw:
         raise ConfigError(table.name("segments"), "needs a non-empty list of {duration, v, w}")
@@ -250,7 +402,7 @@ def _reference(table: _Table) -> ReferenceConfig:
             )
         )
         seg.finish()
-    return ReferenceConfig(start=start, segments=tuple(segments))
+    return ReferenceConfig(start=start, segments=tuple(segments), periodic=periodic)
 
 
 def from_dict(data: Mapping[str, Any]) -> Scenario:
@@ -297,11 +449,85 @@ def from_dict(data: Mapping[str, Any]) -> Scenario:
         pitch_limit_deg=t.number("pitch_limit_deg", d.pitch_limit_deg, positive=True),
     )
     t.finish()
+
+    seed = top.integer("seed", 0, nonnegative=True)
+    robustness = _robustness(top)
     top.finish()
 
-    scenario = Scenario(name, duration, reference, robot, controller, simulation)
+    scenario = Scenario(name, duration, reference, robot, controller, simulation, seed, *robustness)
     validate(scenario)
     return scenario
+
+
+def _robustness(top: _Table) -> tuple:
+    """Returns (pushes, sensors, estimator, mismatch, ground, balance) from their tables."""
+    raw = top.raw("push", [])
+    if isinstance(raw, Mapping):  # a single [push] table rather than [[push]]
+        raw = [raw]
+    if not isinstance(raw, list):
+        raise ConfigError("push", "must be a list of tables ([[push]])")
+    pushes = []
+    d = PushConfig()
+    for i, item in enumerate(raw):
+        t = _Table(item, f"push[{i}]")
+        pushes.append(
+            PushConfig(
+                force_n=t.number("force_n", d.force_n, nonnegative=True, unit=" N"),
+                start_s=t.number("start_s", d.start_s, nonnegative=True, unit=" s"),
+                duration_s=t.number("duration_s", d.duration_s, positive=True, unit=" s"),
+                direction_deg=t.number("direction_deg", d.direction_deg, unit=" deg"),
+                frame=t.string("frame", d.frame, PUSH_FRAMES),
+            )
+        )
+        t.finish()
+
+    t = top.table("sensors")
+    d = SensorsConfig()
+    sensors = SensorsConfig(
+        gyro_noise=t.number("gyro_noise", d.gyro_noise, nonnegative=True, unit=" rad/s"),
+        accel_noise=t.number("accel_noise", d.accel_noise, nonnegative=True, unit=" m/s^2"),
+        encoder_counts=t.integer("encoder_counts", d.encoder_counts, nonnegative=True),
+        latency_ms=t.number("latency_ms", d.latency_ms, nonnegative=True, unit=" ms"),
+        pose_noise_m=t.number("pose_noise_m", d.pose_noise_m, nonnegative=True, unit=" m"),
+        pose_noise_deg=t.number("pose_noise_deg", d.pose_noise_deg, nonnegative=True, unit=" deg"),
+    )
+    t.finish()
+
+    t = top.table("estimator")
+    d = EstimatorConfig()
+    estimator = EstimatorConfig(
+        kind=t.string("kind", d.kind, ESTIMATORS),
+        tau_s=t.number("tau_s", d.tau_s, positive=True, unit=" s"),
+    )
+    t.finish()
+
+    t = top.table("mismatch")
+    mismatch = MismatchConfig(
+        **{
+            key: t.number(key, 1.0, positive=True)
+            for key in ("chassis_mass_scale", "com_height_scale", "wheel_radius_scale")
+        }
+    )
+    t.finish()
+
+    t = top.table("ground")
+    ground = GroundConfig(
+        slope_deg=t.number("slope_deg", 0.0, unit=" deg"),
+        slope_direction_deg=t.number("slope_direction_deg", 0.0, unit=" deg"),
+        friction=t.number("friction", 1.0, positive=True) if t.has("friction") else None,
+    )
+    t.finish()
+
+    t = top.table("balance")
+    d = BalanceConfig()
+    balance = BalanceConfig(
+        integral_time_s=t.number("integral_time_s", d.integral_time_s, nonnegative=True, unit=" s"),
+        integral_limit_mps=t.number(
+            "integral_limit_mps", d.integral_limit_mps, positive=True, unit=" m/s"
+        ),
+    )
+    t.finish()
+    return tuple(pushes), sensors, estimator, mismatch, ground, balance
 
 
 def load(path: str | Path) -> Scenario:
@@ -361,6 +587,97 @@ def validate(s: Scenario) -> None:
     if not 0 < sim.pitch_limit_deg < 90:
         raise ConfigError(
             "simulation.pitch_limit_deg", f"must be in (0, 90), got {sim.pitch_limit_deg}"
+        )
+    _validate_robustness(s)
+
+
+def _finite(name: str, value: Any, *, low: float = -math.inf, high: float = math.inf) -> None:
+    ok = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+    if not (ok and low <= value <= high):
+        raise ConfigError(name, f"must be a finite number in [{low:g}, {high:g}], got {value!r}")
+
+
+def _validate_robustness(s: Scenario) -> None:
+    """Checks the issue-5 tables (also when a scenario is built in code or by a sweep)."""
+    if isinstance(s.seed, bool) or not isinstance(s.seed, int) or s.seed < 0:
+        raise ConfigError("seed", f"must be an integer >= 0, got {s.seed!r}")
+    for i, push in enumerate(s.pushes):
+        _finite(f"push[{i}].force_n", push.force_n, low=0.0)
+        _finite(f"push[{i}].start_s", push.start_s, low=0.0)
+        _finite(f"push[{i}].direction_deg", push.direction_deg)
+        _finite(f"push[{i}].duration_s", push.duration_s, low=0.0)
+        if push.duration_s <= 0.0:
+            raise ConfigError(f"push[{i}].duration_s", f"must be > 0 s, got {push.duration_s}")
+        if push.frame not in PUSH_FRAMES:
+            raise ConfigError(
+                f"push[{i}].frame", f"unknown {push.frame!r}; allowed: {', '.join(PUSH_FRAMES)}"
+            )
+    sen = s.sensors
+    for key in ("gyro_noise", "accel_noise", "latency_ms", "pose_noise_m", "pose_noise_deg"):
+        _finite(f"sensors.{key}", getattr(sen, key), low=0.0)
+    if isinstance(sen.encoder_counts, bool) or not isinstance(sen.encoder_counts, int):
+        raise ConfigError(
+            "sensors.encoder_counts", f"must be an integer, got {sen.encoder_counts!r}"
+        )
+    if sen.encoder_counts < 0 or 0 < sen.encoder_counts < 8:
+        raise ConfigError(
+            "sensors.encoder_counts",
+            f"must be 0 (ideal) or >= 8 counts per revolution, got {sen.encoder_counts}",
+        )
+    inner_ms = 1000.0 / s.simulation.inner_rate_hz
+    periods = sen.latency_ms / inner_ms
+    if abs(periods - round(periods)) > 1e-6 or periods > 1000:
+        raise ConfigError(
+            "sensors.latency_ms",
+            f"must be a whole number (<= 1000) of inner-loop periods of {inner_ms:g} ms, "
+            f"got {sen.latency_ms:g}",
+        )
+    est = s.estimator
+    if est.kind not in ESTIMATORS:
+        raise ConfigError(
+            "estimator.kind", f"unknown {est.kind!r}; allowed: {', '.join(ESTIMATORS)}"
+        )
+    _finite("estimator.tau_s", est.tau_s, low=0.0)
+    if est.tau_s <= 0.0:
+        raise ConfigError("estimator.tau_s", f"must be > 0 s, got {est.tau_s}")
+    if est.kind == "true" and sen.imu_or_encoders_imperfect:
+        raise ConfigError(
+            "estimator.kind",
+            "is 'true' (the simulator's state), which ignores the [sensors] noise, encoder "
+            "counts and latency given; choose complementary or kalman",
+        )
+    m = s.mismatch
+    _finite(
+        "mismatch.chassis_mass_scale", m.chassis_mass_scale, low=_MASS_SCALE[0], high=_MASS_SCALE[1]
+    )
+    _finite(
+        "mismatch.com_height_scale", m.com_height_scale, low=_MASS_SCALE[0], high=_MASS_SCALE[1]
+    )
+    _finite(
+        "mismatch.wheel_radius_scale",
+        m.wheel_radius_scale,
+        low=_WHEEL_SCALE[0],
+        high=_WHEEL_SCALE[1],
+    )
+    g = s.ground
+    _finite("ground.slope_deg", g.slope_deg, low=-MAX_SLOPE_DEG, high=MAX_SLOPE_DEG)
+    _finite("ground.slope_direction_deg", g.slope_direction_deg)
+    if g.friction is not None:
+        _finite("ground.friction", g.friction, low=0.0)
+        if g.friction <= 0.0:
+            raise ConfigError("ground.friction", f"must be > 0, got {g.friction}")
+    b = s.balance
+    _finite("balance.integral_time_s", b.integral_time_s, low=0.0)
+    _finite("balance.integral_limit_mps", b.integral_limit_mps, low=0.0)
+    if 0.0 < b.integral_time_s < 0.1:
+        raise ConfigError(
+            "balance.integral_time_s",
+            f"must be 0 (off) or >= 0.1 s (faster fights the 0.8 s speed loop), "
+            f"got {b.integral_time_s}",
+        )
+    if b.integral_limit_mps <= 0.0:
+        raise ConfigError(
+            "balance.integral_limit_mps", f"must be > 0 m/s, got {b.integral_limit_mps}"
         )
 
 
@@ -434,3 +751,98 @@ def resolve(name_or_path: str) -> Scenario:
         "scenario",
         f"no built-in scenario or file {name_or_path!r}; built-in: {', '.join(BUILTIN)}",
     )
+
+
+# --- writing TOML ---------------------------------------------------------------------------
+
+
+def to_dict(s: Scenario) -> dict[str, Any]:
+    """Returns the TOML document of ``s`` (every table, headings in degrees).
+
+    ``from_dict(to_dict(s))`` is ``s`` up to the degree round trip of headings; a
+    scenario built from the returned dictionary is reproduced bit for bit by
+    :func:`to_toml` and :func:`load`, which is what sweeps rely on.
+    """
+
+    def posture(p: Posture) -> list[float]:
+        return [p[0], p[1], math.degrees(p[2])]
+
+    ref_table: dict[str, Any] = {
+        "start": posture(s.reference.start),
+        "segments": [
+            {"duration": seg.duration, "v": seg.v, "w": seg.w} for seg in s.reference.segments
+        ],
+    }
+    if s.reference.periodic:
+        ref_table["periodic"] = True
+    robot: dict[str, Any] = {"start": posture(s.robot.start), "speed": s.robot.speed}
+    if s.robot.torque_limit is not None:
+        robot["torque_limit"] = s.robot.torque_limit
+    c = s.controller
+    ground: dict[str, Any] = {
+        "slope_deg": s.ground.slope_deg,
+        "slope_direction_deg": s.ground.slope_direction_deg,
+    }
+    if s.ground.friction is not None:
+        ground["friction"] = s.ground.friction
+    return {
+        "name": s.name,
+        "duration": s.duration,
+        "seed": s.seed,
+        "reference": ref_table,
+        "robot": robot,
+        "controller": {
+            "kind": c.kind,
+            "Q": list(c.Q),
+            "R": list(c.R),
+            "gains": list(c.gains),
+            "v_max": c.v_max if math.isfinite(c.v_max) else "inf",
+            "w_max": c.w_max if math.isfinite(c.w_max) else "inf",
+            "rate_hz": c.rate_hz,
+        },
+        "simulation": dataclasses.asdict(s.simulation),
+        "push": [dataclasses.asdict(p) for p in s.pushes],
+        "sensors": dataclasses.asdict(s.sensors),
+        "estimator": dataclasses.asdict(s.estimator),
+        "mismatch": dataclasses.asdict(s.mismatch),
+        "ground": ground,
+        "balance": dataclasses.asdict(s.balance),
+    }
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        if math.isinf(value):
+            return '"inf"' if value > 0 else '"-inf"'
+        return repr(value)  # shortest text that parses back to the same double
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    if isinstance(value, Mapping):
+        return "{ " + ", ".join(f"{k} = {_toml_value(v)}" for k, v in value.items()) + " }"
+    raise TypeError(f"cannot write {type(value).__name__} to TOML")
+
+
+def to_toml(doc: Mapping[str, Any]) -> str:
+    """Returns TOML text of a scenario document (:func:`to_dict`); floats round-trip exactly."""
+    lines = [f"{k} = {_toml_value(v)}" for k, v in doc.items() if not isinstance(v, Mapping | list)]
+    for key, value in doc.items():
+        if isinstance(value, Mapping):
+            lines.append(f"\n[{key}]")
+            for k, v in value.items():
+                if k == "segments":
+                    lines.append("segments = [")
+                    lines.extend(f"  {_toml_value(seg)}," for seg in v)
+                    lines.append("]")
+                else:
+                    lines.append(f"{k} = {_toml_value(v)}")
+        elif isinstance(value, list) and value and all(isinstance(v, Mapping) for v in value):
+            for item in value:
+                lines.append(f"\n[[{key}]]")
+                lines.extend(f"{k} = {_toml_value(v)}" for k, v in item.items())
+    return "\n".join(lines) + "\n"

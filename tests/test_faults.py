@@ -1,0 +1,117 @@
+"""Disturbances and model mismatch (issue 5): pushes, a different robot, a slope."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from twr import faults
+from twr import scenario as sc
+from twr.robot import DEFAULT_SCENE, Robot
+from twr.sim import simulate
+
+MAX_PUSH_N = 131.25
+"""Largest 0.1 s forward push survived on paper-1 (feedforward) at t = 10 s, N (13.1 N s).
+
+Bisected to 0.4 N (BENCHMARKS.md, "Robustness (issue 5)"). The tests below use half
+of it and three times it: margins wide enough that a faster, equivalent hot path
+(same physics, other rounding) cannot move a run across the edge."""
+
+
+def _paper1(**tables) -> sc.Scenario:
+    doc = sc.to_dict(sc.BUILTIN["paper-1"][1])
+    doc["controller"]["kind"] = "feedforward"
+    doc.update(tables)
+    return sc.from_dict(doc)
+
+
+def _push(force_n: float, direction_deg: float = 0.0) -> sc.Scenario:
+    push = {"force_n": force_n, "start_s": 10.0, "duration_s": 0.1, "direction_deg": direction_deg}
+    return _paper1(push=[push], duration=14.0)
+
+
+def test_simulated_model_applies_the_mismatch():
+    nominal = Robot()
+    mism = sc.MismatchConfig(chassis_mass_scale=1.2, com_height_scale=0.8, wheel_radius_scale=1.1)
+    model = faults.simulated_model(DEFAULT_SCENE, mism, sc.GroundConfig())
+    edited = Robot(model)
+    b = nominal.chassis_body
+    assert model.body_mass[b] == pytest.approx(1.2 * nominal.model.body_mass[b], rel=1e-12)
+    assert model.body_ipos[b, 2] == pytest.approx(0.8 * nominal.model.body_ipos[b, 2], rel=1e-12)
+    assert edited.wheel_radius == pytest.approx(1.1 * nominal.wheel_radius, rel=1e-12)
+
+
+def test_slope_tilts_gravity_by_the_slope():
+    # Closed form: the downhill pull is g sin(slope) against the climbing direction.
+    g = faults.gravity_vector(sc.GroundConfig(slope_deg=5.0, slope_direction_deg=90.0), 9.81)
+    assert np.linalg.norm(g) == pytest.approx(9.81, rel=1e-12)
+    assert g == pytest.approx([0.0, -9.81 * math.sin(math.radians(5.0)), -9.81 * math.cos(
+        math.radians(5.0))], abs=1e-12)  # fmt: skip
+
+
+def test_push_is_applied_for_its_duration_at_the_chassis():
+    # 20 N for 0.1 s is 2 N s on a 4.8 kg robot: 0.42 m/s if nothing else acted. The
+    # wheels' friction acts too (the balance loop drives under the leaning body, measured
+    # 0.64 m/s at the axle), so only the direction (+x, world frame) and the order of
+    # magnitude are certain.
+    s = _paper1(push=[{"force_n": 20.0, "start_s": 1.0, "duration_s": 0.1, "frame": "world"}])
+    from twr.balancing_plant import BalancingPlant
+
+    plant = BalancingPlant(s)
+    plant.reset(np.array([0.0, 0.0, 0.0]), 0.0)
+    plant.advance(0.0, 0.0, 999)
+    assert not plant.robot.data.xfrc_applied.any()
+    plant.advance(0.0, 0.0, 1)  # on from step 1000 (1.0 s of 1 ms steps)
+    assert plant.robot.data.xfrc_applied[plant.robot.chassis_body, 0] == 20.0
+    plant.advance(0.0, 0.0, 99)
+    assert plant.robot.data.xfrc_applied[plant.robot.chassis_body, 0] == 20.0
+    plant.advance(0.0, 0.0, 1)
+    assert not plant.robot.data.xfrc_applied.any()  # off after exactly 100 steps
+    assert 0.1 < plant.robot.chassis_velocity() < 1.0
+
+
+def test_half_the_max_push_is_survived_three_times_it_falls():
+    survived = simulate(_push(0.5 * MAX_PUSH_N)).metrics
+    assert not survived["fell"]
+    assert survived["final_position_error_m"] <= 0.05  # and it goes back to tracking
+    assert simulate(_push(3.0 * MAX_PUSH_N)).metrics["fell"]
+
+
+@pytest.mark.parametrize(
+    "mismatch",
+    [
+        {"chassis_mass_scale": 0.8},
+        {"chassis_mass_scale": 1.2},
+        {"com_height_scale": 0.8},
+        {"com_height_scale": 1.2},
+        {"chassis_mass_scale": 1.2, "com_height_scale": 1.2},
+    ],
+)
+def test_mismatch_still_tracks(mismatch):
+    # The issue's bound (final error <= 0.05 m); measured <= 0.001 m, so the bound is
+    # about the mismatch breaking the loop, not about tuning.
+    m = simulate(_paper1(mismatch=mismatch)).metrics
+    assert not m["fell"] and m["final_position_error_m"] <= 0.05
+
+
+def test_slope_needs_integral_action():
+    # Without integral action the proportional inner LQR holds a 5 deg slope only with a
+    # steady speed error, which the outer law turns into a lag of about 0.14 m along x
+    # (the last leg of paper-1 runs along -x): documented, not hidden. With the opt-in
+    # speed integral (T_i = 4 s) the lag goes (measured 0.032 m).
+    slope = {"slope_deg": 5.0, "slope_direction_deg": 0.0}
+    plain = simulate(_paper1(ground=slope)).metrics
+    assert not plain["fell"] and plain["final_position_error_m"] > 0.05
+    fixed = simulate(_paper1(ground=slope, balance={"integral_time_s": 4.0})).metrics
+    assert not fixed["fell"] and fixed["final_position_error_m"] <= 0.05
+
+
+def test_ideal_scenario_keeps_the_plain_loop():
+    from twr.balancing_plant import BalancingPlant
+
+    plant = BalancingPlant(_paper1())
+    assert "advance" not in vars(plant)  # the class's own loop, no robustness branch
+    assert plant.robot is plant.nominal
+    s = dataclasses.replace(_paper1(), pushes=(sc.PushConfig(force_n=1.0),))
+    assert vars(BalancingPlant(s))["advance"].__name__ == "_advance_robust"
