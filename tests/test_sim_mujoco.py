@@ -4,6 +4,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from twr import scenario as sc
@@ -91,3 +92,19 @@ def test_inf_limit_refused_on_mujoco():
     s = sc.BUILTIN["paper-1"][1].with_controller(v_max=float("inf"))
     with pytest.raises(ConfigError, match="controller.v_max"):
         simulate(s, plant="mujoco")
+
+
+def test_pose_noise_reaches_the_law_but_not_the_log():
+    # With 1 cm / 0.5 deg of pose noise the law's commands change, yet the log holds the
+    # true path: its second difference over 10 ms is bounded by the robot's acceleration
+    # (a few m/s^2 -> ~1e-4 m); logged noise of 1 cm would give ~2e-2 m.
+    base = sc.BUILTIN["paper-1"][1].with_controller(kind="feedforward")
+    noisy = sc.from_dict({**sc.to_dict(base), "sensors": {"pose_noise_m": 0.01,
+                                                          "pose_noise_deg": 0.5}})  # fmt: skip
+    clean = simulate(base, plant="mujoco")
+    result = simulate(noisy, plant="mujoco")
+    assert not result.fell
+    assert result.metrics["rms_position_error_m"] != clean.metrics["rms_position_error_m"]
+    x = result.log["x_a"]
+    assert np.max(np.abs(np.diff(x, 2))) < 2e-3
+    assert result.metrics["rms_position_error_m"] < 0.05

@@ -64,9 +64,9 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _summary(metrics: dict) -> str:
+def _summary(metrics: dict, fall_reason: str = "") -> str:
     m = metrics
-    status = f"FELL at {m['fall_time_s']:.2f} s" if m["fell"] else "no fall"
+    status = f"FELL at {m['fall_time_s']:.2f} s ({fall_reason})" if m["fell"] else "no fall"
     settle = "never" if m["settling_time_s"] is None else f"{m['settling_time_s']:.2f} s"
     return (
         f"{m['scenario']}: {m['controller']} on {m['plant']}, {m['duration_s']:.2f} s simulated, "
@@ -124,7 +124,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if recorder:
             recorder.abort()
         raise
-    print(_summary(result.metrics))
+    print(_summary(result.metrics, result.extras.get("fall_reason", "")))
     # Every requested output is written, fall or not.
     if args.metrics:
         write_json(args.metrics, result.metrics)
@@ -199,6 +199,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-figures", action="store_true", help="print the comparison only")
     p.set_defaults(func=_cmd_paper)
 
+    p = sub.add_parser(
+        "bench",
+        help="performance benchmarks (issue 6); `twr bench --help` for options",
+        add_help=False,
+    )
+    p.set_defaults(func=lambda args: EXIT_OK)  # listed for help; main() hands it to twr.bench
+
     if importlib.util.find_spec("twr.balance_cmd") is not None:  # written with the robot model
         from twr import balance_cmd
 
@@ -212,6 +219,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Runs ``twr`` and returns its exit status."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["bench"]:  # its own options, parsed by twr.bench (argparse cannot pass them on)
+        from twr import bench
+
+        return bench.main(argv[1:])
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

@@ -136,8 +136,12 @@ def simulate(
     on_update
         Called at each outer update with (t, plant, posture of B); used to render.
     """
+    wall0 = time.perf_counter()  # the run's cost includes designing the plant's inner loop
     c = scenario.controller
     plant_obj = make_plant(plant, scenario) if isinstance(plant, str) else plant
+    # What the tracking law sees of TWR-A: the true posture, or a plant's noisy measurement.
+    # The log and the metrics always use the true one.
+    measured_posture = getattr(plant_obj, "measured_posture", None)
     # A plant that cannot accelerate at will says how fast it can (BalancingPlant.limits).
     limits = getattr(plant_obj, "limits", None)
     controller = make_controller(
@@ -159,7 +163,6 @@ def simulate(
     plant_obj.reset(np.asarray(scenario.robot.start, dtype=float), scenario.robot.speed)
     controller.reset()
 
-    wall0 = time.perf_counter()
     step = 0
     k = 0
     report_every = max(1, n_updates // 100)
@@ -169,7 +172,11 @@ def simulate(
         pb = reference.posture(t)
         vb, wb = reference.velocity(t)
         done = step >= total_steps or plant_obj.fell
-        u = (math.nan, math.nan) if done else controller.command(pa, pb, vb, wb)
+        if done:
+            u = (math.nan, math.nan)
+        else:
+            seen = pa if measured_posture is None else measured_posture()
+            u = controller.command(seen, pb, vb, wb)
         _record(rows[k], t, pa, pb, vb, wb, u, plant_obj.readings())
         if on_update is not None:
             on_update(t, plant_obj, pb)
@@ -194,7 +201,10 @@ def simulate(
         saturation_fraction=plant_obj.saturation_fraction(),
         wall_time_s=wall,
     )
-    return RunResult(scenario=scenario, plant=plant_obj.name, log=log, metrics=metrics)
+    extras = {"fall_reason": getattr(plant_obj, "fall_reason", "")}
+    return RunResult(
+        scenario=scenario, plant=plant_obj.name, log=log, metrics=metrics, extras=extras
+    )
 
 
 def _record(
