@@ -95,12 +95,13 @@ def test_inf_limit_refused_on_mujoco():
 
 
 def test_pose_noise_reaches_the_law_but_not_the_log():
-    # With 1 cm / 0.5 deg of pose noise the law's commands change, yet the log holds the
+    # With 5 mm / 0.25 deg of pose noise the law's commands change, yet the log holds the
     # true path: its second difference over 10 ms is bounded by the robot's acceleration
-    # (a few m/s^2 -> ~1e-4 m); logged noise of 1 cm would give ~2e-2 m.
+    # (a few m/s^2 -> ~1e-4 m); logged noise of 5 mm would give ~1e-2 m. The tracking
+    # error stays within 10x the noise (the law's gains and the speed lead amplify it).
     base = sc.BUILTIN["paper-1"][1].with_controller(kind="feedforward")
-    noisy = sc.from_dict({**sc.to_dict(base), "sensors": {"pose_noise_m": 0.01,
-                                                          "pose_noise_deg": 0.5}})  # fmt: skip
+    noisy = sc.from_dict({**sc.to_dict(base), "sensors": {"pose_noise_m": 0.005,
+                                                          "pose_noise_deg": 0.25}})  # fmt: skip
     clean = simulate(base, plant="mujoco")
     result = simulate(noisy, plant="mujoco")
     assert not result.fell

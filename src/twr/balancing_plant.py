@@ -50,6 +50,9 @@ _YAW_ACCEL = 40.0
 """Slew limit on the yaw-rate reference, rad/s^2: a 1 rad/s step takes 25 ms, about
 the inner yaw loop's own rise (14 ms), so it only takes the edge off yaw steps."""
 
+_LEAD_RATIO = 5.0
+"""Pole over zero of the speed channel's lead compensator (CommandShaper)."""
+
 _BRAKING_SHARE = 0.5
 """Share of the slew-limited acceleration that the tracking law may plan to brake with.
 
@@ -70,25 +73,57 @@ class CommandLimits:
 
 
 class CommandShaper:
-    """Turns a held outer command into a feasible inner reference, one inner step at a time.
+    r"""Turns a held outer command into a feasible inner reference, one inner step at a time.
+
+    In order, on the speed: a lead compensator, the speed limit, the slew limit; on
+    the yaw rate: the rate limit, the rollover limit, the slew limit.
+
+    The lead, :math:`C(s) = (1 + s/\omega_z) / (1 + s/\omega_p)`, is loop shaping
+    for the cascade. A balancing robot must roll back before it rolls forward (its
+    speed response has a right-half-plane zero near its unstable pitch pole), and the
+    tracking law's along-track gain (5.5 1/s for the paper's weights) crosses over
+    close to it: on the linearized cascade the along-track mode has a damping ratio
+    of 0.03, and large transients end in a few-centimetre limit cycle. A lead with
+    its zero at the pitch pole and its pole five times higher raises that damping to
+    0.31 (BENCHMARKS.md). ``lead_zero = inf`` turns it off.
 
     Pure arithmetic on floats, a function of ``dt`` only (no MuJoCo).
     """
 
-    def __init__(self, limits: CommandLimits, dt: float):
+    def __init__(
+        self,
+        limits: CommandLimits,
+        dt: float,
+        *,
+        lead_zero: float = math.inf,
+        lead_ratio: float = _LEAD_RATIO,
+    ):
         self.limits = limits
         self._dv = limits.accel_max * dt
         self._dw = limits.yaw_accel_max * dt
+        # Discrete lead: q tracks v_cmd through a first-order lag at the lead pole;
+        # out = q + (v_cmd - q) * pole / zero. With an infinite zero, out = q = v_cmd.
+        if math.isfinite(lead_zero):
+            self._lead_decay = math.exp(-lead_ratio * lead_zero * dt)
+            self._lead_gain = lead_ratio
+        else:
+            self._lead_decay, self._lead_gain = 0.0, 1.0
+        self._lead_state = 0.0
         self.v = 0.0
         self.w = 0.0
 
     def reset(self, v: float = 0.0, w: float = 0.0) -> None:
-        """Starts the shaped reference at (v m/s, w rad/s)."""
+        """Starts the shaped reference at (v m/s, w rad/s), at rest in the lead."""
         self.v, self.w = v, w
+        self._lead_state = v
 
     def step(self, v_cmd: float, w_cmd: float) -> tuple[float, float]:
         """Returns the next (v_ref m/s, w_ref rad/s) toward the command."""
         lim = self.limits
+        q = self._lead_state = (
+            self._lead_decay * self._lead_state + (1.0 - self._lead_decay) * v_cmd
+        )
+        v_cmd = q + (v_cmd - q) * self._lead_gain
         v_cmd = min(max(v_cmd, -lim.v_max), lim.v_max)
         self.v += min(max(v_cmd - self.v, -self._dv), self._dv)
         # Lateral acceleration v w bounded: the robot would roll over sideways first.
@@ -111,6 +146,19 @@ def robot_limits(robot: Robot, v_max: float, w_max: float) -> CommandLimits:
         lateral_accel_max=_ROLLOVER_MARGIN * GRAVITY * 0.5 * robot.track_width / height,
         yaw_accel_max=_YAW_ACCEL,
     )
+
+
+def unstable_pole(a_discrete: Array, dt: float) -> float:
+    """Returns the fastest unstable open-loop pole, rad/s, of a discrete model sampled at ``dt``.
+
+    For the reduced model of the balancing robot this is its falling pitch mode,
+    sqrt(g / l) for a point-mass pendulum (9.1 rad/s for models/twr.xml).
+    """
+    poles = np.log(np.linalg.eigvals(a_discrete).astype(complex)) / dt
+    fastest = float(np.max(poles.real))
+    if fastest <= 0.0:
+        raise ConfigError("model", "the reduced model has no unstable pitch pole: is it inverted?")
+    return fastest
 
 
 class BalancingPlant:
@@ -144,7 +192,10 @@ class BalancingPlant:
             model = faults.simulated_model(DEFAULT_SCENE, scenario.mismatch, scenario.ground)
             self.robot = Robot(model)
             self._configure(self.robot, scenario)
-        self.shaper = CommandShaper(self.limits, self._steps_per_inner * sim.timestep)
+        dt_inner = self._steps_per_inner * sim.timestep
+        self.shaper = CommandShaper(
+            self.limits, dt_inner, lead_zero=unstable_pole(self.balance.A, dt_inner)
+        )
         self._pitch_limit = math.radians(sim.pitch_limit_deg)
         self._timestep = sim.timestep
         self._torques = np.zeros(2)
