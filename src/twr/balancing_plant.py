@@ -161,6 +161,43 @@ def unstable_pole(a_discrete: Array, dt: float) -> float:
     return fastest
 
 
+def along_track_damping(
+    balance: BalanceController,
+    gain: float,
+    *,
+    lead_zero: float = math.inf,
+    lead_ratio: float = _LEAD_RATIO,
+) -> float:
+    """Returns the smallest damping ratio of the linearized along-track cascade.
+
+    The loop: the tracking law's speed correction ``v_ref = gain z_1`` (1/s), through
+    the lead of :class:`CommandShaper` (if ``lead_zero`` is finite), into the inner
+    LQR closed loop on the reduced model, whose speed closes ``z_1' = -v``. Slew and
+    speed limits are left out: this is the small-signal loop near the path.
+    """
+    a, b, k = balance.A, balance.B, balance.K
+    dt = balance.dt
+    closed = a - b @ k
+    drive = (b @ k)[:, 2]  # response of the state to v_ref (s_ref = (0, 0, v_ref, 0))
+    lead = math.isfinite(lead_zero)
+    decay = math.exp(-lead_ratio * lead_zero * dt) if lead else 0.0
+    g = lead_ratio if lead else 1.0
+    n = closed.shape[0]
+    m = np.zeros((n + 2, n + 2))  # state: (reduced state, z_1, lead state q)
+    m[:n, :n] = closed
+    m[:n, n] = drive * gain * g  # v_ref = q + (u - q) g with u = gain z_1
+    m[:n, n + 1] = drive * (1.0 - g)
+    m[n, 2] = -dt
+    m[n, n] = 1.0
+    m[n + 1, n] = (1.0 - decay) * gain
+    m[n + 1, n + 1] = decay
+    eig = np.linalg.eigvals(m)
+    eig = eig[np.abs(eig) > 1e-12]  # without a lead its state is a pole at z = 0
+    poles = np.log(eig.astype(complex)) / dt
+    poles = poles[np.abs(poles) > 1e-9]  # the integrators of the cyclic states
+    return float(np.min(-poles.real / np.abs(poles)))
+
+
 class BalancingPlant:
     """TWR-A as the balancing robot in MuJoCo, driven by (v_a, w_a) commands."""
 
