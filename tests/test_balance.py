@@ -267,3 +267,93 @@ def test_balance_command_prints_table_and_plots(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "tilt" in out and "velocity" in out and "yaw" in out
     assert png.stat().st_size > 10_000
+
+
+# -- integral action (LQI) ------------------------------------------------------------
+
+W_INTEGRAL = 100.0  # 1/m^2, the recommended integral_weight
+
+
+@pytest.fixture(scope="module")
+def lqi(robot) -> BalanceController:
+    return balance_controller_for(robot, RATE_HZ, integral_weight=W_INTEGRAL)
+
+
+def _linear_run(ctrl, disturbance, seconds=20.0, v_ref=0.5):
+    """Returns the final state of the discrete linear model ``s+ = A s + B (tau + d)``."""
+    a, b = ctrl.A, ctrl.B
+    ctrl.reset()
+    s = np.zeros(4)
+    for _ in range(int(seconds / DT)):
+        s = a @ s + b @ (ctrl.step(s, v_ref, 0.0) + disturbance)
+    return s
+
+
+def test_integral_removes_the_steady_speed_error(controller, lqi):
+    """A constant 0.1 N m per wheel (a slope or drag seen by the wheels) on the linear model:
+    the proportional law settles at the closed-form error (I - A + B K)^-1 B d, the LQI at
+    zero speed error. 20 s is 36 time constants of the slowest pole (-1.8 rad/s), so 1e-9 m/s
+    and 1e-6 relative are the truncation, far below the 0.02 m/s error that W = 0 leaves."""
+    d = np.array([0.1, 0.1])
+    a, b, k = controller.A, controller.B, controller.K
+    e_ss = np.linalg.solve(np.eye(4) - a + b @ k, b @ d)
+    assert abs(e_ss[FORWARD]) > 0.01  # the error that integral action must remove
+    plain = _linear_run(controller, d)
+    # atol: the finite-difference A moves s_ref by ~1e-12 per step (pitch and yaw entries ~0)
+    np.testing.assert_allclose(plain - controller.reference(0.5, 0.0), e_ss, rtol=1e-6, atol=1e-9)
+    s = _linear_run(lqi, d)
+    assert abs(s[FORWARD] - 0.5) < 1e-9
+    assert abs(s[YAW]) < 1e-9
+    np.testing.assert_allclose(lqi.step(s, 0.5, 0.0), -d, atol=1e-6)  # cancels d, no lag
+    assert np.max(np.abs(lqi.closed_loop_poles())) < 1.0 and lqi.closed_loop_poles().size == 5
+
+
+def test_integral_stays_at_zero_without_disturbance(lqi):
+    """On the nominal linear model the robot follows the reference model exactly, so the
+    integrator is never wound by the lag of the speed response (1e-12 m: rounding)."""
+    s = _linear_run(lqi, np.zeros(2), seconds=3.0, v_ref=1.0)
+    assert abs(lqi.integral) < 1e-12
+    assert s[FORWARD] == pytest.approx(1.0, abs=1e-3)
+
+
+def test_integral_batch_equals_single_steps(lqi):
+    """Batch rows equal single-robot runs over 50 steps, integrator, reference model and
+    anti-windup included (1e-12: matrix products round differently from float sums)."""
+    rng = np.random.default_rng(3)
+    n = 8
+    s = rng.normal(scale=[0.2, 1.0, 1.0, 1.0], size=(50, n, 4))
+    v, w = rng.normal(size=(50, n)), rng.normal(size=(50, n))
+    lqi.reset()
+    batch = np.array([lqi.step(s[k], v[k], w[k]) for k in range(50)])
+    integral = lqi.integral.copy()
+    assert np.any(np.abs(batch) == lqi.torque_limit)  # the anti-windup branch ran
+    for i in range(n):
+        lqi.reset()
+        single = np.array([lqi.step(s[k, i], float(v[k, i]), float(w[k, i])) for k in range(50)])
+        np.testing.assert_allclose(single, batch[:, i], rtol=0, atol=1e-12)
+        assert lqi.integral == pytest.approx(integral[i], abs=1e-12)
+    lqi.reset()
+    lqi.step(s[0], v[0], w[0])
+    with pytest.raises(ValueError, match="reset"):
+        lqi.step(s[0, :3], v[0, :3], w[0, :3])  # batch size changed without reset
+    lqi.reset()
+
+
+def test_zero_integral_weight_is_the_proportional_law_bit_for_bit(robot, controller):
+    """integral_weight = 0 designs the same K as dlqr on (A, B) and steps exactly the
+    old float expression clip(-K (s - s_ref)) (== on floats, no tolerance)."""
+    zero = balance_controller_for(robot, RATE_HZ, integral_weight=0.0)
+    k, _ = dlqr(controller.A, controller.B, controller.Q, controller.R)
+    assert np.array_equal(zero.K, k) and np.array_equal(zero.K, controller.K)
+    assert zero.K_i is None and zero.P.shape == (4, 4)
+    rng = np.random.default_rng(11)
+    lim = zero.torque_limit
+    for _ in range(200):
+        s = rng.normal(scale=[0.2, 1.0, 1.0, 1.0])
+        v, w = float(rng.normal()), float(rng.normal())
+        e = (s[0], s[1], s[2] - v, s[3] - w)
+        raw = [-(r[0] * e[0] + r[1] * e[1] + r[2] * e[2] + r[3] * e[3]) for r in k.tolist()]
+        expect = [min(max(x, -lim), lim) for x in raw]
+        got = zero.step(s, v, w)
+        assert got.tolist() == expect
+        assert zero.integral == 0.0

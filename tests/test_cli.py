@@ -100,7 +100,7 @@ def test_scenarios_and_paper(tmp_path):
         ('[[push]]\nframe = "body"\n', "push[0].frame"),
         ("seed = -1\n", "seed"),
         ("seed = 1.5\n", "seed"),
-        ("[balance]\nintegral_time_s = 0.01\n", "balance.integral_time_s"),
+        ("[balance]\nintegral_weight = -1.0\n", "balance.integral_weight"),
     ],
 )
 def test_bad_robustness_fields_one_line_exit_2(tmp_path, toml, field):

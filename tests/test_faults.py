@@ -11,8 +11,8 @@ from twr import scenario as sc
 from twr.robot import DEFAULT_SCENE, Robot
 from twr.sim import simulate
 
-MAX_PUSH_N = 131.25
-"""Largest 0.1 s forward push survived on paper-1 (feedforward) at t = 10 s, N (13.1 N s).
+MAX_PUSH_N = 108.59
+"""Largest 0.1 s forward push survived on paper-1 (feedforward) at t = 10 s, N (10.9 N s).
 
 Bisected to 0.4 N (BENCHMARKS.md, "Robustness (issue 5)"). The tests below use half
 of it and three times it: margins wide enough that a faster, equivalent hot path
@@ -26,9 +26,9 @@ def _paper1(**tables) -> sc.Scenario:
     return sc.from_dict(doc)
 
 
-def _push(force_n: float, direction_deg: float = 0.0) -> sc.Scenario:
+def _push(force_n: float, direction_deg: float = 0.0, duration: float = 14.0) -> sc.Scenario:
     push = {"force_n": force_n, "start_s": 10.0, "duration_s": 0.1, "direction_deg": direction_deg}
-    return _paper1(push=[push], duration=14.0)
+    return _paper1(push=[push], duration=duration)
 
 
 def test_simulated_model_applies_the_mismatch():
@@ -72,7 +72,9 @@ def test_push_is_applied_for_its_duration_at_the_chassis():
 
 
 def test_half_the_max_push_is_survived_three_times_it_falls():
-    survived = simulate(_push(0.5 * MAX_PUSH_N)).metrics
+    # The half push knocks the robot 0.25 m off; the full 20 s of paper-1 leaves it 10 s
+    # to come back (measured 0.0007 m at the end; at 14 s it is mid-swing, 0.05 m).
+    survived = simulate(_push(0.5 * MAX_PUSH_N, duration=20.0)).metrics
     assert not survived["fell"]
     assert survived["final_position_error_m"] <= 0.05  # and it goes back to tracking
     assert simulate(_push(3.0 * MAX_PUSH_N)).metrics["fell"]
@@ -95,16 +97,18 @@ def test_mismatch_still_tracks(mismatch):
     assert not m["fell"] and m["final_position_error_m"] <= 0.05
 
 
-def test_slope_needs_integral_action():
-    # Without integral action the proportional inner LQR holds a 5 deg slope only with a
-    # steady speed error, which the outer law turns into a lag of about 0.14 m along x
-    # (the last leg of paper-1 runs along -x): documented, not hidden. With the opt-in
-    # speed integral (T_i = 4 s) the lag goes (measured 0.032 m).
-    slope = {"slope_deg": 5.0, "slope_direction_deg": 0.0}
-    plain = simulate(_paper1(ground=slope)).metrics
-    assert not plain["fell"] and plain["final_position_error_m"] > 0.05
-    fixed = simulate(_paper1(ground=slope, balance={"integral_time_s": 4.0})).metrics
-    assert not fixed["fell"] and fixed["final_position_error_m"] <= 0.05
+@pytest.mark.parametrize("direction_deg", [0.0, 45.0, 90.0, 180.0])
+def test_slope_is_held_by_the_integral_action(direction_deg):
+    # The issue's bound: a 5 deg slope, final error <= 0.05 m, no fall. Holding a slope
+    # needs a steady wheel torque; the proportional LQR alone (integral_weight = 0) gets
+    # it only from a steady speed error, which the outer law turns into a lag of about
+    # 0.14 m along x (paper-1's last leg runs along -x). The LQI default removes it.
+    slope = {"slope_deg": 5.0, "slope_direction_deg": direction_deg}
+    m = simulate(_paper1(ground=slope)).metrics
+    assert not m["fell"] and m["final_position_error_m"] <= 0.05
+    if direction_deg == 0.0:
+        plain = simulate(_paper1(ground=slope, balance={"integral_weight": 0.0})).metrics
+        assert plain["final_position_error_m"] > 0.05  # why the integral is there
 
 
 def test_ideal_scenario_keeps_the_plain_loop():

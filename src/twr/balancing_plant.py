@@ -173,9 +173,11 @@ def along_track_damping(
     The loop: the tracking law's speed correction ``v_ref = gain z_1`` (1/s), through
     the lead of :class:`CommandShaper` (if ``lead_zero`` is finite), into the inner
     LQR closed loop on the reduced model, whose speed closes ``z_1' = -v``. Slew and
-    speed limits are left out: this is the small-signal loop near the path.
+    speed limits are left out: this is the small-signal loop near the path. With
+    integral action the command response is the reference model's (the integrator
+    stays at zero on the nominal model), so its gain is the one used.
     """
-    a, b, k = balance.A, balance.B, balance.K
+    a, b, k = balance.A, balance.B, balance.command_gain
     dt = balance.dt
     closed = a - b @ k
     drive = (b @ k)[:, 2]  # response of the state to v_ref (s_ref = (0, 0, v_ref, 0))
@@ -214,7 +216,10 @@ class BalancingPlant:
         # The controllers' robot: the balance gains and limits are designed on it.
         self.nominal = robot if robot is not None else Robot()
         self._configure(self.nominal, scenario)
-        self.balance: BalanceController = balance_controller_for(self.nominal, sim.inner_rate_hz)
+        # LQI: the integral of the speed error holds slopes and model error (BENCHMARKS.md).
+        self.balance: BalanceController = balance_controller_for(
+            self.nominal, sim.inner_rate_hz, integral_weight=scenario.balance.integral_weight
+        )
         self._steps_per_inner = round(1.0 / (sim.inner_rate_hz * sim.timestep))
         self.limits = robot_limits(self.nominal, c.v_max, c.w_max)
         # The simulated robot: the nominal one unless the scenario changes the world.
@@ -279,11 +284,7 @@ class BalancingPlant:
         self._pose_std = np.array(
             [sen.pose_noise_m, sen.pose_noise_m, math.radians(sen.pose_noise_deg)]
         )
-        ti = scenario.balance.integral_time_s
-        self._ki = dt_inner / ti if ti > 0 else 0.0
-        self._integral_limit = scenario.balance.integral_limit_mps
-        self._v_integral = 0.0
-        if self._has_pushes or self.estimator is not None or self._ki:
+        if self._has_pushes or self.estimator is not None:
             self.advance = self._advance_robust  # type: ignore[method-assign]
         self._step = 0
         self._next_event: float = math.inf
@@ -297,7 +298,6 @@ class BalancingPlant:
             self.sensors.reset(self.rng)
             self.estimator.reset(speed)
         self._step = 0
-        self._v_integral = 0.0
         self._pushes.reset()
         self._next_event = self._pushes.events[0] if self._has_pushes else math.inf
         self.robot.data.xfrc_applied[:] = 0.0
@@ -361,13 +361,6 @@ class BalancingPlant:
                         self._fall("non-finite state estimate")
                         return
                 v_ref, w_ref = self.shaper.step(v, w)
-                if self._ki:
-                    # Integral action on the speed error: holds a slope or a drag without
-                    # the steady speed error that the proportional LQR alone needs.
-                    self._v_integral += self._ki * (v_ref - s[2])
-                    lim = self._integral_limit
-                    self._v_integral = min(max(self._v_integral, -lim), lim)
-                    v_ref += self._v_integral
                 self._torques = balance.step(s, v_ref, w_ref)
                 self._inner_updates += 1
                 self._saturated_updates += bool(balance.saturated)

@@ -59,8 +59,8 @@ Robustness tables (issue 5), all optional; leaving them out gives the ideal robo
     slope_direction_deg = 0.0      # deg, world direction that climbs, CCW from +x
     friction = 1.0                 # sliding friction coefficient of every contact, > 0
     [balance]                      # inner loop options
-    integral_time_s = 0.0          # s, integral action on the speed error; 0 = off, else >= 0.1
-    integral_limit_mps = 0.5       # m/s, clamp of the integral's speed correction
+    integral_weight = 10.0         # 1/m^2, LQR weight on the integral of the speed error (LQI);
+                                   # 0 = the proportional LQR alone
 """
 
 from __future__ import annotations
@@ -221,10 +221,9 @@ class GroundConfig:
 
 @dataclass(frozen=True)
 class BalanceConfig:
-    """Optional integral action of the inner loop on the forward speed."""
+    """The inner loop's integral action on the forward speed (twr.balance, LQI)."""
 
-    integral_time_s: float = 0.0  # s, 0 = off (the proportional LQR alone)
-    integral_limit_mps: float = 0.5  # m/s, clamp of the integral's speed correction
+    integral_weight: float = 10.0  # 1/m^2; 0 = the proportional LQR alone
 
 
 @dataclass(frozen=True)
@@ -521,9 +520,8 @@ def _robustness(top: _Table) -> tuple:
     t = top.table("balance")
     d = BalanceConfig()
     balance = BalanceConfig(
-        integral_time_s=t.number("integral_time_s", d.integral_time_s, nonnegative=True, unit=" s"),
-        integral_limit_mps=t.number(
-            "integral_limit_mps", d.integral_limit_mps, positive=True, unit=" m/s"
+        integral_weight=t.number(
+            "integral_weight", d.integral_weight, nonnegative=True, unit=" 1/m^2"
         ),
     )
     t.finish()
@@ -667,18 +665,7 @@ def _validate_robustness(s: Scenario) -> None:
         if g.friction <= 0.0:
             raise ConfigError("ground.friction", f"must be > 0, got {g.friction}")
     b = s.balance
-    _finite("balance.integral_time_s", b.integral_time_s, low=0.0)
-    _finite("balance.integral_limit_mps", b.integral_limit_mps, low=0.0)
-    if 0.0 < b.integral_time_s < 0.1:
-        raise ConfigError(
-            "balance.integral_time_s",
-            f"must be 0 (off) or >= 0.1 s (faster fights the 0.8 s speed loop), "
-            f"got {b.integral_time_s}",
-        )
-    if b.integral_limit_mps <= 0.0:
-        raise ConfigError(
-            "balance.integral_limit_mps", f"must be > 0 m/s, got {b.integral_limit_mps}"
-        )
+    _finite("balance.integral_weight", b.integral_weight, low=0.0)
 
 
 # --- built-in scenarios ---------------------------------------------------------------------
