@@ -1,0 +1,85 @@
+"""twr.batch: N ideal scenarios in one mujoco.batch loop give simulate()'s metrics."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import pytest
+
+from twr import scenario as sc
+from twr.batch import batch_key, ideal_reason, run_batch, simulate_batch
+from twr.sim import make_plant, simulate
+
+# Both loops integrate the same equations with bit-identical physics (mujoco.batch's
+# contract); the controllers' array paths differ from their float paths only in
+# the last bits (numpy's vectorized trigonometry, matrix products). Perturbing the
+# torques of the sequential loop by one ulp moves its metrics by ~1e-11 m and
+# ~1e-9 deg; the batch differs by as much (1e-9 deg measured). 1e-7 is two orders
+# above that and five below any behavioural change (position errors are metres).
+_TOL = 1e-7
+_TIMING = ("wall_time_s", "realtime_factor")  # the batch reports its per-robot share
+_DURATION = 8.0  # s: the paper's straight run, its 90 deg turn (5-7 s) and a second more
+
+
+def _at(s: sc.Scenario, x: float, y: float, heading_deg: float) -> sc.Scenario:
+    robot = dataclasses.replace(s.robot, start=(x, y, math.radians(heading_deg)))
+    return dataclasses.replace(s, name=f"{s.name}@{x:g},{y:g},{heading_deg:g}", robot=robot)
+
+
+def _assert_same(batch: dict, sequential: dict) -> None:
+    assert batch.keys() == sequential.keys()
+    for key, expected in sequential.items():
+        got = batch[key]
+        if key in _TIMING:
+            continue
+        if isinstance(expected, float) and isinstance(got, float):
+            assert got == pytest.approx(expected, rel=0.0, abs=_TOL), key
+        else:
+            assert got == expected, key
+
+
+def test_batch_matches_simulate_per_scenario():
+    paper = sc.resolve("paper-1").replace(duration=_DURATION)
+    feedforward = paper.with_controller(kind="feedforward")
+    groups = [
+        # identical start; a few metres off and askew; behind and facing away
+        [paper, _at(paper, -2.0, 3.5, -60.0), _at(paper, 3.0, -1.0, 150.0)],
+        [feedforward, _at(feedforward, -1.0, 2.0, 30.0)],
+    ]
+    for group in groups:
+        got = simulate_batch(group, nthread=2)
+        assert len(got) == len(group)
+        for scenario, metrics in zip(group, got, strict=True):
+            _assert_same(metrics, simulate(scenario, plant="mujoco").metrics)
+
+
+def test_fallen_robot_stops_at_its_fall_like_simulate():
+    # A 3 deg pitch limit: the askew start leans beyond it, the identical one does not.
+    base = sc.resolve("paper-1").replace(duration=3.0)
+    base = base.replace(simulation=dataclasses.replace(base.simulation, pitch_limit_deg=3.0))
+    group = [base, _at(base, -2.0, 3.5, -60.0)]
+    runs = run_batch(group, nthread=2)
+    assert [r.metrics["fell"] for r in runs] == [False, True]
+    for scenario, run in zip(group, runs, strict=True):
+        plant = make_plant("mujoco", scenario)
+        _assert_same(run.metrics, simulate(scenario, plant=plant).metrics)
+        assert run.fall_reason == plant.fall_reason
+
+
+def test_non_ideal_or_mixed_scenarios_raise_value_error():
+    base = sc.resolve("paper-1")
+    pushed = base.replace(pushes=(sc.PushConfig(force_n=20.0, start_s=1.0),))
+    heavier = base.replace(mismatch=sc.MismatchConfig(chassis_mass_scale=1.2))
+    noisy = base.replace(sensors=sc.SensorsConfig(pose_noise_m=0.01))
+    for scenario in (pushed, heavier, noisy):
+        assert ideal_reason(scenario)
+        with pytest.raises(ValueError, match="not an ideal scenario"):
+            simulate_batch([base, scenario])
+    other = base.with_controller(kind="kanayama")
+    assert batch_key(other) != batch_key(base)
+    assert batch_key(_at(base, 0.0, 0.0, 10.0)) == batch_key(base)
+    with pytest.raises(ValueError, match="differs"):
+        simulate_batch([base, other])
+    with pytest.raises(ValueError):
+        simulate_batch([])
