@@ -46,9 +46,11 @@ a = g tan(8 deg) = 1.38 m/s^2, leaving pitch and torque headroom for balance."""
 _ROLLOVER_MARGIN = 0.5
 """Fraction of the static rollover acceleration g (track / 2) / h allowed in turns."""
 
-_YAW_ACCEL = 40.0
-"""Slew limit on the yaw-rate reference, rad/s^2: a 1 rad/s step takes 25 ms, about
-the inner yaw loop's own rise (14 ms), so it only takes the edge off yaw steps."""
+_YAW_ACCEL = 200.0
+"""Slew limit on the yaw-rate reference, rad/s^2: a 1 rad/s step takes 5 ms, under the
+inner yaw loop's own rise (14 ms). It only clips torque spikes: a slew limit inside the
+heading loop adds lag that grows with amplitude, and at 40 rad/s^2 the paper's heading
+gain (12 1/s) chattered between +-w_max while paper-2 turned toward its reference."""
 
 _LEAD_RATIO = 5.0
 """Pole over zero of the speed channel's lead compensator (CommandShaper)."""
