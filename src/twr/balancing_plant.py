@@ -317,22 +317,13 @@ class BalancingPlant:
 
     def advance(self, v: float, w: float, steps: int) -> None:
         """Runs ``steps`` physics steps with the outer command (v m/s, w rad/s) held."""
-        robot, balance = self.robot, self.balance
+        robot = self.robot
         while steps > 0 and not self.fell:
             if self._steps_until_inner == 0:
                 s = robot.balance_state()
-                if not np.isfinite(s).all():  # the method: half the cost of np.all(...)
-                    self._fall("non-finite state")
+                if self._fallen(s, "state"):
                     return
-                if abs(s[0]) > self._pitch_limit:
-                    self._fall(f"pitch {math.degrees(s[0]):.1f} deg beyond the limit")
-                    return
-                v_ref, w_ref = self.shaper.step(v, w)
-                self._torques = balance.step(s, v_ref, w_ref)
-                self._inner_updates += 1
-                self._saturated_updates += bool(balance.saturated)
-                robot.apply(self._torques)
-                self._steps_until_inner = self._steps_per_inner
+                self._drive(s, v, w)
             n = min(steps, self._steps_until_inner)
             robot.step(n)
             steps -= n
@@ -343,31 +334,22 @@ class BalancingPlant:
 
     def _advance_robust(self, v: float, w: float, steps: int) -> None:
         """:meth:`advance` with pushes and/or an estimator in the loop."""
-        robot, balance, estimator = self.robot, self.balance, self.estimator
+        robot, estimator = self.robot, self.estimator
         while steps > 0 and not self.fell:
             if self._step == self._next_event:
                 self._switch_pushes()
             if self._steps_until_inner == 0:
                 truth = robot.balance_state()  # the fall is the simulator's verdict
-                if not np.isfinite(truth).all():
-                    self._fall("non-finite state")
-                    return
-                if abs(truth[0]) > self._pitch_limit:
-                    self._fall(f"pitch {math.degrees(truth[0]):.1f} deg beyond the limit")
+                if self._fallen(truth, "state"):
                     return
                 if estimator is None:
                     s = truth
                 else:
                     s = estimator.update(self.sensors.read(), self._torques)
-                    if not np.isfinite(s).all():  # the method: half the cost of np.all(...)
+                    if not np.isfinite(s).all():
                         self._fall("non-finite state estimate")
                         return
-                v_ref, w_ref = self.shaper.step(v, w)
-                self._torques = balance.step(s, v_ref, w_ref)
-                self._inner_updates += 1
-                self._saturated_updates += bool(balance.saturated)
-                robot.apply(self._torques)
-                self._steps_until_inner = self._steps_per_inner
+                self._drive(s, v, w)
             n = min(steps, self._steps_until_inner)
             if self._next_event < self._step + n:
                 n = int(self._next_event) - self._step
@@ -380,6 +362,26 @@ class BalancingPlant:
             if robot.has_warning():
                 self._fall("MuJoCo warning: " + ", ".join(robot.warnings()))
                 return
+
+    def _fallen(self, s: Array, what: str) -> bool:
+        """Returns True (and records the fall) if the state is non-finite or tipped over."""
+        if not np.isfinite(s).all():  # the method: half the cost of np.all(...)
+            self._fall(f"non-finite {what}")
+            return True
+        if abs(s[0]) > self._pitch_limit:
+            self._fall(f"pitch {math.degrees(s[0]):.1f} deg beyond the limit")
+            return True
+        return False
+
+    def _drive(self, s: Array, v: float, w: float) -> None:
+        """One inner-loop update: shape the held command, set the LQR torques."""
+        v_ref, w_ref = self.shaper.step(v, w)
+        balance = self.balance
+        self._torques = balance.step(s, v_ref, w_ref)
+        self._inner_updates += 1
+        self._saturated_updates += bool(balance.saturated)
+        self.robot.apply(self._torques)
+        self._steps_until_inner = self._steps_per_inner
 
     def _switch_pushes(self) -> None:
         """Sets the chassis force of the pushes active from this step on."""

@@ -49,7 +49,7 @@ from twr.errors import ConfigError
 from twr.kinematics import Array, wrap_angle
 from twr.robot import _CHASSIS_BODY, _MOTORS, _ROOT_JOINT
 from twr.scenario import Scenario
-from twr.tracking import make_controller
+from twr.sim import tracking_controller
 
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION  # what a batch row holds
 _NUMBER = 1  # index of the count in a batch's (nsim, mjNWARN, 2) warning array
@@ -174,15 +174,7 @@ class _BatchLoop:
         # An integrator (LQI) keeps state per robot: held here, swapped in around each step.
         self.has_integrator = getattr(plant.balance, "K_i", None) is not None
         self.limits = plant.limits
-        self.controller = make_controller(
-            c.kind,
-            Q=c.Q,
-            R=c.R,
-            gains=c.gains,
-            v_max=c.v_max,
-            w_max=c.w_max,
-            accel_max=self.limits.braking_accel,
-        )
+        self.controller = tracking_controller(first, accel_max=self.limits.braking_accel)
         shaper = plant.shaper
         self.dv, self.dw = shaper._dv, shaper._dw  # slews per inner update
         # The speed channel's lead, if the shaper has one (decay 0, gain 1: none).

@@ -25,7 +25,7 @@ from twr import metrics as met
 from twr.errors import ConfigError
 from twr.kinematics import Array, posture_error_floats, unicycle_advance, wrap_angle
 from twr.scenario import PLANTS, Scenario
-from twr.tracking import make_controller
+from twr.tracking import TrackingController, make_controller
 
 LOG_COLUMNS = (
     "t",  # s
@@ -118,6 +118,14 @@ def make_plant(name: str, scenario: Scenario) -> Plant:
     raise ConfigError("plant", f"unknown {name!r}; allowed: {', '.join(PLANTS)}")
 
 
+def tracking_controller(scenario: Scenario, *, accel_max: float = math.inf) -> TrackingController:
+    """Returns the scenario's tracking controller, for a plant that brakes at ``accel_max``."""
+    c = scenario.controller
+    return make_controller(
+        c.kind, Q=c.Q, R=c.R, gains=c.gains, v_max=c.v_max, w_max=c.w_max, accel_max=accel_max
+    )
+
+
 def simulate(
     scenario: Scenario,
     *,
@@ -144,14 +152,8 @@ def simulate(
     measured_posture = getattr(plant_obj, "measured_posture", None)
     # A plant that cannot accelerate at will says how fast it can (BalancingPlant.limits).
     limits = getattr(plant_obj, "limits", None)
-    controller = make_controller(
-        c.kind,
-        Q=c.Q,
-        R=c.R,
-        gains=c.gains,
-        v_max=c.v_max,
-        w_max=c.w_max,
-        accel_max=limits.braking_accel if limits is not None else math.inf,
+    controller = tracking_controller(
+        scenario, accel_max=limits.braking_accel if limits is not None else math.inf
     )
     reference = scenario.reference.build()
     dt = scenario.simulation.timestep
