@@ -19,7 +19,7 @@ BASE = sc.BUILTIN["paper-1"][1].with_controller(kind="feedforward")
 def test_50_random_starts_all_succeed(tmp_path):
     # The bound: 100 % success (no fall, final error <= 0.05 m) over 50 starts in a
     # 10 m x 10 m box, any heading. The 200-run sweep of BENCHMARKS.md measured 200/200,
-    # worst final error 0.025 m and worst settling 13.8 s of the 20 s.
+    # worst final error 3.3e-5 m and worst settling 10.4 s of the 20 s (batch engine).
     result = sweep.run_sweep(BASE, 50, seed=0, box=(10.0, 10.0), out=tmp_path)
     assert result.summary["n"] == 50
     failed = [
@@ -45,6 +45,7 @@ def test_failures_are_rows_with_a_command_that_reproduces_them(tmp_path):
     result = sweep.run_sweep(base, 6, seed=3, vary=["push[0].force_n=0:400"], out=tmp_path)
     failures = result.summary["failures"]
     assert 0 < len(failures) < 6, [r["push[0].force_n"] for r in result.rows]
+    assert result.summary["engine"]["pool_runs"] == 6  # pushes are not batchable
     for f in failures:
         row = result.rows[f["run"]]
         assert row["fell"] and row["error"].startswith("fell")
@@ -59,6 +60,66 @@ def test_failures_are_rows_with_a_command_that_reproduces_them(tmp_path):
     row = result.rows[f["run"]]
     for key in ("fall_time_s", "max_position_error_m", "final_position_error_m", "max_pitch_deg"):
         assert alone[key] == row[key], key  # bit for bit: same document, same seed
+
+
+_TIMING = ("wall_time_s", "realtime_factor")  # the batch reports its per-robot share
+
+
+def _assert_same_rows(got: list[dict], expected: list[dict]) -> None:
+    # Same columns in the same order; metrics within 1e-7 (test_batch.py: the batch
+    # differs from simulate() by ~1e-9), everything else (success, fell, error) equal.
+    assert [list(r) for r in got] == [list(r) for r in expected]
+    for g, e in zip(got, expected, strict=True):
+        for key, value in e.items():
+            if key in _TIMING:
+                continue
+            if isinstance(value, float) and isinstance(g[key], float):
+                assert g[key] == pytest.approx(value, rel=0.0, abs=1e-7), (e["run"], key)
+            else:
+                assert g[key] == value, (e["run"], key)
+
+
+def test_batch_engine_gives_the_pool_rows(tmp_path):
+    base = BASE.replace(duration=10.0)
+    seen = []
+    kw = dict(seed=2, box=(10.0, 10.0), vary=["robot.speed=0:1.5"], workers=2)
+    batch = sweep.run_sweep(base, 6, engine="batch", progress=seen.append, out=tmp_path, **kw)
+    pool = sweep.run_sweep(base, 6, engine="pool", **kw)
+    assert batch.summary["engine"] == {"requested": "batch", "batch_runs": 6, "pool_runs": 0}
+    assert pool.summary["engine"] == {"requested": "pool", "batch_runs": 0, "pool_runs": 6}
+    _assert_same_rows(batch.rows, pool.rows)
+    assert any(r["success"] for r in pool.rows)
+    assert seen and seen[-1] == 1.0 and seen == sorted(seen)
+    rows = list(csv.DictReader((tmp_path / "sweep.csv").open()))
+    assert [int(r["run"]) for r in rows] == list(range(6))
+
+
+def test_batch_errors_are_rows_and_refused_chunks_go_to_the_pool(monkeypatch, tmp_path):
+    from twr import batch as tb
+
+    real = tb.run_batch
+
+    def one_fails(scenarios, **kw):
+        runs = real(scenarios, **kw)
+        runs[1] = tb.BatchRun(runs[1].scenario, None, error="MuJoCo error: boom")
+        return runs
+
+    base = BASE.replace(duration=3.0)
+    monkeypatch.setattr(tb, "run_batch", one_fails)
+    result = sweep.run_sweep(base, 3, seed=0, box=(2.0, 2.0), workers=2, out=tmp_path)
+    bad = [r for r in result.rows if r["error"]]
+    assert [r["run"] for r in bad] == [1] and bad[0]["error"] == "MuJoCo error: boom"
+    assert not bad[0]["success"] and all(bad[0][k] is None for k in METRIC_KEYS)
+    assert result.summary["n_error"] == 1 and (tmp_path / "failures" / "run-0001.toml").exists()
+
+    def refuse(scenarios, **kw):
+        raise ValueError("not batchable")
+
+    monkeypatch.setattr(tb, "run_batch", refuse)
+    fallback = sweep.run_sweep(base, 3, seed=0, box=(2.0, 2.0), workers=2)
+    assert fallback.summary["engine"]["pool_runs"] == 3
+    monkeypatch.setattr(tb, "run_batch", real)
+    _assert_same_rows(fallback.rows, sweep.run_sweep(base, 3, seed=0, box=(2.0, 2.0)).rows)
 
 
 def test_sweep_is_independent_of_the_number_of_workers():
@@ -116,6 +177,9 @@ def test_exceptions_and_dead_workers_are_rows(monkeypatch, patched, message):
         ({"n": 5, "vary": ["controller.kind=0:1"]}, "--vary controller.kind"),
         ({"n": 5, "vary": ["push[0].force_n=0:1"]}, "--vary push[0].force_n"),
         ({"n": 5, "seed": -1}, "--seed"),
+        ({"n": 5, "engine": "fast"}, "--engine"),
+        ({"n": 5, "engine": "batch", "plant": "kinematic"}, "--engine"),
+        ({"n": 5, "engine": "batch", "vary": ["mismatch.chassis_mass_scale=1:1.2"]}, "--engine"),
     ],
 )
 def test_bad_arguments(kwargs, field):

@@ -12,7 +12,10 @@ a. bare physics: ``mujoco.mj_step(m, d, nstep=N)`` with zero control, on
 b. closed loop: :func:`twr.sim.simulate` of ``paper-1`` on the mujoco plant (inner
    loop 500 Hz, outer 100 Hz, 1 ms physics), physics steps per second of the loop
    (``wall_time_s`` of the metrics), and b / a;
-c. batched sweep (``twr.sweep.run_sweep``, when it exists);
+c. batched sweep: ``twr.sweep.run_sweep('paper-1', 64, box=(1, 1))`` on all cores,
+   physics steps per second (the steps of all runs over the sweep's wall time,
+   process start-up of the pool included), bracketed by bare-physics measurements,
+   and c / a; with the default engine (``mujoco.batch``) and with the process pool;
 d. rendering throughput at 640x480, ``preview`` and ``high``
    (:func:`twr.render.render_fps`, without video encoding);
 e. wall time of a 20 s ``paper-1`` run: the :func:`~twr.sim.simulate` call (plant
@@ -43,6 +46,7 @@ _SCENARIO = "paper-1"
 _SIZE = (640, 480)
 _GOALS = {  # issue 6
     "ratio": 0.5,  # b / a >=
+    "sweep_ratio": 1.5,  # c / a >= (batched sweep on all cores)
     "run_s": 0.5,  # 20 s run without video, s <=
     "video_s": 15.0,  # with a preview MP4 at 30 fps, s <=
     "preview_fps": 60.0,  # >=
@@ -131,22 +135,43 @@ def machine() -> str:
     )
 
 
-def _sweep_row(runs: int = 6) -> tuple[str, str, str]:
-    label = "c. batched sweep"
-    if importlib.util.find_spec("twr.sweep") is None:
-        return (label, "measured when `twr sweep` lands", "")
+def sweep_steps_per_second(runs: int = 64, engine: str = "auto") -> tuple[float, float]:
+    """Returns (physics steps/s, wall s) of ``run_sweep('paper-1', runs, box=(1, 1))``."""
     from twr import sweep
+    from twr.scenario import resolve
 
-    if not hasattr(sweep, "run_sweep"):
-        return (label, "measured when `twr sweep` lands", "")
+    dt = resolve(_SCENARIO).simulation.timestep
     t0 = time.perf_counter()
-    sweep.run_sweep(_SCENARIO, runs, seed=0, box=(1.0, 1.0), workers=os.cpu_count())
+    result = sweep.run_sweep(_SCENARIO, runs, seed=0, box=(1.0, 1.0), engine=engine)
     wall = time.perf_counter() - t0
-    return (
-        f"c. sweep, `run_sweep('{_SCENARIO}', {runs}, box=(1, 1))`, {os.cpu_count()} workers",
-        f"{wall:.1f} s, {runs / wall:.2f} runs/s",
-        "",
-    )
+    steps = sum(round(r["duration_s"] / dt) for r in result.rows if r["duration_s"] is not None)
+    return steps / wall, wall
+
+
+def _sweep_row(runs: int = 64, log: Callable[[str], None] = print) -> list[tuple[str, str, str]]:
+    """Returns the rows of c: batched sweep and process pool, each with c / a."""
+    label = f"c. sweep `run_sweep('{_SCENARIO}', {runs}, box=(1, 1))`, {os.cpu_count()} cores"
+    if importlib.util.find_spec("twr.batch") is None:
+        return [(label, "measured when `twr.batch` lands", "")]
+    sweep_steps_per_second(2)  # warm-up: imports, caches
+    rows = []
+    for engine, name in (("auto", "batch engine"), ("pool", "process pool")):
+        a_before = bare_steps_per_second(steps=60000)
+        c, wall = sweep_steps_per_second(runs, engine)
+        a = 0.5 * (a_before + bare_steps_per_second(steps=60000))
+        log(
+            f"sweep {name}: c {c:,.0f} steps/s in {wall:.1f} s, a {a:,.0f} steps/s, c/a {c / a:.2f}"
+        )
+        goal = _GOALS["sweep_ratio"]
+        verdict = "met" if c / a >= goal else "MISSED"
+        rows.append(
+            (
+                f"{label}, {name}",
+                f"{c:,.0f} steps/s ({wall:.1f} s); c / a = {c / a:.2f} (a {a:,.0f})",
+                f">= {goal}: {verdict}" if engine == "auto" else "",
+            )
+        )
+    return rows
 
 
 def run(
@@ -183,7 +208,7 @@ def run(
             f"{ratio:.2f} (range {min(ratios):.2f}-{max(ratios):.2f})",
             f">= {_GOALS['ratio']}: {ok(ratio >= _GOALS['ratio'])}",
         ),
-        _sweep_row(),
+        *_sweep_row(log=log),
     ]
     if render:
         from twr.render import render_fps

@@ -11,10 +11,23 @@ Each run is the base scenario with
 
 Everything a run needs is drawn in the parent from ``numpy.random.default_rng(seed)``
 before any run starts, so the sweep does not depend on the number of workers.
-Runs go to a process pool in chunks; workers return metrics dictionaries, never
-logs, so the parent holds one small row per run. A run that falls, or raises, is
-a row with its reason; a worker that dies marks its chunk's runs as errors and
-the pool is rebuilt.
+
+Two engines run them, with rows of one form (``engine``, ``--engine``):
+
+- *batch* (on the mujoco plant): the ideal runs (:func:`twr.batch.ideal_reason`),
+  grouped by :func:`twr.batch.batch_key` in chunks of up to 128, go through
+  :func:`twr.batch.run_batch` in this process, the physics on ``workers`` threads.
+  A chunk's logs live only while it runs; a MuJoCo error in one robot is that
+  run's error. A chunk that ``run_batch`` refuses goes to the pool.
+- *pool*: every other run goes to a process pool in chunks; workers return
+  metrics dictionaries, never logs. A worker that dies marks its chunk's runs as
+  errors and the pool is rebuilt.
+
+``auto`` (the default) batches what it can and pools the rest; ``batch`` is the
+same but refuses a base scenario, or a ``--vary`` bound, that is not ideal;
+``pool`` pools everything.
+Either way the parent holds one small row per run, and a run that falls, or
+raises, is a row with its reason.
 
 Outputs in ``--out DIR``: ``sweep.csv`` (one row per run: start posture, varied
 values, seed, success, error and every metrics key), ``summary.json``,
@@ -61,6 +74,9 @@ _FIELD = re.compile(
     r"^(?:(?P<list>push)\[(?P<index>\d+)\]\.|(?P<table>[a-z_]+)\.)?(?P<key>[A-Za-z_]+)$"
 )
 _NOT_VARIABLE = {"name", "seed"}  # the sweep sets these itself
+ENGINES = ("auto", "batch", "pool")
+_BATCH_CHUNK = 128  # runs per run_batch call (64: 20 % slower); logs ~0.13 MB per 20 s run
+_BATCH_BUFFER = 4  # at most this many chunks of drawn runs wait for their batch_key group
 
 
 @dataclass(frozen=True)
@@ -211,24 +227,26 @@ def _draw_runs(
         yield i, doc, drawn
 
 
-def _run_one(index: int, doc: dict[str, Any], drawn: dict[str, Any], plant: str) -> dict[str, Any]:
-    """Returns the row of one run; never raises (an exception is the row's error)."""
-    from twr.sim import make_plant, simulate
-
+def _row(
+    index: int,
+    doc: dict[str, Any],
+    drawn: dict[str, Any],
+    metrics: dict[str, Any] | None,
+    fall_reason: str = "",
+    error: str = "",
+) -> dict[str, Any]:
+    """Returns the row of one run from its metrics, or from its error (metrics None)."""
     x0, y0, h0 = doc["robot"]["start"]
     row: dict[str, Any] = {"run": index, "seed": doc["seed"], "x0_m": x0, "y0_m": y0}
     row["heading0_deg"] = h0
     row.update(drawn)
-    try:
-        scenario = sc.from_dict(doc)
-        plant_obj = make_plant(plant, scenario)
-        m = simulate(scenario, plant=plant_obj).metrics
-        reason = getattr(plant_obj, "fall_reason", "")
-        row["error"] = (f"fell: {reason}" if reason else "fell") if m["fell"] else ""
-        row.update(m)
-    except Exception as exc:  # a failed run is a result of the sweep, not its end
-        row["error"] = f"{type(exc).__name__}: {exc}"
+    if metrics is None or error:
+        row["error"] = error
         row.update({k: None for k in METRIC_KEYS})
+    else:
+        fell = metrics["fell"]
+        row["error"] = (f"fell: {fall_reason}" if fall_reason else "fell") if fell else ""
+        row.update(metrics)
     row["success"] = bool(
         not row["error"]
         and row.get("fell") is False
@@ -236,6 +254,20 @@ def _run_one(index: int, doc: dict[str, Any], drawn: dict[str, Any], plant: str)
         and row["final_position_error_m"] <= SUCCESS_POSITION_M
     )
     return row
+
+
+def _run_one(index: int, doc: dict[str, Any], drawn: dict[str, Any], plant: str) -> dict[str, Any]:
+    """Returns the row of one run; never raises (an exception is the row's error)."""
+    from twr.sim import make_plant, simulate
+
+    try:
+        scenario = sc.from_dict(doc)
+        plant_obj = make_plant(plant, scenario)
+        m = simulate(scenario, plant=plant_obj).metrics
+        reason = getattr(plant_obj, "fall_reason", "")
+    except Exception as exc:  # a failed run is a result of the sweep, not its end
+        return _row(index, doc, drawn, None, error=f"{type(exc).__name__}: {exc}")
+    return _row(index, doc, drawn, m, reason)
 
 
 def _run_chunk(chunk: list[tuple[int, dict, dict]], plant: str) -> list[dict[str, Any]]:
@@ -254,16 +286,56 @@ def _chunks(items: Iterator, size: int) -> Iterator[list]:
 
 
 def _error_rows(chunk: list[tuple[int, dict, dict]], message: str) -> list[dict[str, Any]]:
-    rows = []
-    for i, doc, drawn in chunk:
-        x0, y0, h0 = doc["robot"]["start"]
-        row = {"run": i, "seed": doc["seed"], "x0_m": x0, "y0_m": y0, "heading0_deg": h0}
-        row.update(drawn)
-        row["error"] = message
-        row.update({k: None for k in METRIC_KEYS})
-        row["success"] = False
-        rows.append(row)
-    return rows
+    return [_row(i, doc, drawn, None, error=message) for i, doc, drawn in chunk]
+
+
+# --- the batch engine -------------------------------------------------------------------------
+
+
+def _batch_groups(runs: Iterator[tuple[int, dict, dict]], size: int) -> Iterator[list[tuple]]:
+    """Yields chunks of (index, document, drawn, scenario) of ideal runs with one batch_key.
+
+    Runs whose document does not parse, or that are not ideal, are not yielded (the
+    pool reports them). At most ``_BATCH_BUFFER`` chunks' worth of runs wait for
+    their group to fill: beyond, the largest group goes as it is (flat memory even
+    when every run has its own key).
+    """
+    from twr.batch import batch_key, ideal_reason
+
+    groups: dict[Any, list[tuple]] = {}
+    waiting = 0
+    for i, doc, drawn in runs:
+        try:
+            scenario = sc.from_dict(doc)
+        except Exception:
+            continue
+        if ideal_reason(scenario):
+            continue
+        group = groups.setdefault(batch_key(scenario), [])
+        group.append((i, doc, drawn, scenario))
+        waiting += 1
+        if len(group) == size:
+            waiting -= len(group)
+            yield groups.pop(batch_key(scenario))
+        elif waiting >= _BATCH_BUFFER * size:
+            key = max(groups, key=lambda k: len(groups[k]))
+            waiting -= len(groups[key])
+            yield groups.pop(key)
+    yield from groups.values()
+
+
+def _batch_chunk(chunk: list[tuple], nthread: int) -> list[dict[str, Any]] | None:
+    """Returns the rows of one batch_key chunk, or None if run_batch refused it."""
+    from twr.batch import run_batch
+
+    try:
+        runs = run_batch([s for *_, s in chunk], nthread=nthread)
+    except Exception:  # ValueError: not batchable after all; anything else: the pool knows
+        return None
+    return [
+        _row(i, doc, drawn, run.metrics, run.fall_reason, run.error)
+        for (i, doc, drawn, _), run in zip(chunk, runs, strict=True)
+    ]
 
 
 # --- the sweep --------------------------------------------------------------------------------
@@ -280,6 +352,7 @@ def run_sweep(
     progress: Callable[[float], None] | None = None,
     *,
     plant: str = "mujoco",
+    engine: str = "auto",
 ) -> SweepResult:
     """Runs the Monte Carlo sweep (module docstring) and returns its rows and summary.
 
@@ -299,9 +372,15 @@ def run_sweep(
     out
         Directory for the CSV, summary, plot and failure TOMLs; None writes nothing.
     workers
-        Processes; default all cores; 1 runs in this process.
+        Processes of the pool, threads of the batch engine's physics; default all
+        cores; 1 runs the pool's share in this process.
     progress
         Called with the fraction of runs done.
+    plant
+        ``"mujoco"`` or ``"kinematic"``.
+    engine
+        ``"auto"``, ``"batch"`` or ``"pool"`` (module docstring); ``"batch"`` needs
+        the mujoco plant, an ideal base scenario and ideal ``vary`` bounds.
     """
     base = sc.resolve(scenario) if isinstance(scenario, str) else scenario
     if isinstance(n, bool) or not isinstance(n, int) or n <= 0:
@@ -325,6 +404,29 @@ def run_sweep(
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ConfigError("--workers", f"must be an integer >= 1, got {workers!r}")
     workers = min(workers, n)
+    if engine not in ENGINES:
+        raise ConfigError("--engine", f"unknown {engine!r}; allowed: {', '.join(ENGINES)}")
+    if engine == "batch":
+        from twr.batch import ideal_reason
+
+        if plant != "mujoco":
+            raise ConfigError("--engine", "batch runs only on the mujoco plant")
+        reason = ideal_reason(base)
+        if reason:
+            raise ConfigError(
+                "--engine", f"batch needs an ideal scenario; {base.name} has {reason}"
+            )
+        for v in varies:  # the bounds of a varied field must keep the runs ideal too
+            for bound in (v.low, v.high):
+                trial = copy.deepcopy(base_doc)
+                where, key = _leaf(trial, v.field)
+                where[key] = round(bound) if isinstance(where[key], int) else bound
+                reason = ideal_reason(sc.from_dict(trial))
+                if reason:
+                    raise ConfigError(
+                        "--engine",
+                        f"batch needs ideal runs; --vary {v.field} at {bound:g}: {reason}",
+                    )
     out_dir = Path(out) if out is not None else None
 
     ref_start = list(base_doc["reference"]["start"])
@@ -341,18 +443,36 @@ def run_sweep(
             progress(len(rows) / n)
 
     wall0 = time.perf_counter()
-    if workers == 1:
+    batched: set[int] = set()  # runs the batch engine did; the pool does the others
+    if engine != "pool" and plant == "mujoco":
+        size = math.ceil(n / math.ceil(n / _BATCH_CHUNK))  # even chunks, none a remnant
+        for chunk in _batch_groups(runs, size):
+            if len(chunk) == 1 and workers > 1:
+                continue  # a lone run of its key: the pool runs those in parallel
+            chunk_rows = _batch_chunk(chunk, workers)
+            if chunk_rows is not None:
+                batched.update(i for i, *_ in chunk)
+                collect(chunk_rows, [c[:3] for c in chunk])
+        # The pool's share, drawn again (the draws are deterministic; none were kept).
+        again = _draw_runs(base_doc, n, seed, box_m, varies, ref_start)
+        runs = (r for r in again if r[0] not in batched)
+    n_pool = n - len(batched)
+    pool_workers = min(workers, n_pool)
+    if n_pool == 0:
+        pass
+    elif pool_workers == 1:
         for chunk in _chunks(runs, 1):
             collect(_run_chunk(chunk, plant), chunk)
     else:
-        size = max(1, min(8, math.ceil(n / (4 * workers))))
-        _pool_map(_chunks(runs, size), plant, workers, collect)
+        size = max(1, min(8, math.ceil(n_pool / (4 * pool_workers))))
+        _pool_map(_chunks(runs, size), plant, pool_workers, collect)
     wall = time.perf_counter() - wall0
     rows.sort(key=lambda r: r["run"])
 
     summary = summarize(rows, base=base, plant=plant, seed=seed, box=box_m, vary=varies)
     summary["wall_time_s"] = wall
     summary["workers"] = workers
+    summary["engine"] = {"requested": engine, "batch_runs": len(batched), "pool_runs": n_pool}
     result = SweepResult(rows=rows, summary=summary, out=out_dir)
     if out_dir is not None:
         _write_outputs(result, docs, [v.field for v in varies])
@@ -480,7 +600,9 @@ def format_summary(result: SweepResult) -> str:
                 f"  {key:<24} p50 {p['p50']:.4g}  p90 {p['p90']:.4g}  p95 {p['p95']:.4g}  "
                 f"p99 {p['p99']:.4g}  max {p['max']:.4g}"
             )
-    lines.append(f"  wall {s['wall_time_s']:.1f} s on {s['workers']} worker(s)")
+    eng = s.get("engine") or {}
+    how = f" (batch {eng['batch_runs']} runs, pool {eng['pool_runs']})" if eng else ""
+    lines.append(f"  wall {s['wall_time_s']:.1f} s on {s['workers']} worker(s){how}")
     for f in s["failures"]:
         where = f"  -> {reproduce_command(result.out, f['run'])}" if result.out else ""
         err = f["error"] or f"final error {f['final_position_error_m']:.3f} m"
@@ -645,7 +767,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument(
         "--out", default="sweep", metavar="DIR", help="output directory (default sweep/)"
     )
-    p.add_argument("--workers", default=None, metavar="W", help="processes (default all cores)")
+    p.add_argument(
+        "--workers", default=None, metavar="W", help="processes / batch threads (default all cores)"
+    )
+    p.add_argument(
+        "--engine", choices=ENGINES, default="auto",
+        help="auto: mujoco.batch for ideal runs, process pool for the rest (default); "
+        "batch: the same, refusing a non-ideal scenario; pool: process pool only",
+    )  # fmt: skip
     p.add_argument("--plant", choices=sc.PLANTS, default="mujoco")
     p.add_argument("--controller", choices=KINDS, help="override the scenario's controller.kind")
     p.add_argument("--duration", default=None, metavar="S", help="override the duration, s")
@@ -685,6 +814,7 @@ def run(args: argparse.Namespace) -> int:
         workers,
         _progress_bar(),
         plant=args.plant,
+        engine=getattr(args, "engine", "auto"),
     )
     print(format_summary(result))
     for path in result.files:
