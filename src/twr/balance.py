@@ -431,7 +431,7 @@ class BalanceController:
             and isinstance(w_ref, _SCALARS)
             and type(self.integral) is float
         ):
-            return self._step_single(s.tolist(), float(v_ref), float(w_ref))
+            return np.array(self.step_one(s.tolist(), float(v_ref), float(w_ref)))
         state = np.asarray(s, dtype=float)
         s_ref = self.reference(v_ref, w_ref)
         limit = self.torque_limit
@@ -469,23 +469,25 @@ class BalanceController:
         self.saturated = bool(sat) if sat.ndim == 0 else sat
         return np.clip(raw, -limit, limit)
 
-    def _step_single(self, s: list[float], v_ref: float, w_ref: float) -> np.ndarray:
-        """Returns :meth:`step` for one state, in float arithmetic.
+    def step_one(self, s: Sequence[float], v_ref: float, w_ref: float) -> tuple[float, float]:
+        """Returns :meth:`step` for one state as (left, right) floats, in float arithmetic.
 
         The inner loop calls this 500 times per simulated second; numpy's
         per-call overhead on (4,) arrays cost more than the physics (issue 6).
         """
         if self._ki_pair is not None:
-            return self._step_single_integral(s, v_ref, w_ref)
+            return self._step_one_integral(s, v_ref, w_ref)
         e = (s[0], s[1], s[2] - v_ref, s[3] - w_ref)  # s - s_ref, s_ref = (0, 0, v, w)
         (k0, k1, k2, k3), (j0, j1, j2, j3) = self._k_rows
         left = -(k0 * e[0] + k1 * e[1] + k2 * e[2] + k3 * e[3])
         right = -(j0 * e[0] + j1 * e[1] + j2 * e[2] + j3 * e[3])
         limit = self.torque_limit
         self.saturated = abs(left) >= limit or abs(right) >= limit
-        return np.array([min(max(left, -limit), limit), min(max(right, -limit), limit)])
+        return min(max(left, -limit), limit), min(max(right, -limit), limit)
 
-    def _step_single_integral(self, s: list[float], v_ref: float, w_ref: float) -> np.ndarray:
+    def _step_one_integral(
+        self, s: Sequence[float], v_ref: float, w_ref: float
+    ) -> tuple[float, float]:
         """Returns :meth:`step` for one state with the integrator, in float arithmetic."""
         limit = self.torque_limit
         rows = self._model_rows
@@ -521,7 +523,7 @@ class BalanceController:
             lim = self.integral_limit
             self.integral = min(max(xi + d, -lim), lim)
         self.saturated = abs(left) >= limit or abs(right) >= limit
-        return np.array([min(max(left, -limit), limit), min(max(right, -limit), limit)])
+        return min(max(left, -limit), limit), min(max(right, -limit), limit)
 
 
 class _Linearizable(Protocol):

@@ -24,6 +24,7 @@ comes from a generator seeded with ``scenario.seed`` at every :meth:`reset`.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -242,7 +243,7 @@ class BalancingPlant:
         )
         self._pitch_limit = math.radians(sim.pitch_limit_deg)
         self._timestep = sim.timestep
-        self._torques = np.zeros(2)
+        self._torques = (0.0, 0.0)  # (left, right) N m, held between inner updates
         self._steps_until_inner = 0
         self.fell = False
         self.fall_time: float | None = None
@@ -305,7 +306,7 @@ class BalancingPlant:
         self.robot.data.xfrc_applied[:] = 0.0
         self.balance.reset()
         self.shaper.reset(speed, 0.0)
-        self._torques = np.zeros(2)
+        self._torques = (0.0, 0.0)  # (left, right) N m, held between inner updates
         self._steps_until_inner = 0
         self.fell = False
         self.fall_time = None
@@ -320,7 +321,7 @@ class BalancingPlant:
         robot = self.robot
         while steps > 0 and not self.fell:
             if self._steps_until_inner == 0:
-                s = robot.balance_state()
+                s = robot.balance_floats()  # floats, not an array: this runs at 500 Hz
                 if self._fallen(s, "state"):
                     return
                 self._drive(s, v, w)
@@ -339,14 +340,14 @@ class BalancingPlant:
             if self._step == self._next_event:
                 self._switch_pushes()
             if self._steps_until_inner == 0:
-                truth = robot.balance_state()  # the fall is the simulator's verdict
+                truth = robot.balance_floats()  # the fall is the simulator's verdict
                 if self._fallen(truth, "state"):
                     return
                 if estimator is None:
                     s = truth
                 else:
-                    s = estimator.update(self.sensors.read(), self._torques)
-                    if not np.isfinite(s).all():
+                    s = estimator.update(self.sensors.read(), self._torques).tolist()
+                    if not math.isfinite(sum(s)):
                         self._fall("non-finite state estimate")
                         return
                 self._drive(s, v, w)
@@ -363,24 +364,27 @@ class BalancingPlant:
                 self._fall("MuJoCo warning: " + ", ".join(robot.warnings()))
                 return
 
-    def _fallen(self, s: Array, what: str) -> bool:
+    def _fallen(self, s: tuple[float, ...], what: str) -> bool:
         """Returns True (and records the fall) if the state is non-finite or tipped over."""
-        if not np.isfinite(s).all():  # the method: half the cost of np.all(...)
+        pitch, pitch_rate, speed, yaw_rate = s
+        # One float sum is non-finite if any term is: cheaper than np.isfinite(s).all(),
+        # which cost as much as the physics step here (issue 6).
+        if not math.isfinite(pitch + pitch_rate + speed + yaw_rate):
             self._fall(f"non-finite {what}")
             return True
-        if abs(s[0]) > self._pitch_limit:
-            self._fall(f"pitch {math.degrees(s[0]):.1f} deg beyond the limit")
+        if abs(pitch) > self._pitch_limit:
+            self._fall(f"pitch {math.degrees(pitch):.1f} deg beyond the limit")
             return True
         return False
 
-    def _drive(self, s: Array, v: float, w: float) -> None:
+    def _drive(self, s: Sequence[float], v: float, w: float) -> None:
         """One inner-loop update: shape the held command, set the LQR torques."""
         v_ref, w_ref = self.shaper.step(v, w)
         balance = self.balance
-        self._torques = balance.step(s, v_ref, w_ref)
+        left, right = self._torques = balance.step_one(s, v_ref, w_ref)
         self._inner_updates += 1
-        self._saturated_updates += bool(balance.saturated)
-        self.robot.apply(self._torques)
+        self._saturated_updates += balance.saturated
+        self.robot.set_torques(left, right)
         self._steps_until_inner = self._steps_per_inner
 
     def _switch_pushes(self) -> None:
@@ -405,14 +409,9 @@ class BalancingPlant:
         self.fall_reason = reason
 
     def readings(self) -> tuple[float, float, float, float, float]:
-        s = self.robot.balance_state()
-        return (
-            float(s[2]),
-            float(s[3]),
-            float(s[0]),
-            float(self._torques[0]),
-            float(self._torques[1]),
-        )
+        pitch, _, speed, yaw_rate = self.robot.balance_floats()
+        left, right = self._torques
+        return speed, yaw_rate, pitch, left, right
 
     def saturation_fraction(self) -> float:
         return self._saturated_updates / self._inner_updates if self._inner_updates else 0.0

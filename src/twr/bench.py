@@ -75,14 +75,17 @@ def bare_steps_per_second(steps: int = 20000, timestep: float = 0.001) -> float:
 
 def closed_loop_run(scenario_name: str = _SCENARIO) -> tuple[float, float]:
     """Returns (physics steps/s of the loop, wall time of the whole simulate() call, s)."""
+    from twr.balancing_plant import BalancingPlant
     from twr.scenario import resolve
     from twr.sim import simulate
 
     scenario = resolve(scenario_name)
     t0 = time.perf_counter()
-    result = simulate(scenario, plant="mujoco")
+    plant = BalancingPlant(scenario)  # model load and LQR design: not the loop's cost
+    result = simulate(scenario, plant=plant)
     total = time.perf_counter() - t0
     steps = round(result.metrics["duration_s"] / scenario.simulation.timestep)
+    # With a plant passed in, wall_time_s covers the loop alone.
     return steps / result.metrics["wall_time_s"], total
 
 

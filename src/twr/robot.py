@@ -365,17 +365,17 @@ class Robot:
 
     def pitch_rate(self) -> float:
         """Returns the pitch Euler rate, rad/s."""
-        return self._balance_floats()[1]
+        return self.balance_floats()[1]
 
     def heading_rate(self) -> float:
         """Returns the time derivative of the heading (from the chassis motion), rad/s."""
-        return self._balance_floats()[3]
+        return self.balance_floats()[3]
 
     def chassis_velocity(self) -> float:
         """Returns the axle-midpoint velocity along the heading, m/s."""
-        return self._balance_floats()[2]
+        return self.balance_floats()[2]
 
-    def _balance_floats(self) -> tuple[float, float, float, float]:
+    def balance_floats(self) -> tuple[float, float, float, float]:
         """Returns :data:`BALANCE_STATE` as floats, from one read of the chassis pose and rates.
 
         Euler rates of ZYX angles from the chassis-frame angular velocity w:
@@ -394,7 +394,7 @@ class Robot:
 
     def balance_state(self) -> np.ndarray:
         """Returns the reduced state of the inner loop, order :data:`BALANCE_STATE`."""
-        return np.array(self._balance_floats())
+        return np.array(self.balance_floats())
 
     def wheel_state(self) -> np.ndarray:
         """Returns (forward m/s, yaw rad/s) rolling speeds from the wheel spins (encoders)."""
