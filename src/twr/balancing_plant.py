@@ -281,7 +281,7 @@ class BalancingPlant:
                 dt=dt_inner,
                 wheel_radius=self.nominal.rolling_radius,
                 track_width=self.nominal.track_width,
-                imu_height=_imu_height(self.nominal),
+                imu_height=self.nominal.imu_height,
             )
         sen = scenario.sensors
         self._pose_std = np.array(
@@ -415,11 +415,3 @@ class BalancingPlant:
 
     def saturation_fraction(self) -> float:
         return self._saturated_updates / self._inner_updates if self._inner_updates else 0.0
-
-
-def _imu_height(robot: Robot) -> float:
-    """Returns the height of the ``imu`` site above the axle on the nominal robot, m."""
-    import mujoco
-
-    site = mujoco.mj_name2id(robot.model, mujoco.mjtObj.mjOBJ_SITE, "imu")
-    return float(robot.model.site_pos[site, 2]) if site >= 0 else 0.0

@@ -249,6 +249,11 @@ class Robot:
         limits = self._model.actuator_ctrlrange[self._actuators, 1] * np.abs(self._gear)
         return float(np.min(limits))
 
+    @property
+    def imu_height(self) -> float:
+        """Returns the height of the ``imu`` site above the axle (chassis frame), m."""
+        return float(self._model.site_pos[self._imu, 2])
+
     def set_torque_limit(self, limit: float) -> None:
         """Sets the per-wheel torque limit, N m, in the actuators' ctrlrange and forcerange."""
         if not (np.isfinite(limit) and limit > 0):
