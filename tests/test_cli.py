@@ -128,3 +128,40 @@ def test_bad_sweep_arguments_one_line_exit_2(tmp_path, args, field):
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and field in lines[0] and "Traceback" not in proc.stderr, proc.stderr
     assert not (tmp_path / "o").exists()
+
+
+def _one_line_exit_2(proc, field):
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and field in lines[0], proc.stderr
+
+
+def test_outputs_are_checked_before_the_run(tmp_path):
+    # A directory where a file should go is refused before simulating, and the other,
+    # valid output is not written beside the failure.
+    good = tmp_path / "log.csv"
+    proc = twr("run", "paper-1", "--plant", "kinematic", "--log", str(good),
+               "--metrics", str(tmp_path))  # fmt: skip
+    _one_line_exit_2(proc, "--metrics")
+    assert not good.exists()
+    _one_line_exit_2(twr("run", "paper-1", "--video", str(tmp_path / "v.avi")), "--video")
+
+
+def test_unreadable_and_absurd_scenarios(tmp_path):
+    latin = tmp_path / "latin1.toml"
+    latin.write_bytes('name = "caf\xe9"\n'.encode("latin-1"))
+    _one_line_exit_2(twr("run", str(latin), "--plant", "kinematic"), "scenario")
+    _one_line_exit_2(twr("run", str(tmp_path), "--plant", "kinematic"), "scenario")
+    proc = twr("run", "paper-1", "--plant", "kinematic", "--duration", "1e300")
+    _one_line_exit_2(proc, "duration")
+    tiny = tmp_path / "tiny.toml"
+    tiny.write_text("[simulation]\ntimestep = 1e-300\n")
+    _one_line_exit_2(twr("run", str(tiny), "--plant", "kinematic"), "simulation.timestep")
+
+
+def test_bench_and_sweep_refuse_bad_options_at_once(tmp_path):
+    _one_line_exit_2(twr("bench", "--repeats", "x"), "--repeats")
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    proc = twr("sweep", "paper-1", "--n", "2", "--out", str(blocker))
+    _one_line_exit_2(proc, "--out")

@@ -248,6 +248,9 @@ class BalancingPlant:
         self.fell = False
         self.fall_time: float | None = None
         self.fall_reason = ""
+        self.peak_pitch = 0.0  # rad, largest |pitch| seen by the inner loop
+        self.peak_torque = 0.0  # N m, largest |wheel torque| commanded
+        self._physics_steps = 0
         self._inner_updates = 0
         self._saturated_updates = 0
         self._init_robustness(scenario)
@@ -311,6 +314,8 @@ class BalancingPlant:
         self.fell = False
         self.fall_time = None
         self.fall_reason = ""
+        self.peak_pitch = self.peak_torque = 0.0
+        self._physics_steps = 0
         self._inner_updates = self._saturated_updates = 0
 
     def posture(self) -> Array:
@@ -327,6 +332,7 @@ class BalancingPlant:
                 self._drive(s, v, w)
             n = min(steps, self._steps_until_inner)
             robot.step(n)
+            self._physics_steps += n
             steps -= n
             self._steps_until_inner -= n
             if robot.has_warning():
@@ -355,6 +361,7 @@ class BalancingPlant:
             if self._next_event < self._step + n:
                 n = int(self._next_event) - self._step
             robot.step(n)
+            self._physics_steps += n
             steps -= n
             self._step += n
             self._steps_until_inner -= n
@@ -375,6 +382,8 @@ class BalancingPlant:
         if abs(pitch) > self._pitch_limit:
             self._fall(f"pitch {math.degrees(pitch):.1f} deg beyond the limit")
             return True
+        if abs(pitch) > self.peak_pitch:
+            self.peak_pitch = abs(pitch)
         return False
 
     def _drive(self, s: Sequence[float], v: float, w: float) -> None:
@@ -382,6 +391,9 @@ class BalancingPlant:
         v_ref, w_ref = self.shaper.step(v, w)
         balance = self.balance
         left, right = self._torques = balance.step_one(s, v_ref, w_ref)
+        peak = max(abs(left), abs(right))
+        if peak > self.peak_torque:
+            self.peak_torque = peak
         self._inner_updates += 1
         self._saturated_updates += balance.saturated
         self.robot.set_torques(left, right)
@@ -405,7 +417,8 @@ class BalancingPlant:
 
     def _fall(self, reason: str) -> None:
         self.fell = True
-        self.fall_time = self.robot.time
+        # The plant's own clock: MuJoCo may have reset data.time with the state.
+        self.fall_time = round(self._physics_steps * self._timestep, 9)
         self.fall_reason = reason
 
     def readings(self) -> tuple[float, float, float, float, float]:

@@ -185,7 +185,7 @@ class _BatchLoop:
         self.pitch_limit = plant._pitch_limit
         self.steps_per_update = round(1.0 / (c.rate_hz * sim.timestep))
         self.total_steps = max(1, round(first.duration / sim.timestep))
-        self.n_updates = math.ceil(self.total_steps / self.steps_per_update)
+        self.n_updates = -(-self.total_steps // self.steps_per_update)  # integer ceiling
 
         # Physics: each row reset exactly as BalancingPlant.reset resets its robot.
         robot = plant.robot
@@ -221,6 +221,9 @@ class _BatchLoop:
         self.command = np.full((n, 2), np.nan)
         self.live = np.ones(n, dtype=bool)  # not fallen, not failed
         self.fall_time = np.full(n, np.nan)
+        self.steps_done = 0  # physics steps since the start, shared by the live robots
+        self.peak_pitch = np.zeros(n)  # rad, as BalancingPlant.peak_pitch
+        self.peak_torque = np.zeros(n)  # N m, as BalancingPlant.peak_torque
         self.fall_reason = [""] * n
         self.error = [""] * n
         self.inner_updates = np.zeros(n, dtype=np.int64)
@@ -352,8 +355,10 @@ class _BatchLoop:
             idx, s = ids[keep], s[keep]
             if not len(idx):
                 return
+        self.peak_pitch[idx] = np.maximum(self.peak_pitch[idx], np.abs(s[:, 0]))
         v_ref, w_ref = self._shape(idx, self.command[idx, 0], self.command[idx, 1])
         tau = self._balance_step(idx, s, v_ref, w_ref)
+        self.peak_torque[idx] = np.maximum(self.peak_torque[idx], np.abs(tau).max(axis=1))
         self.inner_updates[idx] += 1
         self.saturated_updates[idx] += self.balance.saturated
         self.torques[idx] = tau
@@ -403,10 +408,13 @@ class _BatchLoop:
         try:
             self.batch.step(ids, nstep=nstep)
         except mjb.SimulationError as exc:
+            self.steps_done += nstep
             for i in exc.ids.tolist():
                 self.error[i] = f"MuJoCo error: {self.batch.error(i)}"
                 self.live[i] = False
-                self.fall_time[i] = float(self.time[i])
+                self.fall_time[i] = self._clock()
+        else:
+            self.steps_done += nstep
         counts = self.warning[:, :, _NUMBER]
         if not counts.any():
             return
@@ -415,9 +423,14 @@ class _BatchLoop:
             names = [mujoco.mjtWarning(w).name for w in np.flatnonzero(counts[i]).tolist()]
             self._fall(i, "MuJoCo warning: " + ", ".join(names))
 
+    def _clock(self) -> float:
+        """Returns the simulated time, s, from the step count (as BalancingPlant's clock:
+        MuJoCo may reset a failed simulation's data.time)."""
+        return round(self.steps_done * self.dt, 9)
+
     def _fall(self, i: int, reason: str) -> None:
         self.live[i] = False
-        self.fall_time[i] = float(self.time[i])
+        self.fall_time[i] = self._clock()
         self.fall_reason[i] = reason
 
     # -- results ------------------------------------------------------------------------------
@@ -453,6 +466,8 @@ class _BatchLoop:
                 fall_time_s=float(self.fall_time[i]) if fell else None,
                 saturation_fraction=self.saturated_updates[i] / inner if inner else 0.0,
                 wall_time_s=share,
+                peak_pitch_rad=float(self.peak_pitch[i]),
+                peak_torque_nm=float(self.peak_torque[i]),
             )
             out.append(BatchRun(s, metrics, fall_reason=self.fall_reason[i]))
         return out

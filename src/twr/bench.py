@@ -28,7 +28,6 @@ Run it with ``python scripts/bench.py`` (``--help`` for options).
 
 from __future__ import annotations
 
-import argparse
 import datetime
 import importlib.util
 import os
@@ -269,7 +268,9 @@ def table(rows: Sequence[tuple[str, str, str]]) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Runs the benchmarks, prints the table, optionally appends it to a Markdown file."""
-    parser = argparse.ArgumentParser(prog="twr bench", description=__doc__.splitlines()[0])
+    from twr.cli import _Parser  # one-line errors, exit status 2, as every twr command
+
+    parser = _Parser(prog="twr bench", description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5, help="closed-loop repeats (median)")
     parser.add_argument("--no-render", action="store_true", help="skip the render fps rows")
     parser.add_argument("--no-video", action="store_true", help="skip the MP4 run")

@@ -93,11 +93,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
         scenario = scenario.with_controller(kind=args.controller)
     if args.duration is not None:
         scenario = scenario.replace(duration=args.duration)
-    outputs = [p for p in (args.metrics, args.log, args.plot, args.video) if p]
-    for path in outputs:
-        parent = os.path.dirname(os.path.abspath(path))
-        if not os.path.isdir(parent):
-            raise ConfigError("output", f"directory does not exist: {parent}")
+    named = {"--metrics": args.metrics, "--log": args.log, "--plot": args.plot,
+             "--video": args.video}  # fmt: skip
+    outputs = [p for p in named.values() if p]
+    # Every output is checked before the run: a bad one must not cost a simulation, nor
+    # leave the others written beside a failure.
+    for option, path in named.items():
+        if path:
+            _check_output(option, path)
+    if args.video and not args.video.lower().endswith(".mp4"):
+        raise ConfigError(
+            "--video", f"writes MP4: the file name must end in .mp4, got {args.video}"
+        )
     if args.video:
         _check_video_args(args)
 
@@ -139,6 +146,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
     for path in outputs:
         print(f"wrote {path}")
     return EXIT_OK
+
+
+def _check_output(option: str, path: str) -> None:
+    """Raises ConfigError unless ``path`` can be written as a file."""
+    full = os.path.abspath(path)
+    parent = os.path.dirname(full)
+    if os.path.isdir(full):
+        raise ConfigError(option, f"is a directory, not a file: {path}")
+    if not os.path.isdir(parent):
+        raise ConfigError(option, f"directory does not exist: {parent}")
+    if not os.access(parent, os.W_OK):
+        raise ConfigError(option, f"directory is not writable: {parent}")
 
 
 def _check_video_args(args: argparse.Namespace) -> None:

@@ -70,20 +70,29 @@ def compute(
     fall_time_s: float | None,
     saturation_fraction: float,
     wall_time_s: float,
+    peak_pitch_rad: float = 0.0,
+    peak_torque_nm: float = 0.0,
 ) -> dict[str, Any]:
     """Returns the metrics dictionary of a run from its log (see :data:`METRIC_KEYS`).
 
     ``log`` needs the columns ``t``, ``e_x``, ``e_y`` (m), ``e_psi`` (rad), ``pitch`` (rad),
     ``torque_left``, ``torque_right`` (N m), ``v_cmd`` (m/s) and ``w_cmd`` (rad/s).
+    The log is sampled at the outer rate; a plant with a faster inner loop passes the
+    peaks it saw there (``peak_pitch_rad``, ``peak_torque_nm``), which the maxima include.
+    Final values are those of the last sample with a finite posture (after a physics
+    failure the last state is not a posture).
     """
     t = log["t"]
     e_x, e_y = log["e_x"], log["e_y"]
     pos = np.hypot(e_x, e_y)
     head_deg = np.degrees(log["e_psi"])
+    finite = np.flatnonzero(np.isfinite(pos) & np.isfinite(head_deg))
+    last = int(finite[-1]) if len(finite) else -1
     duration = float(t[-1] - t[0]) if len(t) else 0.0
     # RMS over time: trapezoidal mean of the squared norm, so uneven last samples weigh right.
     if len(t) > 1 and duration > 0:
-        rms = math.sqrt(float(np.trapezoid(pos**2, t)) / duration)
+        ok = np.isfinite(pos)
+        rms = math.sqrt(float(np.trapezoid(pos[ok] ** 2, t[ok])) / duration)
     else:
         rms = float(pos[0]) if len(pos) else 0.0
     torques = np.concatenate([log["torque_left"], log["torque_right"]])
@@ -96,14 +105,14 @@ def compute(
         "fall_time_s": None if fall_time_s is None else float(fall_time_s),
         "rms_position_error_m": rms,
         "max_position_error_m": _finite_max(pos),
-        "final_position_error_m": float(pos[-1]),
+        "final_position_error_m": float(pos[last]),
         "max_abs_error_x_m": _finite_max(e_x),
         "max_abs_error_y_m": _finite_max(e_y),
         "max_heading_error_deg": _finite_max(head_deg),
-        "final_heading_error_deg": float(abs(head_deg[-1])),
+        "final_heading_error_deg": float(abs(head_deg[last])),
         "settling_time_s": settling_time(t, pos, head_deg),
-        "max_pitch_deg": _finite_max(np.degrees(log["pitch"])),
-        "max_wheel_torque_nm": _finite_max(torques),
+        "max_pitch_deg": max(_finite_max(np.degrees(log["pitch"])), math.degrees(peak_pitch_rad)),
+        "max_wheel_torque_nm": max(_finite_max(torques), peak_torque_nm),
         "torque_saturation_fraction": float(saturation_fraction),
         "max_command_v_mps": _finite_max(log["v_cmd"]),
         "max_command_w_radps": _finite_max(log["w_cmd"]),

@@ -99,6 +99,9 @@ class Robot:
             except ValueError as exc:  # mujoco reports XML and compile errors this way
                 first = str(exc).strip().splitlines()[0] if str(exc).strip() else "?"
                 raise ModelError(f"cannot load model {path}: {first}") from None
+        # A diverged state must stay visible (and be reported as a fall), not be silently
+        # replaced by the initial one, which MuJoCo's auto-reset would do.
+        self._model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
         self._data = mujoco.MjData(self._model)
         self._bind_names()
         self._bind_views()

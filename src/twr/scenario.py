@@ -535,13 +535,21 @@ def load(path: str | Path) -> Scenario:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise ConfigError("scenario", f"file not found: {path}") from None
+    except IsADirectoryError:
+        raise ConfigError("scenario", f"is a directory, not a TOML file: {path}") from None
     except OSError as exc:
         raise ConfigError("scenario", f"cannot read {path}: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise ConfigError("scenario", f"{path} is not UTF-8 text (TOML must be)") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError("scenario", f"{path} is not valid TOML: {exc}") from None
     return from_dict(data)
+
+
+_MIN_TIMESTEP = 1e-5  # s: below it MuJoCo's contacts gain nothing and a run never ends
+_MAX_STEPS = 1e7  # physics steps in one run: 2.8 h at 1 ms, a 150 MB log at 100 Hz
 
 
 def validate(s: Scenario) -> None:
@@ -569,8 +577,15 @@ def validate(s: Scenario) -> None:
         if math.isnan(value) or value <= 0:
             raise ConfigError(f"controller.{name}", f"must be > 0 (inf allowed), got {value}")
     sim = s.simulation
-    if not (0 < sim.timestep <= 0.01):
-        raise ConfigError("simulation.timestep", f"must be in (0, 0.01] s, got {sim.timestep}")
+    if not (_MIN_TIMESTEP <= sim.timestep <= 0.01):
+        raise ConfigError(
+            "simulation.timestep", f"must be in [{_MIN_TIMESTEP:g}, 0.01] s, got {sim.timestep}"
+        )
+    if s.duration / sim.timestep > _MAX_STEPS:
+        raise ConfigError(
+            "duration",
+            f"{s.duration:g} s is more than {_MAX_STEPS:.0e} physics steps of {sim.timestep:g} s",
+        )
     for name, rate in (
         ("controller.rate_hz", c.rate_hz),
         ("simulation.inner_rate_hz", sim.inner_rate_hz),

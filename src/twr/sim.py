@@ -159,7 +159,7 @@ def simulate(
     dt = scenario.simulation.timestep
     steps_per_update = round(1.0 / (c.rate_hz * dt))
     total_steps = max(1, round(scenario.duration / dt))
-    n_updates = math.ceil(total_steps / steps_per_update)
+    n_updates = -(-total_steps // steps_per_update)  # integer ceiling
 
     rows = np.full((n_updates + 1, len(LOG_COLUMNS)), np.nan)
     plant_obj.reset(np.asarray(scenario.robot.start, dtype=float), scenario.robot.speed)
@@ -202,6 +202,9 @@ def simulate(
         fall_time_s=plant_obj.fall_time,
         saturation_fraction=plant_obj.saturation_fraction(),
         wall_time_s=wall,
+        # Peaks seen between log rows by a plant with a faster inner loop.
+        peak_pitch_rad=getattr(plant_obj, "peak_pitch", 0.0),
+        peak_torque_nm=getattr(plant_obj, "peak_torque", 0.0),
     )
     extras = {"fall_reason": getattr(plant_obj, "fall_reason", "")}
     return RunResult(

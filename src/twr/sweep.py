@@ -341,6 +341,20 @@ def _batch_chunk(chunk: list[tuple], nthread: int) -> list[dict[str, Any]] | Non
 # --- the sweep --------------------------------------------------------------------------------
 
 
+def _check_out_dir(out: Path) -> None:
+    """Raises ConfigError unless ``out`` is, or can be made as, a writable directory.
+
+    Checked before any run: a sweep must not be lost to its output folder.
+    """
+    if out.exists() and not out.is_dir():
+        raise ConfigError("--out", f"exists and is not a directory: {out}")
+    parent = out if out.exists() else out.parent
+    if not parent.is_dir():
+        raise ConfigError("--out", f"parent directory does not exist: {parent}")
+    if not os.access(parent, os.W_OK):
+        raise ConfigError("--out", f"directory is not writable: {parent}")
+
+
 def run_sweep(
     scenario: sc.Scenario | str,
     n: int,
@@ -406,6 +420,8 @@ def run_sweep(
     workers = min(workers, n)
     if engine not in ENGINES:
         raise ConfigError("--engine", f"unknown {engine!r}; allowed: {', '.join(ENGINES)}")
+    if out is not None:
+        _check_out_dir(Path(out))
     if engine == "batch":
         from twr.batch import ideal_reason
 
