@@ -48,12 +48,13 @@ def run(robot, controller, seconds, v=0.0, w=0.0, noise=None, rng=None):
 
 
 def test_reads_parameters_by_name(robot):
-    """The derived quantities are the MJCF's (exact: they are read, not computed)."""
+    """The derived quantities are the values written in models/twr.xml and its README
+    (exact: they are read by name, not computed)."""
     m = robot.model
     assert robot.timestep == pytest.approx(0.001)
-    assert robot.wheel_radius == pytest.approx(m.geom("left_wheel_collision").size[0])
+    assert robot.wheel_radius == pytest.approx(0.09)
     assert robot.track_width == pytest.approx(0.30)
-    assert robot.torque_limit == pytest.approx(m.actuator("left_motor").ctrlrange[1])
+    assert robot.torque_limit == pytest.approx(3.0)
     assert 0.0 < robot.ground_sink < 0.002  # a soft contact sinks, but by < 2 mm
     assert (
         m.key("home") is not None
