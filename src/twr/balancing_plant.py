@@ -115,6 +115,16 @@ class CommandShaper:
         self.v = 0.0
         self.w = 0.0
 
+    @property
+    def steps(self) -> tuple[float, float]:
+        """Returns the slew limits per update: (m/s on v, rad/s on w)."""
+        return self._dv, self._dw
+
+    @property
+    def lead(self) -> tuple[float, float]:
+        """Returns the discrete lead as (decay of its state per update, high-frequency gain)."""
+        return self._lead_decay, self._lead_gain
+
     def reset(self, v: float = 0.0, w: float = 0.0) -> None:
         """Starts the shaped reference at (v m/s, w rad/s), at rest in the lead."""
         self.v, self.w = v, w
@@ -294,6 +304,16 @@ class BalancingPlant:
             self.advance = self._advance_robust  # type: ignore[method-assign]
         self._step = 0
         self._next_event: float = math.inf
+
+    @property
+    def steps_per_inner(self) -> int:
+        """Returns the physics steps per inner-loop update."""
+        return self._steps_per_inner
+
+    @property
+    def pitch_limit(self) -> float:
+        """Returns the pitch beyond which the robot has fallen, rad."""
+        return self._pitch_limit
 
     def reset(self, posture: Array, speed: float) -> None:
         x, y, heading = (float(p) for p in posture)

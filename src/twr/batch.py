@@ -47,7 +47,7 @@ from twr import metrics as met
 from twr.balancing_plant import BalancingPlant
 from twr.errors import ConfigError
 from twr.kinematics import Array, wrap_angle
-from twr.robot import _CHASSIS_BODY, _MOTORS, _ROOT_JOINT
+from twr.robot import CHASSIS_BODY, MOTORS, ROOT_JOINT
 from twr.scenario import Scenario
 from twr.sim import tracking_controller
 
@@ -176,13 +176,12 @@ class _BatchLoop:
         self.limits = plant.limits
         self.controller = tracking_controller(first, accel_max=self.limits.braking_accel)
         shaper = plant.shaper
-        self.dv, self.dw = shaper._dv, shaper._dw  # slews per inner update
-        # The speed channel's lead, if the shaper has one (decay 0, gain 1: none).
-        self.lead_decay = getattr(shaper, "_lead_decay", 0.0)
-        self.lead_gain = getattr(shaper, "_lead_gain", 1.0)
+        self.dv, self.dw = shaper.steps  # slews per inner update
+        # The speed channel's lead (decay 0, gain 1: none).
+        self.lead_decay, self.lead_gain = shaper.lead
         self.dt = sim.timestep
-        self.steps_per_inner = plant._steps_per_inner
-        self.pitch_limit = plant._pitch_limit
+        self.steps_per_inner = plant.steps_per_inner
+        self.pitch_limit = plant.pitch_limit
         self.steps_per_update = round(1.0 / (c.rate_hz * sim.timestep))
         self.total_steps = max(1, round(first.duration / sim.timestep))
         self.n_updates = -(-self.total_steps // self.steps_per_update)  # integer ceiling
@@ -199,14 +198,14 @@ class _BatchLoop:
             plant.reset(np.asarray(s.robot.start, dtype=float), s.robot.speed)
             mujoco.mj_getState(model, robot.data, row, _STATE)
             batch.state[i] = row
-        root = batch.joint(_ROOT_JOINT)
+        root = batch.joint(ROOT_JOINT)
         self.root_qpos = root.qpos  # (n, 7): x, y, z, quaternion
         self.root_qvel = root.qvel  # (n, 6): world linear velocity, chassis-frame rates
-        self.xmat = batch.body(_CHASSIS_BODY).xmat  # (n, 9), refreshed by every call
+        self.xmat = batch.body(CHASSIS_BODY).xmat  # (n, 9), refreshed by every call
         self.ctrl = batch.bind("ctrl")
         self.time = batch.bind("time")
         self.warning = batch.warning
-        actuators = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a) for a in _MOTORS]
+        actuators = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a) for a in MOTORS]
         self.actuators = np.array(actuators)  # (left, right), as Robot.set_torques
         self.gears = model.actuator_gear[actuators, 0].copy()
         # The chassis rotation of the reset state (Robot.reset ends with mj_forward).
