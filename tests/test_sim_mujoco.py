@@ -82,7 +82,7 @@ def test_provoked_fall_is_reported_with_outputs(tmp_path):
     assert proc.returncode == 0, proc.stderr
     m = json.loads(out["json"].read_text())
     assert m["fell"] is True and 0 < m["fall_time_s"] < 10.0
-    assert m["duration_s"] == pytest.approx(m["fall_time_s"], abs=0.011)
+    assert m["duration_s"] == pytest.approx(m["fall_time_s"], abs=1e-9)  # the time actually run
     assert out["csv"].stat().st_size > 0 and out["png"].stat().st_size > 0
 
 

@@ -46,7 +46,7 @@ from mujoco import batch as mjb
 from twr import metrics as met
 from twr.balancing_plant import BalancingPlant
 from twr.errors import ConfigError
-from twr.kinematics import Array, wrap_angle
+from twr.kinematics import Array, posture_error, wrap_angle
 from twr.robot import CHASSIS_BODY, MOTORS, ROOT_JOINT
 from twr.scenario import Scenario
 from twr.sim import tracking_controller
@@ -434,6 +434,20 @@ class _BatchLoop:
 
     # -- results ------------------------------------------------------------------------------
 
+    def _end_at_fall(self, i: int, t: Array, rows: Array) -> tuple[Array, Array]:
+        """Returns the log of fallen robot ``i`` with its last row moved to the fall time,
+        as twr.sim.simulate logs it (the robot is frozen from the fall on)."""
+        k = self.end[i]
+        fall = float(self.fall_time[i])
+        pb_grid = self.ref_posture[k, i]
+        last = rows[-1]
+        pa = pb_grid - last[[_E_X, _E_Y, _E_PSI]]  # the error is B - A
+        pb = self.scenarios[i].reference.build().posture(fall)
+        t, rows = t.copy(), rows.copy()
+        t[-1] = fall
+        rows[-1, [_E_X, _E_Y, _E_PSI]] = posture_error(pa, pb)
+        return t, rows
+
     def results(self, wall: float) -> list[BatchRun]:
         """Returns the runs; each robot's wall time is its share of the batch's."""
         share = wall / self.n
@@ -443,8 +457,11 @@ class _BatchLoop:
                 out.append(BatchRun(s, None, error=self.error[i]))
                 continue
             rows = self.log[i, : self.end[i] + 1]
+            t = self.t[: self.end[i] + 1]
+            if self.fall_reason[i]:
+                t, rows = self._end_at_fall(i, t, rows)
             log = {
-                "t": self.t[: self.end[i] + 1],
+                "t": t,
                 "e_x": rows[:, _E_X],
                 "e_y": rows[:, _E_Y],
                 "e_psi": rows[:, _E_PSI],

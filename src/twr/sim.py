@@ -187,6 +187,9 @@ def simulate(
         n = min(steps_per_update, total_steps - step)
         plant_obj.advance(float(u[0]), float(u[1]), n)
         step += n
+        if plant_obj.fell and plant_obj.fall_time is not None:
+            # The physics stopped at the fall: the last row is there, not at the grid.
+            step = round(plant_obj.fall_time / dt)
         k += 1
         if progress is not None and k % report_every == 0:
             progress(step / total_steps)
