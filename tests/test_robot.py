@@ -10,7 +10,8 @@ import pytest
 
 from twr.balance import balance_controller_for
 from twr.errors import ModelError
-from twr.robot import BALANCE_STATE, DEFAULT_SCENE, Robot, wrap_angle
+from twr.kinematics import wrap_angle_float as wrap_angle
+from twr.robot import BALANCE_STATE, DEFAULT_SCENE, Robot
 
 RATE_HZ = 500.0
 DT = 1.0 / RATE_HZ

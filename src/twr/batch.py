@@ -256,8 +256,7 @@ class _BatchLoop:
         """Returns (n, 3) axle-midpoint postures, heading in (-pi, pi], as Robot.posture."""
         xm = self.xmat
         heading = np.arctan2(xm[:, 3], xm[:, 0])  # ZYX heading from the chassis rotation
-        heading = (heading + np.pi) % (2 * np.pi) - np.pi  # twr.robot.wrap_angle
-        heading[heading == -np.pi] = np.pi
+        heading = wrap_angle(heading)  # arctan2 gives [-pi, pi]; -pi becomes pi
         out = np.empty((self.n, 3))
         out[:, :2] = self.root_qpos[:, :2]
         out[:, 2] = heading

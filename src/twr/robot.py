@@ -21,6 +21,7 @@ import mujoco
 import numpy as np
 
 from twr.errors import ModelError
+from twr.kinematics import wrap_angle_float
 
 DEFAULT_SCENE = Path(__file__).resolve().parents[2] / "models" / "scene.xml"
 """The scene the package ships: robot, floor, light and the ``track`` camera."""
@@ -66,12 +67,6 @@ def _quat_from_heading_pitch(heading: float, pitch: float) -> np.ndarray:
     return out
 
 
-def wrap_angle(angle: float) -> float:
-    """Returns ``angle`` wrapped to (-pi, pi]."""
-    wrapped = (angle + np.pi) % (2 * np.pi) - np.pi
-    return float(np.pi if wrapped == -np.pi else wrapped)
-
-
 class Robot:
     """The balancing robot in a MuJoCo scene, read by name.
 
@@ -111,11 +106,6 @@ class Robot:
         # rolls without slip at this radius, not at the sphere radius.
         self._rolling_radius = self._wheel_radius - 0.5 * self._ground_sink
         self.reset()
-
-    @classmethod
-    def from_model(cls, model: mujoco.MjModel) -> Robot:
-        """Returns a robot wrapping an already compiled model."""
-        return cls(model)
 
     @classmethod
     def from_xml_string(cls, xml: str) -> Robot:
@@ -362,15 +352,11 @@ class Robot:
     def posture(self) -> np.ndarray:
         """Returns (x m, y m, heading rad) of the axle midpoint, heading in (-pi, pi]."""
         x, y = self._root_qpos[:2].tolist()
-        return np.array([x, y, wrap_angle(self._euler()[2])])
+        return np.array([x, y, wrap_angle_float(self._euler()[2])])
 
     def pitch(self) -> float:
         """Returns the chassis pitch, rad, positive leaning forward."""
         return self._euler()[1]
-
-    def roll(self) -> float:
-        """Returns the chassis roll, rad, positive leaning right (about +x)."""
-        return self._euler()[0]
 
     def pitch_rate(self) -> float:
         """Returns the pitch Euler rate, rad/s."""
@@ -412,10 +398,6 @@ class Robot:
         forward = r * 0.5 * (spin[0] + spin[1])
         yaw = r * (spin[1] - spin[0]) / self._track_width
         return np.array([forward, yaw])
-
-    def wheel_velocities(self) -> np.ndarray:
-        """Returns (left, right) wheel joint velocities relative to the chassis, rad/s."""
-        return self._data.qvel[self._wheel_dadr].copy()
 
     def torques(self) -> np.ndarray:
         """Returns the (left, right) wheel torques currently applied, N m."""
