@@ -115,7 +115,11 @@ def test_ideal_scenario_keeps_the_plain_loop():
     from twr.balancing_plant import BalancingPlant
 
     plant = BalancingPlant(_paper1())
-    assert "advance" not in vars(plant)  # the class's own loop, no robustness branch
+    # The plain loop (compiled where a C compiler is, else the class's own), no robustness.
+    assert not plant.robust
+    assert vars(plant).get("advance", plant.advance).__name__ in ("advance", "_advance_compiled")
     assert plant.robot is plant.nominal
     s = dataclasses.replace(_paper1(), pushes=(sc.PushConfig(force_n=1.0),))
-    assert vars(BalancingPlant(s))["advance"].__name__ == "_advance_robust"
+    robust = BalancingPlant(s)
+    assert robust.robust and robust.inner_loop == "python"
+    assert vars(robust)["advance"].__name__ == "_advance_robust"

@@ -334,6 +334,11 @@ class BalanceController:
         return self._K if self._model is None else self._model[2]
 
     @property
+    def reference_model(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """Returns the reference model (A, B, K_ref) of the integral law, or None."""
+        return self._model
+
+    @property
     def K_i(self) -> np.ndarray | None:
         """Returns the integral gain (2,), N m per m of speed-error integral, or None."""
         return self._K_i

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from twr import faults
+from twr import compiled, faults
 from twr.balance import BalanceController, balance_controller_for
 from twr.errors import ConfigError
 from twr.kinematics import Array, wrap_angle
@@ -300,10 +300,61 @@ class BalancingPlant:
         self._pose_std = np.array(
             [sen.pose_noise_m, sen.pose_noise_m, math.radians(sen.pose_noise_deg)]
         )
-        if self._has_pushes or self.estimator is not None:
+        self._compiled: compiled.InnerLoop | None = None
+        self.robust = self._has_pushes or self.estimator is not None
+        """True if the plant runs its second inner loop (pushes or an estimator)."""
+        if self.robust:
             self.advance = self._advance_robust  # type: ignore[method-assign]
+        else:
+            self._compiled = self._compiled_loop()
+            if self._compiled is not None:
+                self.advance = self._advance_compiled  # type: ignore[method-assign]
+        self.inner_loop = "compiled" if self._compiled is not None else "python"
         self._step = 0
         self._next_event: float = math.inf
+
+    def _compiled_loop(self) -> compiled.InnerLoop | None:
+        """Returns the C twin of :meth:`advance` for this plant, or None without a compiler."""
+        library = compiled.load()
+        if library is None:
+            return None
+        return compiled.InnerLoop(
+            self._compiled_params(), self.robot.model, self.robot.data, library
+        )
+
+    def _compiled_params(self) -> dict[str, object]:
+        """Returns the constants of the inner loop, by the names of :mod:`twr.compiled`."""
+        robot, balance, shaper, lim = self.robot, self.balance, self.shaper, self.limits
+        (ctrl_left, gear_left), (ctrl_right, gear_right) = robot.motor_controls
+        (decay, lead_gain), (dv, dw) = shaper.lead, shaper.steps
+        model = balance.reference_model
+        return {
+            "steps_per_inner": self._steps_per_inner,
+            "xmat_adr": 9 * robot.chassis_body,
+            "qpos_adr": robot.root_qposadr,
+            "qvel_adr": robot.root_dofadr,
+            "ctrl_left": ctrl_left,
+            "ctrl_right": ctrl_right,
+            "gear_left": gear_left,
+            "gear_right": gear_right,
+            "pitch_limit": self._pitch_limit,
+            "lead_decay": decay,
+            "lead_gain": lead_gain,
+            "v_max": lim.v_max,
+            "w_max": lim.w_max,
+            "dv": dv,
+            "dw": dw,
+            "lateral_accel_max": lim.lateral_accel_max,
+            "torque_limit": balance.torque_limit,
+            "has_integral": balance.K_i is not None,
+            "has_model": model is not None,
+            "dt": balance.dt,
+            "integral_limit": balance.integral_limit,
+            "k": balance.K,
+            "ki": balance.K_i if balance.K_i is not None else np.zeros(2),
+            "model": np.hstack(model[:2]) if model is not None else np.zeros(24),
+            "model_k": model[2] if model is not None else np.zeros(8),
+        }
 
     @property
     def steps_per_inner(self) -> int:
@@ -337,6 +388,8 @@ class BalancingPlant:
         self.peak_pitch = self.peak_torque = 0.0
         self._physics_steps = 0
         self._inner_updates = self._saturated_updates = 0
+        if self._compiled is not None:
+            self._compiled.set_state(shaper_v=speed, lead_state=speed)
 
     def posture(self) -> Array:
         return self.robot.posture()
@@ -358,6 +411,33 @@ class BalancingPlant:
             if robot.has_warning():
                 self._fall("MuJoCo warning: " + ", ".join(robot.warnings()))
                 return
+
+    def _advance_compiled(self, v: float, w: float, steps: int) -> None:
+        """:meth:`advance` in C (:mod:`twr.compiled`): the same arithmetic, one call."""
+        if self.fell:
+            return
+        status, state = self._compiled.advance(v, w, steps)
+        # In the order of compiled.STATE_FIELDS:
+        (
+            shaper_v, shaper_w, lead_state, integral, model_started, m0, m1, m2, m3,
+            saturated, left, right, peak_pitch, peak_torque, until_inner, physics_steps,
+            inner_updates, saturated_updates, fall_pitch,
+        ) = state  # fmt: skip
+        shaper, balance = self.shaper, self.balance
+        shaper.v, shaper.w, shaper._lead_state = shaper_v, shaper_w, lead_state
+        balance.integral, balance.saturated = integral, saturated != 0.0
+        if model_started:
+            balance.model_state = [m0, m1, m2, m3]
+        self._torques = (left, right)
+        self.peak_pitch, self.peak_torque = peak_pitch, peak_torque
+        self._steps_until_inner = int(until_inner)
+        self._physics_steps = int(physics_steps)
+        self._inner_updates = int(inner_updates)
+        self._saturated_updates = int(saturated_updates)
+        if status == compiled.FELL_WARNING:
+            self._fall("MuJoCo warning: " + ", ".join(self.robot.warnings()))
+        elif status:
+            self._fall(compiled.fall_reason(status, fall_pitch))
 
     def _advance_robust(self, v: float, w: float, steps: int) -> None:
         """:meth:`advance` with pushes and/or an estimator in the loop."""

@@ -267,6 +267,22 @@ class Robot:
         return self._ground_sink
 
     @property
+    def root_qposadr(self) -> int:
+        """Returns the index of the free joint's first position in ``data.qpos``."""
+        return self._root_qadr
+
+    @property
+    def root_dofadr(self) -> int:
+        """Returns the index of the free joint's first velocity in ``data.qvel``."""
+        return self._root_dadr
+
+    @property
+    def motor_controls(self) -> tuple[tuple[int, float], tuple[int, float]]:
+        """Returns ((ctrl index, gear), ...) of the (left, right) motors: ctrl = torque / gear."""
+        (i_left, i_right), (g_left, g_right) = self._ctrl_index, self._gear_floats
+        return (i_left, g_left), (i_right, g_right)
+
+    @property
     def chassis_body(self) -> int:
         """Returns the chassis body id."""
         return self._chassis

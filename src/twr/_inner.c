@@ -1,0 +1,289 @@
+/*
+ * The balancing plant's inner loop in C: twr.balancing_plant.BalancingPlant.advance
+ * for an ideal scenario (true state, no pushes), compiled on first use by
+ * twr.compiled (issue 6: the Python per 500 Hz update cost as much as the physics).
+ *
+ * It is a line-by-line twin of the Python path, in the same floating-point order,
+ * so that both give the same run (tests/test_compiled.py compares them):
+ *
+ *   Robot.balance_floats        -> balance_state()
+ *   BalancingPlant._fallen      -> the checks in twr_advance()
+ *   CommandShaper.step          -> shape()
+ *   BalanceController.step_one  -> balance_step()
+ *   Robot.set_torques, step(n)  -> the end of twr_advance()
+ *
+ * Parameters P and state S are flat double arrays. Their layout is defined once,
+ * in twr.compiled, which passes every index to the compiler as a -D flag
+ * (P_STEPS_PER_INNER, S_SHAPER_V, ...). P is read-only here; S holds everything the
+ * loop carries between calls, and twr.compiled copies it back into the Python
+ * objects after each call. twr_advance_batch runs many robots (one MjData each, one
+ * model) on POSIX threads for twr.batch.
+ */
+#include <math.h>
+#include <pthread.h>
+#include <setjmp.h>
+#include <string.h>
+
+#include <mujoco/mujoco.h>
+
+enum { RUNNING = 0, FELL_NONFINITE = 1, FELL_PITCH = 2, FELL_WARNING = 3, MUJOCO_ERROR = 4 };
+
+/*
+ * MuJoCo's default error handler exits the process. While twr_advance runs, errors
+ * jump back to it instead (the Python bindings raise mujoco.FatalError; the plant
+ * raises the same from twr_error_message()).
+ */
+static _Thread_local jmp_buf* error_jump = NULL;
+static _Thread_local char error_message[512];
+static void (*outer_handler)(const char*) = NULL;  /* the handler in place before ours */
+
+static void on_mujoco_error(const char* message) {
+  strncpy(error_message, message, sizeof(error_message) - 1);
+  error_message[sizeof(error_message) - 1] = '\0';
+  if (error_jump) longjmp(*error_jump, 1);
+  if (outer_handler) outer_handler(message);  /* not ours: as if we were not here */
+}
+
+const char* twr_error_message(void) { return error_message; }
+
+/* min(max(x, lo), hi) with Python's semantics (a NaN x passes through, as there). */
+static double clamp(double x, double lo, double hi) {
+  double y = (lo > x) ? lo : x;
+  return (hi < y) ? hi : y;
+}
+
+/* (pitch, pitch rate, forward velocity, yaw rate) from the chassis pose and rates. */
+static void balance_state(const mjData* d, const double* P, double s[4]) {
+  const mjtNum* r = d->xmat + (int)P[P_XMAT_ADR];
+  const mjtNum* qv = d->qvel + (int)P[P_QVEL_ADR];
+  double heading = atan2(r[3], r[0]);
+  double pitch = atan2(-r[6], hypot(r[7], r[8]));
+  double roll = atan2(r[7], r[8]);
+  double vx = qv[0], vy = qv[1], wy = qv[4], wz = qv[5];
+  double c = cos(roll), sn = sin(roll);
+  s[0] = pitch;
+  s[1] = c * wy - sn * wz;
+  s[2] = cos(heading) * vx + sin(heading) * vy;
+  s[3] = (sn * wy + c * wz) / cos(pitch);
+}
+
+/* The command shaper: lead, speed limit, slew on v; rate, rollover, slew on w. */
+static void shape(const double* P, double* S, double v_cmd, double w_cmd) {
+  double decay = P[P_LEAD_DECAY];
+  double q = S[S_LEAD_STATE] = decay * S[S_LEAD_STATE] + (1.0 - decay) * v_cmd;
+  v_cmd = q + (v_cmd - q) * P[P_LEAD_GAIN];
+  v_cmd = clamp(v_cmd, -P[P_V_MAX], P[P_V_MAX]);
+  S[S_SHAPER_V] += clamp(v_cmd - S[S_SHAPER_V], -P[P_DV], P[P_DV]);
+  double speed = fabs(S[S_SHAPER_V]);
+  double w_turn = P[P_LATERAL_ACCEL_MAX] / ((1e-6 > speed) ? 1e-6 : speed);
+  double w_lim = (w_turn < P[P_W_MAX]) ? w_turn : P[P_W_MAX];
+  w_cmd = clamp(w_cmd, -w_lim, w_lim);
+  S[S_SHAPER_W] += clamp(w_cmd - S[S_SHAPER_W], -P[P_DW], P[P_DW]);
+}
+
+static double row_dot(const double* k, const double e[4]) {
+  return k[0] * e[0] + k[1] * e[1] + k[2] * e[2] + k[3] * e[3];
+}
+
+/* The LQR, or the LQI with its reference model: (left, right) torques, N m. */
+static void balance_step(const double* P, double* S, const double s[4], double v_ref,
+                         double w_ref, double* left, double* right) {
+  double limit = P[P_TORQUE_LIMIT];
+  const double* k_left = P + P_K;
+  const double* k_right = P + P_K + 4;
+  double raw_left, raw_right;
+  if (P[P_HAS_INTEGRAL] == 0.0) {
+    double e[4] = {s[0], s[1], s[2] - v_ref, s[3] - w_ref};
+    raw_left = -row_dot(k_left, e);
+    raw_right = -row_dot(k_right, e);
+  } else {
+    double x_d[4], ul, ur;
+    if (P[P_HAS_MODEL] == 0.0) {
+      x_d[0] = 0.0, x_d[1] = 0.0, x_d[2] = v_ref, x_d[3] = w_ref;
+      ul = 0.0, ur = 0.0;
+    } else {
+      double* model = S + S_MODEL_STATE;
+      if (S[S_MODEL_STARTED] == 0.0) {  /* the model starts at the first state seen */
+        for (int i = 0; i < 4; i++) model[i] = s[i];
+        S[S_MODEL_STARTED] = 1.0;
+      }
+      for (int i = 0; i < 4; i++) x_d[i] = model[i];
+      double m[4] = {x_d[0], x_d[1], x_d[2] - v_ref, x_d[3] - w_ref};
+      ul = clamp(-row_dot(P + P_MODEL_K, m), -limit, limit);
+      ur = clamp(-row_dot(P + P_MODEL_K + 4, m), -limit, limit);
+      for (int i = 0; i < 4; i++) {  /* rows (a0 a1 a2 a3 b0 b1) of [A B] */
+        const double* a = P + P_MODEL + 6 * i;
+        model[i] = a[0] * x_d[0] + a[1] * x_d[1] + a[2] * x_d[2] + a[3] * x_d[3]
+                   + a[4] * ul + a[5] * ur;
+      }
+    }
+    double e[4] = {s[0] - x_d[0], s[1] - x_d[1], s[2] - x_d[2], s[3] - x_d[3]};
+    double i_left = P[P_KI], i_right = P[P_KI + 1];
+    double xi = S[S_INTEGRAL];
+    raw_left = ul - row_dot(k_left, e) - i_left * xi;
+    raw_right = ur - row_dot(k_right, e) - i_right * xi;
+    /* Anti-windup: no integration that would push a saturated wheel further. */
+    double inc = P[P_DT] * e[2];
+    double pl = -i_left * inc, pr = -i_right * inc;
+    if (!((raw_left >= limit && pl > 0.0) || (raw_left <= -limit && pl < 0.0)
+          || (raw_right >= limit && pr > 0.0) || (raw_right <= -limit && pr < 0.0))) {
+      double lim = P[P_INTEGRAL_LIMIT];
+      S[S_INTEGRAL] = clamp(xi + inc, -lim, lim);
+    }
+  }
+  S[S_SATURATED] = (fabs(raw_left) >= limit || fabs(raw_right) >= limit) ? 1.0 : 0.0;
+  *left = clamp(raw_left, -limit, limit);
+  *right = clamp(raw_right, -limit, limit);
+}
+
+static int has_warning(const mjData* d) {
+  for (int i = 0; i < mjNWARNING; i++) {
+    if (d->warning[i].number) return 1;
+  }
+  return 0;
+}
+
+/*
+ * Runs `steps` physics steps with the outer command (v m/s, w rad/s) held, the inner
+ * loop updating every P[P_STEPS_PER_INNER] steps. Returns RUNNING, or why the robot
+ * fell (S[S_FALL_PITCH] then holds the pitch that was seen, rad), or MUJOCO_ERROR.
+ * Not for two threads at once: mju_user_error is one global.
+ */
+static int advance(const mjModel* m, mjData* d, const double* P, double* S, double v, double w,
+                   int steps) {
+  int per_inner = (int)P[P_STEPS_PER_INNER];
+  int until_inner = (int)S[S_STEPS_UNTIL_INNER];
+  int status = RUNNING;
+  while (steps > 0) {
+    if (until_inner == 0) {
+      double s[4];
+      balance_state(d, P, s);
+      double pitch = s[0];
+      S[S_FALL_PITCH] = pitch;
+      if (!isfinite(pitch + s[1] + s[2] + s[3])) {
+        status = FELL_NONFINITE;
+        break;
+      }
+      if (fabs(pitch) > P[P_PITCH_LIMIT]) {
+        status = FELL_PITCH;
+        break;
+      }
+      if (fabs(pitch) > S[S_PEAK_PITCH]) S[S_PEAK_PITCH] = fabs(pitch);
+      shape(P, S, v, w);
+      double left, right;
+      balance_step(P, S, s, S[S_SHAPER_V], S[S_SHAPER_W], &left, &right);
+      S[S_TORQUE_LEFT] = left, S[S_TORQUE_RIGHT] = right;
+      double peak = (fabs(right) > fabs(left)) ? fabs(right) : fabs(left);
+      if (peak > S[S_PEAK_TORQUE]) S[S_PEAK_TORQUE] = peak;
+      S[S_INNER_UPDATES] += 1.0;
+      S[S_SATURATED_UPDATES] += S[S_SATURATED];
+      d->ctrl[(int)P[P_CTRL_LEFT]] = left / P[P_GEAR_LEFT];
+      d->ctrl[(int)P[P_CTRL_RIGHT]] = right / P[P_GEAR_RIGHT];
+      until_inner = per_inner;
+    }
+    int n = (steps < until_inner) ? steps : until_inner;
+    for (int i = 0; i < n; i++) mj_step(m, d);
+    S[S_PHYSICS_STEPS] += n;
+    steps -= n;
+    until_inner -= n;
+    if (has_warning(d)) {
+      status = FELL_WARNING;
+      break;
+    }
+  }
+  S[S_STEPS_UNTIL_INNER] = until_inner;
+  return status;
+}
+
+/* advance() with MuJoCo errors caught: MUJOCO_ERROR, the message in error_message. */
+static int advance_guarded(const mjModel* m, mjData* d, const double* P, double* S, double v,
+                           double w, int steps) {
+  jmp_buf jump;
+  volatile int status = MUJOCO_ERROR;
+  error_jump = &jump;
+  if (!setjmp(jump)) status = advance(m, d, P, S, v, w, steps);
+  error_jump = NULL;
+  return status;
+}
+
+int twr_advance(const mjModel* m, mjData* d, const double* P, double* S, double v, double w,
+                int steps) {
+  outer_handler = mju_user_error;
+  mju_user_error = on_mujoco_error;
+  int status = advance_guarded(m, d, P, S, v, w, steps);
+  mju_user_error = outer_handler;
+  return status;
+}
+
+typedef struct {
+  const mjModel* m;
+  mjData** d;
+  const double* P;
+  double* S;          /* n x S_SIZE */
+  const double* cmd;  /* n x 2: (v m/s, w rad/s) */
+  int n, steps, first, stride;
+  int* status;        /* n: robots with a non-zero status are not stepped */
+  double* out;        /* n x 4: x m, y m, heading rad (atan2), pitch rad */
+  char* messages;     /* n x TWR_MESSAGE */
+} batch_work;
+
+#define TWR_MESSAGE 256
+
+static void* run_batch(void* arg) {
+  const batch_work* b = (const batch_work*)arg;
+  for (int i = b->first; i < b->n; i += b->stride) {
+    mjData* d = b->d[i];
+    if (b->status[i] == RUNNING) {
+      int status = advance_guarded(b->m, d, b->P, b->S + (size_t)i * S_SIZE, b->cmd[2 * i],
+                                   b->cmd[2 * i + 1], b->steps);
+      if (status == MUJOCO_ERROR) {
+        strncpy(b->messages + (size_t)i * TWR_MESSAGE, error_message, TWR_MESSAGE - 1);
+      }
+      b->status[i] = status;
+    }
+    const mjtNum* r = d->xmat + (int)b->P[P_XMAT_ADR];
+    const mjtNum* q = d->qpos + (int)b->P[P_QPOS_ADR];
+    double* out = b->out + 4 * (size_t)i;
+    out[0] = q[0];
+    out[1] = q[1];
+    out[2] = atan2(r[3], r[0]);
+    out[3] = atan2(-r[6], hypot(r[7], r[8]));
+  }
+  return NULL;
+}
+
+/*
+ * Advances n robots by `steps` physics steps each, robot i with the held command
+ * cmd[i], on `nthread` threads (robot i on thread i % nthread), and writes each
+ * robot's posture and pitch to out (stepped or not). status[i] becomes non-zero when
+ * robot i falls (twr_advance's codes; the MuJoCo message in messages[i]), and a robot
+ * with a non-zero status is left as it is. Returns 0, or -1 if a thread could not start
+ * (the robots of the threads that did start have been advanced: the caller must stop).
+ */
+int twr_advance_batch(const mjModel* m, mjData** d, const double* P, double* S,
+                      const double* cmd, int n, int steps, int* status, double* out,
+                      char* messages, int nthread) {
+  enum { MAX_THREADS = 64 };
+  if (nthread < 1) nthread = 1;
+  if (nthread > MAX_THREADS) nthread = MAX_THREADS;
+  if (nthread > n) nthread = n > 0 ? n : 1;
+  batch_work work[MAX_THREADS];
+  pthread_t threads[MAX_THREADS];
+  int started = 0, failed = 0;
+  outer_handler = mju_user_error;
+  mju_user_error = on_mujoco_error;
+  for (int t = 0; t < nthread; t++) {
+    work[t] = (batch_work){m, d, P, S, cmd, n, steps, t, nthread, status, out, messages};
+  }
+  for (int t = 1; t < nthread; t++) {  /* thread 0 is the caller's */
+    if (pthread_create(&threads[t], NULL, run_batch, &work[t]) != 0) {
+      failed = 1;
+      break;
+    }
+    started = t;
+  }
+  run_batch(&work[0]);
+  for (int t = 1; t <= started; t++) pthread_join(threads[t], NULL);
+  mju_user_error = outer_handler;
+  return failed ? -1 : 0;
+}

@@ -1,0 +1,346 @@
+"""The balancing plant's inner loop compiled: a C twin of the Python path (issue 6).
+
+At 500 Hz the Python inner loop (state read, command shaping, LQI, fall checks)
+cost about as much as the physics it drives. ``_inner.c`` does the same
+arithmetic, in the same floating-point order, and calls ``mj_step`` itself, so one
+ctypes call covers a whole outer period. :class:`InnerLoop` is the bridge: it packs
+the plant's constants into a parameter array once, carries the loop's state in a
+second array, and copies that state back into the Python objects after every call,
+so that the plant, the shaper and the balance controller always read as if the
+Python path had run (tests/test_compiled.py checks that both give the same run).
+
+The C source is compiled on first use with the system C compiler (``$CC`` or
+``cc``) against the headers and library of the installed ``mujoco`` wheel, and the
+shared library is kept in a cache directory (``$TWR_CACHE_DIR``, else
+``$XDG_CACHE_HOME/twr``, else ``~/.cache/twr``) under a name that hashes the source,
+the flags and the mujoco version. Without a compiler, or with ``TWR_COMPILED=0``,
+:func:`load` returns None and the plant keeps its Python loop (same results, about
+twice as slow a closed loop); the reason is printed once on stderr.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import glob
+import hashlib
+import math
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+_SOURCE = Path(__file__).with_name("_inner.c")
+
+# Layout of the parameter array P and the state array S: (name, length). The C
+# source knows them only as the -D P_<NAME> / S_<NAME> offsets built from these.
+_PARAMS = (
+    ("steps_per_inner", 1),
+    ("xmat_adr", 1),  # offset of the chassis rotation matrix in data.xmat
+    ("qpos_adr", 1),  # offset of the free joint's position in data.qpos
+    ("qvel_adr", 1),  # offset of the free joint's velocity in data.qvel
+    ("ctrl_left", 1),
+    ("ctrl_right", 1),
+    ("gear_left", 1),
+    ("gear_right", 1),
+    ("pitch_limit", 1),  # rad
+    ("lead_decay", 1),
+    ("lead_gain", 1),
+    ("v_max", 1),
+    ("w_max", 1),
+    ("dv", 1),  # slew per inner update, m/s
+    ("dw", 1),  # rad/s
+    ("lateral_accel_max", 1),
+    ("torque_limit", 1),
+    ("has_integral", 1),
+    ("has_model", 1),
+    ("dt", 1),  # inner period, s
+    ("integral_limit", 1),
+    ("k", 8),  # LQR gain rows (left, right)
+    ("ki", 2),
+    ("model", 24),  # reference model rows [A B], 4 x 6
+    ("model_k", 8),  # reference model gain rows
+)
+_STATE = (
+    ("shaper_v", 1),
+    ("shaper_w", 1),
+    ("lead_state", 1),
+    ("integral", 1),
+    ("model_started", 1),
+    ("model_state", 4),
+    ("saturated", 1),
+    ("torque_left", 1),
+    ("torque_right", 1),
+    ("peak_pitch", 1),
+    ("peak_torque", 1),
+    ("steps_until_inner", 1),
+    ("physics_steps", 1),
+    ("inner_updates", 1),
+    ("saturated_updates", 1),
+    ("fall_pitch", 1),
+)
+
+
+def _offsets(layout: tuple[tuple[str, int], ...]) -> tuple[dict[str, int], int]:
+    offsets, n = {}, 0
+    for name, length in layout:
+        offsets[name] = n
+        n += length
+    return offsets, n
+
+
+_P, _NP = _offsets(_PARAMS)
+_S, _NS = _offsets(_STATE)
+
+FELL_WARNING = 3
+MUJOCO_ERROR = 4
+_FELL = {1: "non-finite state", FELL_WARNING: "MuJoCo warning"}
+_FLAGS = ("-O2", "-fPIC", "-shared", "-pthread", "-ffp-contract=off", "-std=c11")
+
+_library: ctypes.CDLL | None = None
+_failure: str | None = None
+
+
+def _defines() -> list[str]:
+    return (
+        [f"-DP_{k.upper()}={v}" for k, v in _P.items()]
+        + [f"-DS_{k.upper()}={v}" for k, v in _S.items()]
+        + [f"-DS_SIZE={_NS}"]
+    )
+
+
+def _cache_dir() -> Path:
+    if os.environ.get("TWR_CACHE_DIR"):
+        return Path(os.environ["TWR_CACHE_DIR"])
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "twr"
+
+
+def _mujoco_library() -> str:
+    here = os.path.dirname(mujoco.__file__)
+    found = sorted(glob.glob(os.path.join(here, "libmujoco.so*")))
+    if not found:
+        raise OSError(f"no libmujoco.so in {here}")
+    return found[0]
+
+
+def _build() -> ctypes.CDLL:
+    """Compiles ``_inner.c`` (unless cached) and loads it; raises OSError on failure."""
+    compiler = shutil.which(os.environ.get("CC", "cc"))
+    if compiler is None:
+        raise OSError("no C compiler (cc) on PATH")
+    include = os.path.join(os.path.dirname(mujoco.__file__), "include")
+    lib = _mujoco_library()
+    source = _SOURCE.read_bytes()
+    command = [*_FLAGS, *_defines(), f"-I{include}"]
+    key = hashlib.sha256(
+        b"\0".join([source, " ".join(command).encode(), mujoco.__version__.encode(), lib.encode()])
+    ).hexdigest()[:16]
+    target = _cache_dir() / f"twr_inner_{key}.so"
+    if not target.exists():
+        target.parent.mkdir(parents=True, exist_ok=True)
+        # Build beside the target and rename: concurrent processes never load half a file.
+        fd, tmp = tempfile.mkstemp(suffix=".so", dir=target.parent)
+        os.close(fd)
+        try:
+            link = [f"-L{os.path.dirname(lib)}", f"-l:{os.path.basename(lib)}"]
+            link += [f"-Wl,-rpath,{os.path.dirname(lib)}", "-lm", "-lpthread"]
+            done = subprocess.run(
+                [compiler, *command, str(_SOURCE), "-o", tmp, *link],
+                capture_output=True,
+                text=True,
+                timeout=120,
+            )
+            if done.returncode != 0:
+                first = (done.stderr.strip().splitlines() or ["?"])[0]
+                raise OSError(f"{os.path.basename(compiler)} failed: {first}")
+            os.replace(tmp, target)
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+    library = ctypes.CDLL(str(target))
+    fn = library.twr_advance
+    fn.restype = ctypes.c_int
+    fn.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_double, ctypes.c_double, ctypes.c_int]
+    batch = library.twr_advance_batch
+    batch.restype = ctypes.c_int
+    batch.argtypes = [ctypes.c_void_p] * 5 + [ctypes.c_int, ctypes.c_int] + [
+        ctypes.c_void_p
+    ] * 3 + [ctypes.c_int]
+    library.twr_error_message.restype = ctypes.c_char_p
+    library.twr_error_message.argtypes = []
+    return library
+
+
+def load() -> ctypes.CDLL | None:
+    """Returns the compiled inner loop, or None (with the reason printed once) if unavailable."""
+    global _library, _failure
+    if os.environ.get("TWR_COMPILED", "1").strip() == "0":
+        return None
+    if _library is None and _failure is None:
+        try:
+            _library = _build()
+        except (OSError, subprocess.SubprocessError) as exc:
+            _failure = str(exc)
+            print(f"twr: inner loop runs in Python (slower): {_failure}", file=sys.stderr)
+    return _library
+
+
+def failure() -> str | None:
+    """Returns why the compiled loop could not be loaded, or None."""
+    return _failure
+
+
+def _pack(params: dict[str, object]) -> np.ndarray:
+    """Returns the parameter array P from a dict of every name of the layout."""
+    missing = set(_P) - set(params)
+    if missing:
+        raise ValueError(f"compiled inner loop: parameters missing: {sorted(missing)}")
+    p = np.zeros(_NP)
+    for name, length in _PARAMS:
+        values = np.ravel(np.asarray(params[name], dtype=float))
+        if values.size != length:
+            raise ValueError(f"compiled inner loop: {name} has {values.size} values, not {length}")
+        p[_P[name] : _P[name] + length] = values
+    return p
+
+
+def _fill_state(row: np.ndarray, values: dict[str, object]) -> None:
+    row[:] = 0.0
+    values = dict(values)
+    model = values.pop("model_state", None)
+    if model is not None:
+        row[_S["model_started"]] = 1.0
+        row[_S["model_state"] : _S["model_state"] + 4] = np.asarray(model, dtype=float)
+    for name, value in values.items():
+        row[_S[name]] = float(value)  # KeyError names an unknown field
+
+
+class InnerLoop:
+    """One robot's compiled inner loop: parameters packed once, state carried in an array.
+
+    ``params`` maps every name of the parameter layout to a float or an array of its
+    length. The caller (:class:`~twr.balancing_plant.BalancingPlant`) owns the
+    loop's state: it sets it with :meth:`set_state` and gets it back from
+    :meth:`advance` as a tuple in :data:`STATE_FIELDS` order.
+    """
+
+    def __init__(
+        self,
+        params: dict[str, object],
+        model: mujoco.MjModel,
+        data: mujoco.MjData,
+        library: ctypes.CDLL,
+    ):
+        self._params = p = _pack(params)
+        self._state = np.zeros(_NS)
+        # The arrays and MjData live as long as this object: their addresses stay valid.
+        self._model, self._data = model, data
+        self._library = library
+        self._call = library.twr_advance
+        self._args = (model._address, data._address, p.ctypes.data, self._state.ctypes.data)
+
+    def set_state(self, **values: object) -> None:
+        """Sets the loop state by field name (``model_state``: 4 values or None); others 0."""
+        _fill_state(self._state, values)
+
+    def advance(self, v: float, w: float, steps: int) -> tuple[int, list[float]]:
+        """Runs ``steps`` physics steps; returns (status, state in :data:`STATE_FIELDS` order).
+
+        Status 0: running; otherwise :func:`fall_reason` tells why the robot fell.
+
+        Raises
+        ------
+        mujoco.FatalError
+            MuJoCo stopped on an error, as ``mujoco.mj_step`` raises it.
+        """
+        status = self._call(*self._args, v, w, steps)
+        if status == MUJOCO_ERROR:  # what mujoco.mj_step would have raised
+            raise mujoco.FatalError(self._library.twr_error_message().decode(errors="replace"))
+        return status, self._state.tolist()
+
+
+STATE_FIELDS = tuple(
+    name if length == 1 else f"{name}[{i}]" for name, length in _STATE for i in range(length)
+)
+
+
+def fall_reason(status: int, pitch: float) -> str:
+    """Returns the plant's fall message for a non-zero status of :meth:`InnerLoop.advance`."""
+    if status == 2:
+        return f"pitch {math.degrees(pitch):.1f} deg beyond the limit"
+    return _FELL.get(status, f"compiled loop status {status}")
+
+
+_MESSAGE = 256  # bytes per robot for a MuJoCo error message (TWR_MESSAGE in _inner.c)
+
+
+class BatchLoop:
+    """The compiled inner loop of N robots of one model, stepped on C threads (twr.batch).
+
+    Robot i has its own ``MjData`` and state row; all share the parameters. After
+    every :meth:`advance` (and :meth:`read`), :attr:`out` holds each robot's
+    (x m, y m, heading rad from atan2, pitch rad) and :attr:`status` its
+    :meth:`InnerLoop.advance` status: a robot with a non-zero status is no longer
+    stepped.
+    """
+
+    def __init__(
+        self,
+        params: dict[str, object],
+        model: mujoco.MjModel,
+        datas: list[mujoco.MjData],
+        library: ctypes.CDLL,
+        nthread: int,
+    ):
+        n = self.n = len(datas)
+        self._params = _pack(params)
+        self.state = np.zeros((n, _NS))
+        self.status = np.zeros(n, dtype=np.intc)
+        self.out = np.zeros((n, 4))
+        self._command = np.zeros((n, 2))
+        self._messages = ctypes.create_string_buffer(n * _MESSAGE)
+        self._model, self._datas = model, datas  # kept alive: the C side holds addresses
+        self._pointers = np.array([d._address for d in datas], dtype=np.uintp)
+        self._call = library.twr_advance_batch
+        self._nthread = max(1, int(nthread))
+
+    def column(self, name: str) -> np.ndarray:
+        """Returns the (N,) view of one state field (a scalar field of the layout)."""
+        return self.state[:, _S[name]]
+
+    def set_state(self, i: int, **values: object) -> None:
+        """Sets robot ``i``'s loop state, as :meth:`InnerLoop.set_state`."""
+        _fill_state(self.state[i], values)
+
+    def advance(self, command: np.ndarray, steps: int) -> None:
+        """Advances every running robot by ``steps`` physics steps with its (v, w) command."""
+        self._command[:] = command
+        done = self._call(
+            self._model._address,
+            self._pointers.ctypes.data,
+            self._params.ctypes.data,
+            self.state.ctypes.data,
+            self._command.ctypes.data,
+            self.n,
+            int(steps),
+            self.status.ctypes.data,
+            self.out.ctypes.data,
+            self._messages,
+            self._nthread,
+        )
+        if done != 0:
+            raise RuntimeError("compiled batch loop: could not start its threads")
+
+    def read(self) -> None:
+        """Fills :attr:`out` without stepping."""
+        self.advance(np.zeros((self.n, 2)), 0)
+
+    def message(self, i: int) -> str:
+        """Returns robot ``i``'s MuJoCo error message (status ``MUJOCO_ERROR``)."""
+        raw = self._messages.raw[i * _MESSAGE : (i + 1) * _MESSAGE]
+        return raw.split(b"\0", 1)[0].decode(errors="replace")
