@@ -99,10 +99,14 @@ def test_batch_errors_are_rows_and_refused_chunks_go_to_the_pool(monkeypatch, tm
 
     real = tb.run_batch
 
-    def one_fails(scenarios, **kw):
+    def one_fails(scenarios, **kw):  # run 1, in whichever worker's part it lands
         runs = real(scenarios, **kw)
-        runs[1] = tb.BatchRun(runs[1].scenario, None, error="MuJoCo error: boom")
-        return runs
+        return [
+            tb.BatchRun(r.scenario, None, error="MuJoCo error: boom")
+            if r.scenario.name.endswith("-run-0001")
+            else r
+            for r in runs
+        ]
 
     base = BASE.replace(duration=3.0)
     monkeypatch.setattr(tb, "run_batch", one_fails)

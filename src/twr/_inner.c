@@ -221,7 +221,7 @@ typedef struct {
   const double* P;
   double* S;          /* n x S_SIZE */
   const double* cmd;  /* n x 2: (v m/s, w rad/s) */
-  int n, steps, first, stride;
+  int n, steps, first, last;  /* this thread's robots: first <= i < last */
   int* status;        /* n: robots with a non-zero status are not stepped */
   double* out;        /* n x 4: x m, y m, heading rad (atan2), pitch rad */
   char* messages;     /* n x TWR_MESSAGE */
@@ -231,7 +231,7 @@ typedef struct {
 
 static void* run_batch(void* arg) {
   const batch_work* b = (const batch_work*)arg;
-  for (int i = b->first; i < b->n; i += b->stride) {
+  for (int i = b->first; i < b->last; i++) {
     mjData* d = b->d[i];
     if (b->status[i] == RUNNING) {
       int status = advance_guarded(b->m, d, b->P, b->S + (size_t)i * S_SIZE, b->cmd[2 * i],
@@ -254,7 +254,7 @@ static void* run_batch(void* arg) {
 
 /*
  * Advances n robots by `steps` physics steps each, robot i with the held command
- * cmd[i], on `nthread` threads (robot i on thread i % nthread), and writes each
+ * cmd[i], on `nthread` threads (each a contiguous block of robots), and writes each
  * robot's posture and pitch to out (stepped or not). status[i] becomes non-zero when
  * robot i falls (twr_advance's codes; the MuJoCo message in messages[i]), and a robot
  * with a non-zero status is left as it is. Returns 0, or -1 if a thread could not start
@@ -273,7 +273,8 @@ int twr_advance_batch(const mjModel* m, mjData** d, const double* P, double* S,
   outer_handler = mju_user_error;
   mju_user_error = on_mujoco_error;
   for (int t = 0; t < nthread; t++) {
-    work[t] = (batch_work){m, d, P, S, cmd, n, steps, t, nthread, status, out, messages};
+    int first = (int)((long)n * t / nthread), last = (int)((long)n * (t + 1) / nthread);
+    work[t] = (batch_work){m, d, P, S, cmd, n, steps, first, last, status, out, messages};
   }
   for (int t = 1; t < nthread; t++) {  /* thread 0 is the caller's */
     if (pthread_create(&threads[t], NULL, run_batch, &work[t]) != 0) {

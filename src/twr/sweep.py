@@ -15,10 +15,13 @@ before any run starts, so the sweep does not depend on the number of workers.
 Two engines run them, with rows of one form (``engine``, ``--engine``):
 
 - *batch* (on the mujoco plant): the ideal runs (:func:`twr.batch.ideal_reason`),
-  grouped by :func:`twr.batch.batch_key` in chunks of up to 128, go through
-  :func:`twr.batch.run_batch` in this process, the physics on ``workers`` threads.
+  grouped by :func:`twr.batch.batch_key` in chunks of up to 128, each split in
+  ``workers`` parts that go through :func:`twr.batch.run_batch` in ``workers``
+  processes (one thread each: on these machines two processes step about 1.85x
+  as fast as one, two threads of one process only 1.3-1.45x, BENCHMARKS.md).
   A chunk's logs live only while it runs; a MuJoCo error in one robot is that
-  run's error. A chunk that ``run_batch`` refuses goes to the pool.
+  run's error. A chunk that ``run_batch`` refuses, or whose worker dies, goes to
+  the pool.
 - *pool*: every other run goes to a process pool in chunks; workers return
   metrics dictionaries, never logs. A worker that dies marks its chunk's runs as
   errors and the pool is rebuilt.
@@ -40,6 +43,7 @@ from __future__ import annotations
 import argparse
 import copy
 import csv
+import functools
 import math
 import os
 import re
@@ -324,12 +328,21 @@ def _batch_groups(runs: Iterator[tuple[int, dict, dict]], size: int) -> Iterator
     yield from groups.values()
 
 
-def _batch_chunk(chunk: list[tuple], nthread: int) -> list[dict[str, Any]] | None:
+def _split(chunk: list, parts: int) -> Iterator[list]:
+    """Yields ``chunk`` in up to ``parts`` contiguous pieces of near-equal size."""
+    parts = max(1, min(parts, len(chunk)))
+    for k in range(parts):
+        piece = chunk[len(chunk) * k // parts : len(chunk) * (k + 1) // parts]
+        if piece:
+            yield piece
+
+
+def _batch_chunk(chunk: list[tuple]) -> list[dict[str, Any]] | None:
     """Returns the rows of one batch_key chunk, or None if run_batch refused it."""
     from twr.batch import run_batch
 
     try:
-        runs = run_batch([s for *_, s in chunk], nthread=nthread)
+        runs = run_batch([s for *_, s in chunk], nthread=1)
     except Exception:  # ValueError: not batchable after all; anything else: the pool knows
         return None
     return [
@@ -386,8 +399,8 @@ def run_sweep(
     out
         Directory for the CSV, summary, plot and failure TOMLs; None writes nothing.
     workers
-        Processes of the pool, threads of the batch engine's physics; default all
-        cores; 1 runs the pool's share in this process.
+        Processes of the pool and of the batch engine; default all cores; 1 runs
+        everything in this process.
     progress
         Called with the fraction of runs done.
     plant
@@ -459,16 +472,31 @@ def run_sweep(
             progress(len(rows) / n)
 
     wall0 = time.perf_counter()
+    if plant == "mujoco":
+        # Imported and built before the pools fork their workers, which inherit them.
+        from twr import balancing_plant, compiled  # noqa: F401
+
+        compiled.load()
     batched: set[int] = set()  # runs the batch engine did; the pool does the others
+
+    def collect_batch(chunk_rows: list[dict[str, Any]] | None, chunk: list) -> None:
+        if chunk_rows is not None:  # None: refused, the pool runs them
+            batched.update(i for i, *_ in chunk)
+            collect(chunk_rows, [c[:3] for c in chunk])
+
     if engine != "pool" and plant == "mujoco":
         size = math.ceil(n / math.ceil(n / _BATCH_CHUNK))  # even chunks, none a remnant
-        for chunk in _batch_groups(runs, size):
-            if len(chunk) == 1 and workers > 1:
-                continue  # a lone run of its key: the pool runs those in parallel
-            chunk_rows = _batch_chunk(chunk, workers)
-            if chunk_rows is not None:
-                batched.update(i for i, *_ in chunk)
-                collect(chunk_rows, [c[:3] for c in chunk])
+        parts = (
+            part
+            for chunk in _batch_groups(runs, size)
+            if len(chunk) > 1 or workers == 1  # a lone run of its key: the pool's
+            for part in _split(chunk, workers)
+        )
+        if workers == 1:
+            for part in parts:
+                collect_batch(_batch_chunk(part), part)
+        else:  # a worker that dies leaves its runs to the pool
+            _pool_map(parts, _batch_chunk, workers, collect_batch, failed=lambda c, m: None)
         # The pool's share, drawn again (the draws are deterministic; none were kept).
         again = _draw_runs(base_doc, n, seed, box_m, varies, ref_start)
         runs = (r for r in again if r[0] not in batched)
@@ -481,7 +509,8 @@ def run_sweep(
             collect(_run_chunk(chunk, plant), chunk)
     else:
         size = max(1, min(8, math.ceil(n_pool / (4 * pool_workers))))
-        _pool_map(_chunks(runs, size), plant, pool_workers, collect)
+        job = functools.partial(_run_chunk, plant=plant)
+        _pool_map(_chunks(runs, size), job, pool_workers, collect)
     wall = time.perf_counter() - wall0
     rows.sort(key=lambda r: r["run"])
 
@@ -495,8 +524,23 @@ def run_sweep(
     return result
 
 
-def _pool_map(chunks: Iterator[list], plant: str, workers: int, collect: Callable) -> None:
-    """Runs the chunks on a process pool, at most 2 per worker in flight (flat memory)."""
+def _pool_map(
+    chunks: Iterator[list],
+    job: Callable[[list], Any],
+    workers: int,
+    collect: Callable[[Any, list], None],
+    failed: Callable[[list, str], None] | None = None,
+) -> None:
+    """Runs ``job(chunk)`` on a process pool, at most 2 chunks per worker in flight.
+
+    ``collect(result, chunk)`` takes each result; a chunk whose worker could not
+    return goes to ``failed(chunk, message)`` (default: error rows, collected).
+    """
+    if failed is None:
+
+        def failed(chunk: list, message: str) -> None:
+            collect(_error_rows(chunk, message), chunk)
+
     pool = ProcessPoolExecutor(max_workers=workers)
     pending: dict = {}
     try:
@@ -507,7 +551,7 @@ def _pool_map(chunks: Iterator[list], plant: str, workers: int, collect: Callabl
                 if chunk is None:
                     exhausted = True
                     break
-                pending[pool.submit(_run_chunk, chunk, plant)] = chunk
+                pending[pool.submit(job, chunk)] = chunk
             if not pending:
                 break
             done, _ = wait(pending, return_when=FIRST_COMPLETED)
@@ -515,15 +559,17 @@ def _pool_map(chunks: Iterator[list], plant: str, workers: int, collect: Callabl
             for fut in done:
                 chunk = pending.pop(fut)
                 try:
-                    collect(fut.result(), chunk)
+                    result = fut.result()
                 except BrokenProcessPool:
                     broken = True
-                    collect(_error_rows(chunk, "worker process died"), chunk)
+                    failed(chunk, "worker process died")
                 except Exception as exc:  # e.g. a result that could not be pickled
-                    collect(_error_rows(chunk, f"{type(exc).__name__}: {exc}"), chunk)
+                    failed(chunk, f"{type(exc).__name__}: {exc}")
+                else:
+                    collect(result, chunk)
             if broken:  # the pool is unusable: its other chunks are lost too; start again
                 for chunk in list(pending.values()):
-                    collect(_error_rows(chunk, "worker process died"), chunk)
+                    failed(chunk, "worker process died")
                 pending.clear()
                 pool.shutdown(wait=False, cancel_futures=True)
                 pool = ProcessPoolExecutor(max_workers=workers)
@@ -784,7 +830,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         "--out", default="sweep", metavar="DIR", help="output directory (default sweep/)"
     )
     p.add_argument(
-        "--workers", default=None, metavar="W", help="processes / batch threads (default all cores)"
+        "--workers", default=None, metavar="W", help="worker processes (default all cores)"
     )
     p.add_argument(
         "--engine", choices=ENGINES, default="auto",
