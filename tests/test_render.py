@@ -158,3 +158,33 @@ def test_font_has_5x7_glyphs_and_text_mask_width():
     # Digits are distinct: a glyph typo would make two numbers read the same.
     digits = [render._FONT[str(d)].tobytes() for d in range(10)]
     assert len(set(digits)) == 10
+
+
+def _distance_to_polyline(p, points) -> float:
+    from twr.render import _off_segment
+
+    return min(
+        _off_segment(p[0], p[1], *a, *b) for a, b in zip(points[:-1], points[1:], strict=True)
+    )
+
+
+def test_trace_is_the_path_within_its_tolerance_with_few_vertices():
+    # A straight run is one segment per _TRACE_RUN points; a circle of radius R drawn by chords within a
+    # tolerance e needs chords of length ~ sqrt(8 R e) (sagitta L^2 / 8R = e): the
+    # trace must keep every sampled point within e and use about that many vertices.
+    from twr.render import _TRACE_RUN, _TRACE_TOLERANCE, _Trace
+
+    line = _Trace()
+    for k in range(400):  # 8 m at 2 cm
+        line.add(0.02 * k, 0.5)
+    assert line.points[0] == (0.0, 0.5) and line.points[-1] == (0.02 * 399, 0.5)
+    assert all(y == 0.5 for _, y in line.points) and len(line.points) <= 400 / _TRACE_RUN + 2
+
+    radius, circle = 1.27, _Trace()
+    angles = np.arange(0.0, 2.0 * math.pi, 0.02 / radius)
+    samples = [(radius * math.cos(a), radius * math.sin(a)) for a in angles]
+    for x, y in samples:
+        circle.add(x, y)
+    assert max(_distance_to_polyline(p, circle.points) for p in samples) <= _TRACE_TOLERANCE
+    chords = 2 * math.pi * radius / math.sqrt(8 * radius * _TRACE_TOLERANCE)  # ~56
+    assert len(circle.points) < 1.5 * chords + 2 < len(samples) / 4

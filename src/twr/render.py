@@ -50,6 +50,8 @@ _TRACE_Z = {"a": 0.012, "b": 0.004}  # m above the floor: no z-fighting with it,
 # A's line drawn over B's where A tracks B exactly (equal heights give dashes)
 _TRACE_SPACING = 0.02  # m, initial minimum distance between stored trace points
 _TRACE_POINTS = 300  # points kept per trace; past that the trace is subsampled 2:1
+_TRACE_TOLERANCE = 0.002  # m a trace may leave the path to save a vertex (~0.4 px at 3 m)
+_TRACE_RUN = 64  # points one segment may stand for (bounds the straightness check)
 
 # Chase camera: behind and above TWR-A, pulled back to keep TWR-B in view.
 _CAM_ELEVATION_DEG = -22.0
@@ -269,19 +271,43 @@ def _wrap(angle: float) -> float:
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
+def _off_segment(px: float, py: float, ax: float, ay: float, bx: float, by: float) -> float:
+    """Returns the distance of point p from the segment a-b, m."""
+    dx, dy = bx - ax, by - ay
+    length2 = dx * dx + dy * dy
+    u = 0.0 if length2 == 0.0 else min(1.0, max(0.0, ((px - ax) * dx + (py - ay) * dy) / length2))
+    return math.hypot(px - (ax + u * dx), py - (ay + u * dy))
+
+
 class _Trace:
-    """A decimated polyline: points at least ``spacing`` apart, at most ``_TRACE_POINTS``."""
+    """A simplified polyline: vertices where the path bends, at most ``_TRACE_POINTS``.
+
+    Points closer than ``spacing`` to the last vertex are skipped; a new point that
+    keeps every point since the previous vertex within ``_TRACE_TOLERANCE`` of the
+    straight line replaces the last vertex instead of adding one, so a straight run
+    is one segment and a turn a few (issue 6: each segment is a geom to render).
+    """
 
     def __init__(self) -> None:
         self.points: list[tuple[float, float]] = []
         self._spacing = _TRACE_SPACING
+        self._run: list[tuple[float, float]] = []  # points since the previous vertex
 
     def add(self, x: float, y: float) -> None:
-        if self.points:
-            px, py = self.points[-1]
+        points = self.points
+        if points:
+            px, py = points[-1]
             if math.hypot(x - px, y - py) < self._spacing:
                 return
-        self.points.append((x, y))
+        if len(points) >= 2 and len(self._run) < _TRACE_RUN:
+            ax, ay = points[-2]
+            run = self._run
+            if all(_off_segment(qx, qy, ax, ay, x, y) < _TRACE_TOLERANCE for qx, qy in run):
+                points[-1] = (x, y)  # still straight: extend the last segment
+                run.append((x, y))
+                return
+        self._run = [(x, y)]
+        points.append((x, y))
         if len(self.points) > _TRACE_POINTS:
             # Subsample the whole path 2:1 (keeping its end) and coarsen new points
             # alike, so the full path stays drawn within a fixed geom budget.
