@@ -31,11 +31,14 @@ def _variant(name: str, **tables) -> sc.Scenario:
 
 
 def _python_plant(scenario, monkeypatch) -> BalancingPlant:
-    with monkeypatch.context() as m:
-        m.setenv("TWR_COMPILED", "0")
-        plant = BalancingPlant(scenario)
+    plant = BalancingPlant(scenario, inner_loop="python")
     assert plant.inner_loop == "python"
     return plant
+
+
+def test_environment_switch_keeps_the_python_loop(monkeypatch):
+    monkeypatch.setenv("TWR_COMPILED", "0")
+    assert BalancingPlant(sc.BUILTIN["paper-1"][1]).inner_loop == "python"
 
 
 def _compiled_plant(scenario) -> BalancingPlant:

@@ -56,13 +56,12 @@ def test_final_values_skip_a_non_finite_last_state():
     assert math.isfinite(m["rms_position_error_m"])
 
 
-def test_peaks_include_what_the_inner_loop_saw(monkeypatch):
+def test_peaks_include_what_the_inner_loop_saw():
     # The log is at the outer rate (100 Hz), the torques change at 500 Hz: the reported
     # peak torque must be the largest one the plant commanded, not the largest logged.
     # Spied on the Python inner loop; test_compiled holds the compiled one equal to it.
-    monkeypatch.setenv("TWR_COMPILED", "0")
     scenario = sc.BUILTIN["paper-2"][1].with_controller(kind="feedforward")
-    plant = BalancingPlant(scenario)
+    plant = BalancingPlant(scenario, inner_loop="python")
     assert plant.inner_loop == "python"
     seen = []
     drive = plant._drive

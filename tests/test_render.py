@@ -169,9 +169,10 @@ def _distance_to_polyline(p, points) -> float:
 
 
 def test_trace_is_the_path_within_its_tolerance_with_few_vertices():
-    # A straight run is one segment per _TRACE_RUN points; a circle of radius R drawn by chords within a
-    # tolerance e needs chords of length ~ sqrt(8 R e) (sagitta L^2 / 8R = e): the
-    # trace must keep every sampled point within e and use about that many vertices.
+    # A straight run is one segment per _TRACE_RUN points; a circle of radius R drawn
+    # by chords within a tolerance e needs chords of length ~ sqrt(8 R e) (sagitta
+    # L^2 / 8R = e): the trace must keep every sampled point within e and use about
+    # that many vertices.
     from twr.render import _TRACE_RUN, _TRACE_TOLERANCE, _Trace
 
     line = _Trace()

@@ -213,12 +213,23 @@ def along_track_damping(
     return float(np.min(-poles.real / np.abs(poles)))
 
 
+INNER_LOOPS = ("auto", "python")
+"""``inner_loop`` of :class:`BalancingPlant`: ``auto`` runs the plain loop compiled
+where a C compiler is (:mod:`twr.compiled`), ``python`` keeps it in Python."""
+
+
 class BalancingPlant:
-    """TWR-A as the balancing robot in MuJoCo, driven by (v_a, w_a) commands."""
+    """TWR-A as the balancing robot in MuJoCo, driven by (v_a, w_a) commands.
+
+    ``inner_loop`` is one of :data:`INNER_LOOPS`; :attr:`inner_loop` then tells
+    which one runs (``"compiled"`` or ``"python"``). Both give the same run.
+    """
 
     name = "mujoco"
 
-    def __init__(self, scenario: Scenario, *, robot: Robot | None = None):
+    def __init__(
+        self, scenario: Scenario, *, robot: Robot | None = None, inner_loop: str = "auto"
+    ):
         sim = scenario.simulation
         c = scenario.controller
         if not (math.isfinite(c.v_max) and math.isfinite(c.w_max)):
@@ -263,7 +274,9 @@ class BalancingPlant:
         self._physics_steps = 0
         self._inner_updates = 0
         self._saturated_updates = 0
-        self._init_robustness(scenario)
+        if inner_loop not in INNER_LOOPS:
+            raise ConfigError("inner_loop", f"unknown {inner_loop!r}; allowed: {INNER_LOOPS}")
+        self._init_robustness(scenario, compiled_ok=inner_loop == "auto")
 
     @staticmethod
     def _configure(robot: Robot, scenario: Scenario) -> None:
@@ -271,7 +284,7 @@ class BalancingPlant:
         if scenario.robot.torque_limit is not None:
             robot.set_torque_limit(scenario.robot.torque_limit)
 
-    def _init_robustness(self, scenario: Scenario) -> None:
+    def _init_robustness(self, scenario: Scenario, *, compiled_ok: bool) -> None:
         """Sets up pushes, sensors, estimator and pose noise; picks the inner loop once."""
         from twr.estimator import SensorReader, make_estimator
 
@@ -305,7 +318,7 @@ class BalancingPlant:
         """True if the plant runs its second inner loop (pushes or an estimator)."""
         if self.robust:
             self.advance = self._advance_robust  # type: ignore[method-assign]
-        else:
+        elif compiled_ok:
             self._compiled = self._compiled_loop()
             if self._compiled is not None:
                 self.advance = self._advance_compiled  # type: ignore[method-assign]

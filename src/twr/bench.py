@@ -9,6 +9,9 @@ Rows of the table:
 a. bare physics: ``mujoco.mj_step(m, d, nstep=N)`` with zero control, on
    ``models/scene.xml`` at the scenario's timestep, robot upright at rest (it stays
    on its unstable equilibrium: the same two wheel contacts as a balanced run);
+a'. the physics alone along the closed loop's own motion: the torques of one
+   ``paper-1`` run replayed open-loop with ``mujoco.rollout`` (what bounds b / a: a
+   moving robot's step costs more than a robot at rest);
 b. closed loop: :func:`twr.sim.simulate` of ``paper-1`` on the mujoco plant (inner
    loop 500 Hz, outer 100 Hz, 1 ms physics), physics steps per second of the loop
    (``wall_time_s`` of the metrics), and b / a;
@@ -30,6 +33,7 @@ from __future__ import annotations
 
 import datetime
 import importlib.util
+import math
 import os
 import platform
 import statistics
@@ -39,6 +43,8 @@ import tempfile
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
+
+import numpy as np
 
 _ROOT = Path(__file__).resolve().parents[2]
 _SCENARIO = "paper-1"
@@ -86,6 +92,52 @@ def closed_loop_run(scenario_name: str = _SCENARIO) -> tuple[float, float]:
     steps = round(result.metrics["duration_s"] / scenario.simulation.timestep)
     # With a plant passed in, wall_time_s covers the loop alone.
     return steps / result.metrics["wall_time_s"], total
+
+
+def moving_physics_steps_per_second(scenario_name: str = _SCENARIO) -> float:
+    """Returns steps/s of the physics alone along the closed loop's own motion.
+
+    a is the robot at rest, where MuJoCo's constraint solver needs no iteration; a
+    driving, turning robot costs more per step. This replays the torques of one
+    closed-loop run open-loop in C (``mujoco.rollout``, one thread, the same initial
+    state): b could not beat it with a free controller. The replay must end where
+    the run ended (the physics is deterministic), or it raises.
+    """
+    import mujoco
+    from mujoco import rollout
+
+    from twr.balancing_plant import BalancingPlant
+    from twr.scenario import resolve
+    from twr.sim import simulate
+
+    scenario = resolve(scenario_name)
+    plant = BalancingPlant(scenario, inner_loop="python")  # its physics calls can be seen
+    m, d = plant.robot.model, plant.robot.data
+    kind = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    start = np.zeros(mujoco.mj_stateSize(m, kind))
+    controls: list[np.ndarray] = []
+
+    def recording_step(n: int = 1) -> None:
+        for _ in range(int(n)):
+            if not controls:
+                mujoco.mj_getState(m, d, start, kind)
+            controls.append(d.ctrl.copy())
+            mujoco.mj_step(m, d)
+
+    plant.robot.step = recording_step  # type: ignore[method-assign]
+    simulate(scenario, plant=plant)
+    end = np.zeros_like(start)
+    mujoco.mj_getState(m, d, end, kind)
+    ctrl = np.array(controls)[None]
+    replay = mujoco.MjData(m)
+    best = math.inf
+    for _ in range(3):
+        t0 = time.perf_counter()
+        states, _ = rollout.rollout(m, replay, start[None], ctrl)
+        best = min(best, time.perf_counter() - t0)
+    if not np.allclose(states[0, -1], end, rtol=0.0, atol=1e-9):
+        raise RuntimeError("the open-loop replay left the closed-loop trajectory")
+    return ctrl.shape[1] / best
 
 
 def _process_wall(args: Sequence[str]) -> float:
@@ -150,8 +202,10 @@ def sweep_steps_per_second(runs: int = 64, engine: str = "auto") -> tuple[float,
     return steps / wall, wall
 
 
-def _sweep_row(runs: int = 64, log: Callable[[str], None] = print) -> list[tuple[str, str, str]]:
-    """Returns the rows of c: batched sweep and process pool, each with c / a."""
+def _sweep_row(
+    runs: int = 64, moving: float = math.nan, log: Callable[[str], None] = print
+) -> list[tuple[str, str, str]]:
+    """Returns the rows of c: batched sweep and process pool, each with c / a (and c / a')."""
     label = f"c. sweep `run_sweep('{_SCENARIO}', {runs}, box=(1, 1))`, {os.cpu_count()} cores"
     if importlib.util.find_spec("twr.batch") is None:
         return [(label, "measured when `twr.batch` lands", "")]
@@ -169,7 +223,8 @@ def _sweep_row(runs: int = 64, log: Callable[[str], None] = print) -> list[tuple
         rows.append(
             (
                 f"{label}, {name}",
-                f"{c:,.0f} steps/s ({wall:.1f} s); c / a = {c / a:.2f} (a {a:,.0f})",
+                f"{c:,.0f} steps/s ({wall:.1f} s); c / a = {c / a:.2f} (a {a:,.0f}); "
+                f"c / a' = {c / moving:.2f}",
                 f">= {goal}: {verdict}" if engine == "auto" else "",
             )
         )
@@ -198,19 +253,35 @@ def run(
         sim_walls.append(wall)
         log(f"repeat {i + 1}/{repeats}: a {a:,.0f} steps/s, b {b:,.0f} steps/s, b/a {b / a:.3f}")
     ratio = _median(ratios)
+    moving = moving_physics_steps_per_second()
+    a_median = _median(a_values)
+    log(f"moving physics: {moving:,.0f} steps/s ({moving / a_median:.2f} a)")
+    from twr.balancing_plant import BalancingPlant
+    from twr.scenario import resolve
+
+    loop = BalancingPlant(resolve(_SCENARIO)).inner_loop
 
     def ok(good: bool) -> str:
         return "met" if good else "MISSED"
 
     rows = [
-        ("a. bare physics, mj_step nstep, zero ctrl", f"{_median(a_values):,.0f} steps/s", ""),
-        ("b. closed loop, simulate() paper-1", f"{_median(b_values):,.0f} steps/s", ""),
+        ("a. bare physics, mj_step nstep, zero ctrl", f"{a_median:,.0f} steps/s", ""),
+        (
+            "a'. physics alone along the closed loop's motion (rollout replay)",
+            f"{moving:,.0f} steps/s = {moving / a_median:.2f} a: the bound of b / a",
+            "",
+        ),
+        (
+            f"b. closed loop, simulate() paper-1 ({loop} inner loop)",
+            f"{_median(b_values):,.0f} steps/s",
+            "",
+        ),
         (
             "b / a (median of per-repeat ratios)",
             f"{ratio:.2f} (range {min(ratios):.2f}-{max(ratios):.2f})",
             f">= {_GOALS['ratio']}: {ok(ratio >= _GOALS['ratio'])}",
         ),
-        *_sweep_row(log=log),
+        *_sweep_row(moving=moving, log=log),
     ]
     if render:
         from twr.render import render_fps
