@@ -100,7 +100,8 @@ def simulate_batch(scenarios: Sequence[Scenario], *, nthread: int | None = None)
     scenarios
         Ideal scenarios with one :func:`batch_key`.
     nthread
-        Physics threads; default all cores.
+        Threads of the compiled loops; default all cores (``twr sweep`` uses 1 per
+        worker process: threads of one process scale poorly here, BENCHMARKS.md).
 
     Raises
     ------

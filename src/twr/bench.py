@@ -18,12 +18,14 @@ b. closed loop: :func:`twr.sim.simulate` of ``paper-1`` on the mujoco plant (inn
 c. batched sweep: ``twr.sweep.run_sweep('paper-1', 64, box=(1, 1))`` on all cores,
    physics steps per second (the steps of all runs over the sweep's wall time,
    process start-up of the pool included), bracketed by bare-physics measurements,
-   and c / a; with the default engine (``mujoco.batch``) and with the process pool;
+   and c / a (and c / a'); with the default engine (batches of compiled loops in
+   worker processes) and with the process pool;
 d. rendering throughput at 640x480, ``preview`` and ``high``
    (:func:`twr.render.render_fps`, without video encoding);
 e. wall time of a 20 s ``paper-1`` run: the :func:`~twr.sim.simulate` call (plant
    construction included), the whole ``twr run`` process (imports included), and
-   ``twr run --video`` with a preview MP4 at 30 fps;
+   ``twr run --video`` with a preview MP4 at 30 fps; and the README's main job,
+   ``bash scripts/main.sh`` writing to a temporary directory (its ``.venv`` made);
 f. peak resident memory of a ``twr run paper-1`` process.
 
 Run it with ``python scripts/bench.py`` (``--help`` for options).
@@ -236,6 +238,7 @@ def run(
     repeats: int = 5,
     render: bool = True,
     video: bool = True,
+    main_job: bool = True,
     log: Callable[[str], None] = print,
 ) -> list[tuple[str, str, str]]:
     """Runs the benchmarks and returns the table rows (quantity, value, goal)."""
@@ -325,7 +328,18 @@ def run(
             )
         )
         log(f"video run: {wall:.1f} s")
-    rows.append(("e. README main job (`bash scripts/main.sh`)", "not timed (minutes)", ""))
+    if main_job:
+        with tempfile.TemporaryDirectory() as tmp:  # media/ itself is left as committed
+            log("main job: bash scripts/main.sh --out TMP (about a minute) ...")
+            wall = _process_wall(["bash", str(_ROOT / "scripts" / "main.sh"), "--out", tmp])
+        rows.append(
+            (
+                "e. README main job, `bash scripts/main.sh --out TMP` (.venv made)",
+                f"{wall:.1f} s",
+                "",
+            )
+        )
+        log(f"main job: {wall:.1f} s")
     rows.append(("f. peak resident memory, `twr run paper-1`", f"{peak_rss_mb():.0f} MB", ""))
     return rows
 
@@ -345,11 +359,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=5, help="closed-loop repeats (median)")
     parser.add_argument("--no-render", action="store_true", help="skip the render fps rows")
     parser.add_argument("--no-video", action="store_true", help="skip the MP4 run")
+    parser.add_argument(
+        "--no-main-job", action="store_true", help="skip timing the README main job (~1 min)"
+    )
     parser.add_argument("--append", metavar="FILE.md", help="append the table to this file")
     args = parser.parse_args(argv)
     if args.repeats < 1:
         parser.error("--repeats must be >= 1")
-    rows = run(repeats=args.repeats, render=not args.no_render, video=not args.no_video)
+    rows = run(
+        repeats=args.repeats,
+        render=not args.no_render,
+        video=not args.no_video,
+        main_job=not args.no_main_job,
+    )
     command = "python scripts/bench.py " + " ".join(argv if argv is not None else sys.argv[1:])
     text = f"{table(rows)}\n\nMachine: {machine()}. Command: `{command.strip()}`.\n"
     print(text)

@@ -14,8 +14,8 @@ The C source is compiled on first use with the system C compiler (``$CC`` or
 shared library is kept in a cache directory (``$TWR_CACHE_DIR``, else
 ``$XDG_CACHE_HOME/twr``, else ``~/.cache/twr``) under a name that hashes the source,
 the flags and the mujoco version. Without a compiler, or with ``TWR_COMPILED=0``,
-:func:`load` returns None and the plant keeps its Python loop (same results, about
-twice as slow a closed loop); the reason is printed once on stderr.
+:func:`load` returns None and the plant keeps its Python loop (same results, the
+closed loop about 1.5x slower); the reason is printed once on stderr.
 """
 
 from __future__ import annotations
@@ -96,6 +96,7 @@ def _offsets(layout: tuple[tuple[str, int], ...]) -> tuple[dict[str, int], int]:
 _P, _NP = _offsets(_PARAMS)
 _S, _NS = _offsets(_STATE)
 
+# Status codes of twr_advance (the enum at the top of _inner.c); 2 is a pitch fall.
 FELL_WARNING = 3
 MUJOCO_ERROR = 4
 _FELL = {1: "non-finite state", FELL_WARNING: "MuJoCo warning"}

@@ -17,8 +17,8 @@ Two engines run them, with rows of one form (``engine``, ``--engine``):
 - *batch* (on the mujoco plant): the ideal runs (:func:`twr.batch.ideal_reason`),
   grouped by :func:`twr.batch.batch_key` in chunks of up to 128, each split in
   ``workers`` parts that go through :func:`twr.batch.run_batch` in ``workers``
-  processes (one thread each: on these machines two processes step about 1.85x
-  as fast as one, two threads of one process only 1.3-1.45x, BENCHMARKS.md).
+  processes (one thread each: on these machines two processes step about 1.73x
+  as fast as one, two threads of one process only 1.28x, BENCHMARKS.md).
   A chunk's logs live only while it runs; a MuJoCo error in one robot is that
   run's error. A chunk that ``run_batch`` refuses, or whose worker dies, goes to
   the pool.
@@ -79,7 +79,7 @@ _FIELD = re.compile(
 )
 _NOT_VARIABLE = {"name", "seed"}  # the sweep sets these itself
 ENGINES = ("auto", "batch", "pool")
-_BATCH_CHUNK = 128  # runs per run_batch call (64: 20 % slower); logs ~0.13 MB per 20 s run
+_BATCH_CHUNK = 128  # runs per batch chunk, split over the workers; logs ~0.13 MB per 20 s run
 _BATCH_BUFFER = 4  # at most this many chunks of drawn runs wait for their batch_key group
 
 
@@ -834,7 +834,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     )
     p.add_argument(
         "--engine", choices=ENGINES, default="auto",
-        help="auto: mujoco.batch for ideal runs, process pool for the rest (default); "
+        help="auto: batches of ideal runs (compiled loops, worker processes), process pool "
+        "for the rest (default); "
         "batch: the same, refusing a non-ideal scenario; pool: process pool only",
     )  # fmt: skip
     p.add_argument("--plant", choices=sc.PLANTS, default="mujoco")
