@@ -155,3 +155,31 @@ def test_a_mujoco_error_raises_as_mj_step_does_and_the_process_goes_on():
         mujoco.mj_step(model, data)
     run = simulate(sc.BUILTIN["paper-1"][1], plant=plant)
     assert not run.metrics["fell"]
+
+
+def test_without_a_compiler_the_run_goes_on_in_python(tmp_path):
+    # A fresh process, an empty cache and no compiler: one line says why, the run still
+    # completes (exit 0) with the same metrics as the compiled loop gives.
+    import json
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "CC": str(tmp_path / "no-such-cc"), "TWR_CACHE_DIR": str(tmp_path)}
+    metrics = tmp_path / "m.json"
+    command = ["run", "paper-1", "--duration", "2", "--metrics", str(metrics)]
+    done = subprocess.run(
+        [sys.executable, "-m", "twr", *command],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
+    notes = [line for line in done.stderr.splitlines() if "inner loop runs in Python" in line]
+    assert len(notes) == 1 and "no C compiler" in notes[0]
+    python = json.loads(metrics.read_text())
+    scenario = sc.BUILTIN["paper-1"][1].replace(duration=2.0)
+    ours = simulate(scenario, plant=_compiled_plant(scenario)).metrics
+    key = "final_position_error_m"
+    assert python[key] == pytest.approx(ours[key], abs=_TOL)
