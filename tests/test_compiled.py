@@ -3,9 +3,9 @@
 The two are independent implementations of one algorithm (state read, fall checks,
 command shaping, LQR/LQI, torques, physics steps). The C twin performs the same IEEE
 double operations in the same order (compiled with -ffp-contract=off, no fast-math)
-and calls the same libm, so the runs must agree to rounding: every log value within
-1e-12 (in practice they are bitwise equal), the same fall step and fall reason.
-A wrong index, a swapped wheel or a missed branch shows up as millimetres at least.
+and calls the same libm functions (atan2, sin, cos; the square root is exact in
+both), so the runs must be equal to the last bit: no tolerance. A wrong index, a
+swapped wheel, a missed branch or a different rounding shows up here.
 """
 
 import math
@@ -19,8 +19,6 @@ from twr.balance import BalanceController
 from twr.balancing_plant import BalancingPlant
 from twr.robot import DEFAULT_SCENE
 from twr.sim import simulate
-
-_TOL = 1e-12  # rounding only: see the module docstring
 
 
 def _variant(name: str, **tables) -> sc.Scenario:
@@ -48,16 +46,17 @@ def _compiled_plant(scenario) -> BalancingPlant:
     return plant
 
 
+def _same(va, vb) -> bool:
+    both_nan = isinstance(va, float) and isinstance(vb, float) and math.isnan(va) and math.isnan(vb)
+    return both_nan or va == vb
+
+
 def _assert_same_run(a, b):
     assert a.log.keys() == b.log.keys()
     for key in a.log:
-        np.testing.assert_allclose(a.log[key], b.log[key], rtol=0, atol=_TOL, err_msg=key)
+        np.testing.assert_array_equal(a.log[key], b.log[key], err_msg=key)
     for key in set(a.metrics) - {"wall_time_s", "realtime_factor"}:
-        va, vb = a.metrics[key], b.metrics[key]
-        if isinstance(va, float) and isinstance(vb, float) and math.isfinite(va):
-            assert va == pytest.approx(vb, abs=1e-9), key  # metrics in deg amplify by 57
-        else:
-            assert va == vb, key
+        assert _same(a.metrics[key], b.metrics[key]), key
     assert a.extras["fall_reason"] == b.extras["fall_reason"]
 
 
@@ -98,8 +97,7 @@ def test_compiled_loop_without_reference_model(monkeypatch):
             b.K, rate_hz=b.rate_hz, torque_limit=b.torque_limit, K_i=b.K_i,
             integral_limit=b.integral_limit,
         )  # fmt: skip
-        if plant.inner_loop == "compiled":
-            plant._compiled = plant._compiled_loop()  # rebuilt on the new controller
+        plant.rebuild_inner_loop()  # the compiled loop packs its constants when built
         runs.append(simulate(scenario, plant=plant))
     _assert_same_run(*runs)
 
@@ -113,10 +111,10 @@ def test_compiled_state_reads_back_into_the_python_objects(monkeypatch):
         plant.reset(np.array(scenario.robot.start), scenario.robot.speed)
         plant.advance(0.8, 0.5, 7)  # 7 steps: ends between two inner updates
     a, b = plants
-    assert (a.shaper.v, a.shaper.w) == pytest.approx((b.shaper.v, b.shaper.w), abs=_TOL)
-    assert a.balance.integral == pytest.approx(b.balance.integral, abs=_TOL)
-    assert a.balance.model_state == pytest.approx(b.balance.model_state, abs=_TOL)
-    assert a.readings() == pytest.approx(b.readings(), abs=_TOL)
+    assert (a.shaper.v, a.shaper.w) == (b.shaper.v, b.shaper.w)
+    assert a.balance.integral == b.balance.integral
+    assert a.balance.model_state == b.balance.model_state
+    assert a.readings() == b.readings()
     assert a.steps_per_inner == b.steps_per_inner
     assert a._steps_until_inner == b._steps_until_inner == 1
     assert a.saturation_fraction() == b.saturation_fraction()
@@ -148,13 +146,84 @@ def test_a_mujoco_error_raises_as_mj_step_does_and_the_process_goes_on():
     data = mujoco.MjData(model)
     loop = compiled.InnerLoop(plant._compiled_params(), model, data, compiled.load())
     loop.set_state()
-    with pytest.raises(mujoco.FatalError, match="stack"):
-        loop.advance(0.0, 0.0, 10)
-    # The bindings' own handling is back in place, and the plant still runs.
+    status, _ = loop.advance(0.0, 0.0, 10)
+    assert status == compiled.MUJOCO_ERROR and "stack" in loop.error_message()
+    # The bindings' own handling still raises, and the plant still runs.
     with pytest.raises(mujoco.FatalError):
         mujoco.mj_step(model, data)
     run = simulate(sc.BUILTIN["paper-1"][1], plant=plant)
     assert not run.metrics["fell"]
+
+
+_THREADS_THEN_ERROR = """
+import ctypes, glob, os, sys, threading
+import mujoco
+from twr import scenario as sc
+from twr.balancing_plant import BalancingPlant
+from twr.sim import simulate
+
+scenario = sc.BUILTIN["paper-1"][1].replace(duration=1.0)
+plants = [BalancingPlant(scenario) for _ in range(2)]
+assert all(p.inner_loop == "compiled" for p in plants)
+threads = [threading.Thread(target=simulate, args=(scenario,), kwargs={"plant": p}) for p in plants]
+for t in threads:
+    t.start()
+for t in threads:
+    t.join()
+print("runs done", flush=True)
+lib = ctypes.CDLL(glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco.so*"))[0])
+lib.mju_error(b"raised outside twr")  # no twr jump armed: MuJoCo's default, exit 1
+print("not reached", flush=True)
+"""
+
+
+def test_compiled_runs_on_two_threads_leave_mujoco_errors_fatal():
+    # The error handler is installed once, never swapped per call: two threads running
+    # compiled loops at once cannot leave a stale handler behind (which made a later
+    # MuJoCo error recurse until the process crashed with a segfault, status -11).
+    import subprocess
+    import sys
+
+    done = subprocess.run(
+        [sys.executable, "-c", _THREADS_THEN_ERROR], capture_output=True, text=True, timeout=120
+    )
+    assert "runs done" in done.stdout and "not reached" not in done.stdout
+    assert done.returncode == 1, done.stderr
+    assert "raised outside twr" in done.stderr
+
+
+def test_a_non_finite_command_falls_alike(monkeypatch):
+    # NaN reaches the torques: MuJoCo flags bad controls, or the state goes non-finite.
+    scenario = sc.BUILTIN["paper-1"][1]
+    plants = (_compiled_plant(scenario), _python_plant(scenario, monkeypatch))
+    for plant in plants:
+        plant.reset(np.array(scenario.robot.start), scenario.robot.speed)
+        plant.advance(1.0, 0.0, 37)
+        plant.advance(math.nan, 0.0, 200)
+    a, b = plants
+    assert a.fell and a.fall_reason == b.fall_reason and a.fall_time == b.fall_time
+    assert np.array_equal(a.robot.data.qpos, b.robot.data.qpos, equal_nan=True)
+
+
+def test_the_c_loop_reads_the_state_as_the_robot_does():
+    # Random chassis poses with roll and pitch up to 0.3 rad and any heading, random
+    # rates: the C state read must equal Robot.balance_floats bit for bit (a libm or
+    # CPython function that rounds differently, such as hypot, would show here).
+    import mujoco
+
+    plant = _compiled_plant(sc.BUILTIN["paper-1"][1])
+    robot, loop = plant.robot, plant._compiled
+    rng = np.random.default_rng(3)
+    m, d = robot.model, robot.data
+    for _ in range(2000):
+        roll, pitch = rng.uniform(-0.3, 0.3, 2)
+        heading = rng.uniform(-math.pi, math.pi)
+        quat = np.zeros(4)
+        mujoco.mju_euler2Quat(quat, np.array([roll, pitch, heading]), "XYZ")
+        d.qpos[robot.root_qposadr + 3 : robot.root_qposadr + 7] = quat
+        d.qvel[:] = rng.normal(0.0, 2.0, m.nv)
+        mujoco.mj_kinematics(m, d)
+        assert loop.balance_state() == robot.balance_floats()
 
 
 def test_without_a_compiler_the_run_goes_on_in_python(tmp_path):
@@ -182,4 +251,25 @@ def test_without_a_compiler_the_run_goes_on_in_python(tmp_path):
     scenario = sc.BUILTIN["paper-1"][1].replace(duration=2.0)
     ours = simulate(scenario, plant=_compiled_plant(scenario)).metrics
     key = "final_position_error_m"
-    assert python[key] == pytest.approx(ours[key], abs=_TOL)
+    assert python[key] == ours[key]
+
+
+def test_the_cache_is_readable_by_others_and_a_broken_file_is_built_again(tmp_path):
+    # Each build in a fresh process (a loaded library must not be overwritten in place).
+    import os
+    import stat
+    import subprocess
+    import sys
+
+    env = {**os.environ, "TWR_CACHE_DIR": str(tmp_path)}
+    build = [sys.executable, "-c", "from twr import compiled; assert compiled.load()"]
+    done = subprocess.run(build, env=env, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    (target,) = tmp_path.glob("twr_inner_*.so")
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat.S_IMODE(target.stat().st_mode) == 0o755 & ~umask
+    target.write_bytes(b"not a shared library")
+    done = subprocess.run(build, env=env, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0 and "runs in Python" not in done.stderr, done.stderr
+    assert target.read_bytes()[:4] == b"\x7fELF"

@@ -1,16 +1,17 @@
 /*
- * The balancing plant's inner loop in C: twr.balancing_plant.BalancingPlant.advance
- * for an ideal scenario (true state, no pushes), compiled on first use by
+ * The balancing plant's inner loop in C: twr.balancing_plant.BalancingPlant.advance,
+ * for every run without pushes or a state estimator, compiled on first use by
  * twr.compiled (issue 6: the Python per 500 Hz update cost as much as the physics).
  *
  * It is a line-by-line twin of the Python path, in the same floating-point order,
- * so that both give the same run (tests/test_compiled.py compares them):
+ * with the same libm calls, so that both give the same run to the last bit
+ * (tests/test_compiled.py compares them):
  *
  *   Robot.balance_floats        -> balance_state()
- *   BalancingPlant._fallen      -> the checks in twr_advance()
+ *   BalancingPlant._fallen      -> the checks in advance()
  *   CommandShaper.step          -> shape()
  *   BalanceController.step_one  -> balance_step()
- *   Robot.set_torques, step(n)  -> the end of twr_advance()
+ *   Robot.set_torques, step(n)  -> the end of advance()
  *
  * Parameters P and state S are flat double arrays. Their layout is defined once,
  * in twr.compiled, which passes every index to the compiler as a -D flag
@@ -22,6 +23,8 @@
 #include <math.h>
 #include <pthread.h>
 #include <setjmp.h>
+#include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include <mujoco/mujoco.h>
@@ -29,19 +32,30 @@
 enum { RUNNING = 0, FELL_NONFINITE = 1, FELL_PITCH = 2, FELL_WARNING = 3, MUJOCO_ERROR = 4 };
 
 /*
- * MuJoCo's default error handler exits the process. While twr_advance runs, errors
- * jump back to it instead (the Python bindings raise mujoco.FatalError; the plant
- * raises the same from twr_error_message()).
+ * MuJoCo's default error handler exits the process. Inside twr_advance and
+ * twr_advance_batch, errors jump back instead (the plant then raises
+ * mujoco.FatalError, as the Python bindings do). The handler is installed once per
+ * process and never removed: swapping a global per call races between threads. The
+ * jump buffer is per thread; an error on a thread with none armed goes to the handler
+ * that was there before, or, as MuJoCo's own default, ends the process.
  */
 static _Thread_local jmp_buf* error_jump = NULL;
 static _Thread_local char error_message[512];
-static void (*outer_handler)(const char*) = NULL;  /* the handler in place before ours */
+static void (*outer_handler)(const char*) = NULL;
+static pthread_once_t handler_once = PTHREAD_ONCE_INIT;
 
 static void on_mujoco_error(const char* message) {
   strncpy(error_message, message, sizeof(error_message) - 1);
   error_message[sizeof(error_message) - 1] = '\0';
   if (error_jump) longjmp(*error_jump, 1);
-  if (outer_handler) outer_handler(message);  /* not ours: as if we were not here */
+  if (outer_handler) outer_handler(message);
+  fprintf(stderr, "ERROR: %s\n", message);  /* MuJoCo's default: a fatal error */
+  exit(EXIT_FAILURE);
+}
+
+static void install_handler(void) {
+  outer_handler = mju_user_error;
+  mju_user_error = on_mujoco_error;
 }
 
 const char* twr_error_message(void) { return error_message; }
@@ -57,7 +71,8 @@ static void balance_state(const mjData* d, const double* P, double s[4]) {
   const mjtNum* r = d->xmat + (int)P[P_XMAT_ADR];
   const mjtNum* qv = d->qvel + (int)P[P_QVEL_ADR];
   double heading = atan2(r[3], r[0]);
-  double pitch = atan2(-r[6], hypot(r[7], r[8]));
+  /* sqrt of the sum, not hypot: Python's math.hypot is not libm's (last-bit differences) */
+  double pitch = atan2(-r[6], sqrt(r[7] * r[7] + r[8] * r[8]));
   double roll = atan2(r[7], r[8]);
   double vx = qv[0], vy = qv[1], wy = qv[4], wz = qv[5];
   double c = cos(roll), sn = sin(roll);
@@ -146,8 +161,9 @@ static int has_warning(const mjData* d) {
 /*
  * Runs `steps` physics steps with the outer command (v m/s, w rad/s) held, the inner
  * loop updating every P[P_STEPS_PER_INNER] steps. Returns RUNNING, or why the robot
- * fell (S[S_FALL_PITCH] then holds the pitch that was seen, rad), or MUJOCO_ERROR.
- * Not for two threads at once: mju_user_error is one global.
+ * fell (S[S_FALL_PITCH] then holds the pitch that was seen, rad), or MUJOCO_ERROR
+ * (the message from twr_error_message(), on the same thread). Threads may call it at
+ * once for different robots (different d and S).
  */
 static int advance(const mjModel* m, mjData* d, const double* P, double* S, double v, double w,
                    int steps) {
@@ -208,11 +224,13 @@ static int advance_guarded(const mjModel* m, mjData* d, const double* P, double*
 
 int twr_advance(const mjModel* m, mjData* d, const double* P, double* S, double v, double w,
                 int steps) {
-  outer_handler = mju_user_error;
-  mju_user_error = on_mujoco_error;
-  int status = advance_guarded(m, d, P, S, v, w, steps);
-  mju_user_error = outer_handler;
-  return status;
+  pthread_once(&handler_once, install_handler);
+  return advance_guarded(m, d, P, S, v, w, steps);
+}
+
+/* The reduced state the loop sees, for tests: (pitch, pitch rate, forward v, yaw rate). */
+void twr_balance_state(const mjData* d, const double* P, double* out) {
+  balance_state(d, P, out);
 }
 
 typedef struct {
@@ -247,7 +265,7 @@ static void* run_batch(void* arg) {
     out[0] = q[0];
     out[1] = q[1];
     out[2] = atan2(r[3], r[0]);
-    out[3] = atan2(-r[6], hypot(r[7], r[8]));
+    out[3] = atan2(-r[6], sqrt(r[7] * r[7] + r[8] * r[8]));
   }
   return NULL;
 }
@@ -270,8 +288,7 @@ int twr_advance_batch(const mjModel* m, mjData** d, const double* P, double* S,
   batch_work work[MAX_THREADS];
   pthread_t threads[MAX_THREADS];
   int started = 0, failed = 0;
-  outer_handler = mju_user_error;
-  mju_user_error = on_mujoco_error;
+  pthread_once(&handler_once, install_handler);
   for (int t = 0; t < nthread; t++) {
     int first = (int)((long)n * t / nthread), last = (int)((long)n * (t + 1) / nthread);
     work[t] = (batch_work){m, d, P, S, cmd, n, steps, first, last, status, out, messages};
@@ -285,6 +302,5 @@ int twr_advance_batch(const mjModel* m, mjData** d, const double* P, double* S,
   }
   run_batch(&work[0]);
   for (int t = 1; t <= started; t++) pthread_join(threads[t], NULL);
-  mju_user_error = outer_handler;
   return failed ? -1 : 0;
 }

@@ -27,6 +27,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
 
 from twr import compiled, faults
@@ -326,6 +327,12 @@ class BalancingPlant:
         self._step = 0
         self._next_event: float = math.inf
 
+    def rebuild_inner_loop(self) -> None:
+        """Packs the compiled loop's constants again (after ``balance``, ``shaper`` or
+        ``limits`` were changed); the Python loop reads them live and needs nothing."""
+        if self._compiled is not None:
+            self._compiled = self._compiled_loop()
+
     def _compiled_loop(self) -> compiled.InnerLoop | None:
         """Returns the C twin of :meth:`advance` for this plant, or None without a compiler."""
         library = compiled.load()
@@ -447,6 +454,8 @@ class BalancingPlant:
         self._physics_steps = int(physics_steps)
         self._inner_updates = int(inner_updates)
         self._saturated_updates = int(saturated_updates)
+        if status == compiled.MUJOCO_ERROR:  # the state is where the error left it
+            raise mujoco.FatalError(self._compiled.error_message())
         if status == compiled.FELL_WARNING:
             self._fall("MuJoCo warning: " + ", ".join(self.robot.warnings()))
         elif status:

@@ -8,14 +8,18 @@ the plant's constants into a parameter array once, carries the loop's state in a
 second array, and copies that state back into the Python objects after every call,
 so that the plant, the shaper and the balance controller always read as if the
 Python path had run (tests/test_compiled.py checks that both give the same run).
+The constants are packed when the loop is built: a plant whose gains, limits or
+shaper are changed afterwards must call ``BalancingPlant.rebuild_inner_loop()``.
 
 The C source is compiled on first use with the system C compiler (``$CC`` or
 ``cc``) against the headers and library of the installed ``mujoco`` wheel, and the
 shared library is kept in a cache directory (``$TWR_CACHE_DIR``, else
-``$XDG_CACHE_HOME/twr``, else ``~/.cache/twr``) under a name that hashes the source,
-the flags and the mujoco version. Without a compiler, or with ``TWR_COMPILED=0``,
-:func:`load` returns None and the plant keeps its Python loop (same results, the
-closed loop about 1.5x slower); the reason is printed once on stderr.
+``$XDG_CACHE_HOME/twr`` or ``~/.cache/twr``, else a per-user directory under the
+system's temp dir) under a name that hashes the source, the compiler and flags, the
+mujoco version and the platform; a cached file that does not load is built again.
+Without a compiler, or with ``TWR_COMPILED=0``, :func:`load` returns None and the
+plant keeps its Python loop (same results, the closed loop about 1.5x slower); the
+reason is printed once on stderr.
 """
 
 from __future__ import annotations
@@ -25,6 +29,8 @@ import glob
 import hashlib
 import math
 import os
+import platform
+import shlex
 import shutil
 import subprocess
 import sys
@@ -114,11 +120,13 @@ def _defines() -> list[str]:
     )
 
 
-def _cache_dir() -> Path:
+def _cache_dirs() -> list[Path]:
+    """Returns where the library may be kept, in order of preference."""
     if os.environ.get("TWR_CACHE_DIR"):
-        return Path(os.environ["TWR_CACHE_DIR"])
+        return [Path(os.environ["TWR_CACHE_DIR"])]
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "twr"
+    # An unwritable home still leaves a per-user directory under the system temp dir.
+    return [Path(base) / "twr", Path(tempfile.gettempdir()) / f"twr-{os.getuid()}"]
 
 
 def _mujoco_library() -> str:
@@ -129,52 +137,80 @@ def _mujoco_library() -> str:
     return found[0]
 
 
-def _build() -> ctypes.CDLL:
-    """Compiles ``_inner.c`` (unless cached) and loads it; raises OSError on failure."""
-    compiler = shutil.which(os.environ.get("CC", "cc"))
-    if compiler is None:
-        raise OSError("no C compiler (cc) on PATH")
-    include = os.path.join(os.path.dirname(mujoco.__file__), "include")
-    lib = _mujoco_library()
-    source = _SOURCE.read_bytes()
-    command = [*_FLAGS, *_defines(), f"-I{include}"]
-    key = hashlib.sha256(
-        b"\0".join([source, " ".join(command).encode(), mujoco.__version__.encode(), lib.encode()])
-    ).hexdigest()[:16]
-    target = _cache_dir() / f"twr_inner_{key}.so"
-    if not target.exists():
-        target.parent.mkdir(parents=True, exist_ok=True)
-        # Build beside the target and rename: concurrent processes never load half a file.
-        fd, tmp = tempfile.mkstemp(suffix=".so", dir=target.parent)
-        os.close(fd)
-        try:
-            link = [f"-L{os.path.dirname(lib)}", f"-l:{os.path.basename(lib)}"]
-            link += [f"-Wl,-rpath,{os.path.dirname(lib)}", "-lm", "-lpthread"]
-            done = subprocess.run(
-                [compiler, *command, str(_SOURCE), "-o", tmp, *link],
-                capture_output=True,
-                text=True,
-                timeout=120,
-            )
-            if done.returncode != 0:
-                first = (done.stderr.strip().splitlines() or ["?"])[0]
-                raise OSError(f"{os.path.basename(compiler)} failed: {first}")
-            os.replace(tmp, target)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-    library = ctypes.CDLL(str(target))
+def _compile(compiler: list[str], command: list[str], lib: str, target: Path) -> None:
+    """Compiles ``_inner.c`` to ``target`` atomically; raises OSError on failure."""
+    target.parent.mkdir(parents=True, exist_ok=True)
+    # Build beside the target and rename: concurrent processes never load half a file.
+    fd, tmp = tempfile.mkstemp(suffix=".so", dir=target.parent)
+    os.close(fd)
+    try:
+        link = [f"-L{os.path.dirname(lib)}", f"-l:{os.path.basename(lib)}"]
+        link += [f"-Wl,-rpath,{os.path.dirname(lib)}", "-lm", "-lpthread"]
+        done = subprocess.run(
+            [*compiler, *command, str(_SOURCE), "-o", tmp, *link],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        if done.returncode != 0:
+            first = (done.stderr.strip().splitlines() or ["?"])[0]
+            raise OSError(f"{os.path.basename(compiler[0])} failed: {first}")
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o755 & ~umask)  # mkstemp makes it 0600: others could not load it
+        os.replace(tmp, target)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def _bind(library: ctypes.CDLL) -> ctypes.CDLL:
     fn = library.twr_advance
     fn.restype = ctypes.c_int
     fn.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_double, ctypes.c_double, ctypes.c_int]
     batch = library.twr_advance_batch
     batch.restype = ctypes.c_int
-    batch.argtypes = [ctypes.c_void_p] * 5 + [ctypes.c_int, ctypes.c_int] + [
-        ctypes.c_void_p
-    ] * 3 + [ctypes.c_int]
+    batch.argtypes = (
+        [ctypes.c_void_p] * 5
+        + [ctypes.c_int, ctypes.c_int]
+        + [ctypes.c_void_p] * 3
+        + [ctypes.c_int]
+    )
     library.twr_error_message.restype = ctypes.c_char_p
     library.twr_error_message.argtypes = []
+    library.twr_balance_state.restype = None
+    library.twr_balance_state.argtypes = [ctypes.c_void_p] * 3
     return library
+
+
+def _build() -> ctypes.CDLL:
+    """Compiles ``_inner.c`` (unless cached) and loads it; raises OSError on failure."""
+    compiler = shlex.split(os.environ.get("CC", "cc"))
+    if not compiler or shutil.which(compiler[0]) is None:
+        raise OSError(f"no C compiler ({' '.join(compiler) or 'cc'}) on PATH")
+    compiler[0] = str(shutil.which(compiler[0]))
+    include = os.path.join(os.path.dirname(mujoco.__file__), "include")
+    lib = _mujoco_library()
+    command = [*_FLAGS, *_defines(), f"-I{include}"]
+    parts = [_SOURCE.read_bytes(), " ".join(compiler + command), mujoco.__version__, lib]
+    parts += [platform.machine(), platform.platform()]
+    key = hashlib.sha256(
+        b"\0".join(p if isinstance(p, bytes) else p.encode() for p in parts)
+    ).hexdigest()[:16]
+    errors = []
+    for directory in _cache_dirs():
+        target = directory / f"twr_inner_{key}.so"
+        try:
+            if target.exists():
+                try:
+                    return _bind(ctypes.CDLL(str(target)))
+                except OSError:  # a broken or foreign file: build it again
+                    target.unlink()
+            _compile(compiler, command, lib, target)
+            return _bind(ctypes.CDLL(str(target)))
+        except OSError as exc:
+            errors.append(f"{directory}: {exc}")
+    raise OSError("; ".join(errors))
 
 
 def load() -> ctypes.CDLL | None:
@@ -252,17 +288,25 @@ class InnerLoop:
     def advance(self, v: float, w: float, steps: int) -> tuple[int, list[float]]:
         """Runs ``steps`` physics steps; returns (status, state in :data:`STATE_FIELDS` order).
 
-        Status 0: running; otherwise :func:`fall_reason` tells why the robot fell.
-
-        Raises
-        ------
-        mujoco.FatalError
-            MuJoCo stopped on an error, as ``mujoco.mj_step`` raises it.
+        Status 0: running; :data:`MUJOCO_ERROR`: MuJoCo stopped on an error
+        (:meth:`error_message`; the caller raises ``mujoco.FatalError`` as
+        ``mujoco.mj_step`` does); otherwise :func:`fall_reason` tells why the robot fell.
+        The state is returned in every case.
         """
         status = self._call(*self._args, v, w, steps)
-        if status == MUJOCO_ERROR:  # what mujoco.mj_step would have raised
-            raise mujoco.FatalError(self._library.twr_error_message().decode(errors="replace"))
         return status, self._state.tolist()
+
+    def error_message(self) -> str:
+        """Returns the MuJoCo error of the last :meth:`advance` on this thread."""
+        return self._library.twr_error_message().decode(errors="replace")
+
+    def balance_state(self) -> tuple[float, float, float, float]:
+        """Returns the reduced state as the C loop reads it (for tests)."""
+        out = np.zeros(4)
+        self._library.twr_balance_state(
+            self._data._address, self._params.ctypes.data, out.ctypes.data
+        )
+        return tuple(out.tolist())
 
 
 STATE_FIELDS = tuple(

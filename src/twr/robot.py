@@ -353,7 +353,9 @@ class Robot:
         """Returns (roll, pitch, heading) of the chassis, ZYX Euler angles, rad."""
         r00, _, _, r10, _, _, r20, r21, r22 = self._chassis_xmat.tolist()
         heading = math.atan2(r10, r00)
-        pitch = math.atan2(-r20, math.hypot(r21, r22))
+        # sqrt of the sum, not math.hypot: the compiled loop computes it so in C, and
+        # CPython's hypot differs from libm's in the last bit for some inputs.
+        pitch = math.atan2(-r20, math.sqrt(r21 * r21 + r22 * r22))
         roll = math.atan2(r21, r22)
         return roll, pitch, heading
 

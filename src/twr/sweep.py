@@ -45,6 +45,7 @@ import copy
 import csv
 import functools
 import math
+import multiprocessing as mp
 import os
 import re
 import sys
@@ -79,6 +80,9 @@ _FIELD = re.compile(
 )
 _NOT_VARIABLE = {"name", "seed"}  # the sweep sets these itself
 ENGINES = ("auto", "batch", "pool")
+# Workers forked from the parent inherit its imports and the compiled loop (and start
+# in milliseconds); where fork is not offered, the platform's default start method.
+_FORK = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
 _BATCH_CHUNK = 128  # runs per batch chunk, split over the workers; logs ~0.13 MB per 20 s run
 _BATCH_BUFFER = 4  # at most this many chunks of drawn runs wait for their batch_key group
 
@@ -541,7 +545,7 @@ def _pool_map(
         def failed(chunk: list, message: str) -> None:
             collect(_error_rows(chunk, message), chunk)
 
-    pool = ProcessPoolExecutor(max_workers=workers)
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=_FORK)
     pending: dict = {}
     try:
         exhausted = False
@@ -572,7 +576,7 @@ def _pool_map(
                     failed(chunk, "worker process died")
                 pending.clear()
                 pool.shutdown(wait=False, cancel_futures=True)
-                pool = ProcessPoolExecutor(max_workers=workers)
+                pool = ProcessPoolExecutor(max_workers=workers, mp_context=_FORK)
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
 
