@@ -273,3 +273,22 @@ def test_the_cache_is_readable_by_others_and_a_broken_file_is_built_again(tmp_pa
     done = subprocess.run(build, env=env, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0 and "runs in Python" not in done.stderr, done.stderr
     assert target.read_bytes()[:4] == b"\x7fELF"
+
+
+def test_a_batch_robot_with_a_mujoco_error_stops_alone():
+    # Both robots on a model with a 4 kB arena, too small for the wheel contacts: robot
+    # 1 fails on its first step, robot 0 starts 1 m up (no contact in 10 steps) and goes
+    # on. Each gets its own status and message; the batch call itself returns.
+    import mujoco
+
+    plant = _compiled_plant(sc.BUILTIN["paper-1"][1])
+    spec = mujoco.MjSpec.from_file(str(DEFAULT_SCENE))
+    spec.memory = 4000
+    model = spec.compile()
+    datas = [mujoco.MjData(model) for _ in range(2)]
+    datas[0].qpos[2] = 1.0  # 1 m up: falling freely for the 10 steps, no contact
+    batch = compiled.BatchLoop(plant._compiled_params(), model, datas, compiled.load(), 2)
+    batch.advance(np.zeros((2, 2)), 10)
+    assert batch.status.tolist() == [0, compiled.MUJOCO_ERROR]
+    assert batch.message(0) == "" and "stack" in batch.message(1)
+    assert batch.column("physics_steps").tolist() == [10.0, 0.0]
