@@ -26,7 +26,8 @@ e. wall time of a 20 s ``paper-1`` run: the :func:`~twr.sim.simulate` call (plan
    construction included), the whole ``twr run`` process (imports included), and
    ``twr run --video`` with a preview MP4 at 30 fps; and the README's main job,
    ``bash scripts/main.sh`` writing to a temporary directory (its ``.venv`` made);
-f. peak resident memory of a ``twr run paper-1`` process.
+f. peak resident memory of a ``twr run paper-1`` process and of a 1000-run sweep
+   process (parent and largest worker).
 
 Run it with ``python scripts/bench.py`` (``--help`` for options).
 """
@@ -173,6 +174,36 @@ def peak_rss_mb() -> float:
     return int(kb) / 1024.0
 
 
+_SWEEP_RSS = """
+import resource, sys
+from twr import scenario as sc
+from twr.sweep import run_sweep
+base = sc.BUILTIN["paper-1"][1].with_controller(kind="feedforward")
+result = run_sweep(base, int(sys.argv[1]), seed=0, box=(10.0, 10.0))
+parent = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+child = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+print("SWEEP", result.summary["wall_time_s"], result.summary["success_rate"], parent, child)
+"""
+
+
+def sweep_peak_rss_mib(runs: int = 1000) -> tuple[float, float, float, float]:
+    """Returns (wall s, success rate, parent MiB, largest worker MiB) of a fresh sweep process.
+
+    The sweep of ``scripts/bench_sweep_memory.py``: paper-1 with feedforward from starts
+    in a 10 m x 10 m box, all cores; peak RSS from getrusage (KiB on Linux).
+    """
+    out = subprocess.run(
+        [sys.executable, "-c", _SWEEP_RSS, str(runs)],
+        check=True,
+        capture_output=True,
+        text=True,
+        cwd=_ROOT,
+    ).stdout
+    line = next(ln for ln in out.splitlines() if ln.startswith("SWEEP"))
+    wall, success, parent, child = (float(v) for v in line.split()[1:])
+    return wall, success, parent, child
+
+
 def machine() -> str:
     """Returns a one-paragraph description of the machine and the software versions."""
     import mujoco
@@ -239,6 +270,7 @@ def run(
     render: bool = True,
     video: bool = True,
     main_job: bool = True,
+    sweep_runs: int = 1000,
     log: Callable[[str], None] = print,
 ) -> list[tuple[str, str, str]]:
     """Runs the benchmarks and returns the table rows (quantity, value, goal)."""
@@ -341,6 +373,17 @@ def run(
         )
         log(f"main job: {wall:.1f} s")
     rows.append(("f. peak resident memory, `twr run paper-1`", f"{peak_rss_mb():.0f} MB", ""))
+    if sweep_runs:
+        log(f"sweep memory: {sweep_runs} runs in a fresh process (about a minute) ...")
+        wall, success, parent, child = sweep_peak_rss_mib(sweep_runs)
+        rows.append(
+            (
+                f"f. peak resident memory, {sweep_runs}-run sweep (paper-1 feedforward, 10 x 10 m)",
+                f"parent {parent:.0f} MiB, largest worker {child:.0f} MiB "
+                f"({wall:.0f} s, {100 * success:.0f} % success)",
+                "",
+            )
+        )
     return rows
 
 
@@ -362,15 +405,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--no-main-job", action="store_true", help="skip timing the README main job (~1 min)"
     )
+    parser.add_argument(
+        "--sweep-runs",
+        type=int,
+        default=1000,
+        help="runs of the sweep whose peak memory is measured (0 skips it; 1000: ~75 s)",
+    )
     parser.add_argument("--append", metavar="FILE.md", help="append the table to this file")
     args = parser.parse_args(argv)
     if args.repeats < 1:
         parser.error("--repeats must be >= 1")
+    if args.sweep_runs < 0:
+        parser.error("--sweep-runs must be >= 0")
     rows = run(
         repeats=args.repeats,
         render=not args.no_render,
         video=not args.no_video,
         main_job=not args.no_main_job,
+        sweep_runs=args.sweep_runs,
     )
     command = "python scripts/bench.py " + " ".join(argv if argv is not None else sys.argv[1:])
     text = f"{table(rows)}\n\nMachine: {machine()}. Command: `{command.strip()}`.\n"

@@ -812,12 +812,16 @@ def _probe_backend() -> None:
     _make_renderer(model, 16, 16).close()
 
 
+_WARM_UP = 10  # frames rendered before render_fps starts its clock
+
+
 def render_fps(quality: str, size: tuple[int, int] = (640, 480), frames: int = 60) -> float:
     """Returns the rendering throughput on the shipped robot scene, frames per second.
 
-    Renders ``frames`` frames (after one warm-up frame) of the full pipeline (scene
-    update, ghost, traces, overlay), without video encoding, with the robot
-    driving a circle so the camera and traces move.
+    Renders ``frames`` frames (after ``_WARM_UP`` warm-up frames: llvmpipe compiles
+    its shaders on the first ones) of the full pipeline (scene update, ghost, traces,
+    overlay), without video encoding, with the robot driving a circle so the camera
+    and traces move.
     """
     from twr.robot import Robot
 
@@ -826,8 +830,8 @@ def render_fps(quality: str, size: tuple[int, int] = (640, 480), frames: int = 6
     try:
         dt = 1.0 / 30.0
         start = 0.0
-        for k in range(frames + 1):
-            if k == 1:
+        for k in range(frames + _WARM_UP):
+            if k == _WARM_UP:
                 start = time.perf_counter()
             t = k * dt
             robot.reset(x=math.cos(0.5 * t), y=math.sin(0.5 * t), heading=0.5 * t + math.pi / 2)
