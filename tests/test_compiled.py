@@ -144,7 +144,7 @@ def test_a_mujoco_error_raises_as_mj_step_does_and_the_process_goes_on():
     spec.memory = 4000
     model = spec.compile()
     data = mujoco.MjData(model)
-    loop = compiled.InnerLoop(plant._compiled_params(), model, data, compiled.load())
+    loop = compiled.InnerLoop(plant.inner_loop_params(), model, data, compiled.load())
     loop.set_state()
     status, _ = loop.advance(0.0, 0.0, 10)
     assert status == compiled.MUJOCO_ERROR and "stack" in loop.error_message()
@@ -287,7 +287,7 @@ def test_a_batch_robot_with_a_mujoco_error_stops_alone():
     model = spec.compile()
     datas = [mujoco.MjData(model) for _ in range(2)]
     datas[0].qpos[2] = 1.0  # 1 m up: falling freely for the 10 steps, no contact
-    batch = compiled.BatchLoop(plant._compiled_params(), model, datas, compiled.load(), 2)
+    batch = compiled.BatchLoop(plant.inner_loop_params(), model, datas, compiled.load(), 2)
     batch.advance(np.zeros((2, 2)), 10)
     assert batch.status.tolist() == [0, compiled.MUJOCO_ERROR]
     assert batch.message(0) == "" and "stack" in batch.message(1)

@@ -339,10 +339,10 @@ class BalancingPlant:
         if library is None:
             return None
         return compiled.InnerLoop(
-            self._compiled_params(), self.robot.model, self.robot.data, library
+            self.inner_loop_params(), self.robot.model, self.robot.data, library
         )
 
-    def _compiled_params(self) -> dict[str, object]:
+    def inner_loop_params(self) -> dict[str, object]:
         """Returns the constants of the inner loop, by the names of :mod:`twr.compiled`."""
         robot, balance, shaper, lim = self.robot, self.balance, self.shaper, self.limits
         (ctrl_left, gear_left), (ctrl_right, gear_right) = robot.motor_controls

@@ -185,7 +185,7 @@ class _BatchLoop:
         self.datas = datas
         threads = (os.cpu_count() or 1) if nthread is None else int(nthread)
         self.inner = compiled.BatchLoop(
-            plant._compiled_params(), robot.model, datas, library, threads
+            plant.inner_loop_params(), robot.model, datas, library, threads
         )
         for i, s in enumerate(scenarios):
             speed = float(s.robot.speed)
