@@ -30,7 +30,6 @@ import math
 from collections.abc import Sequence
 from functools import lru_cache
 
-import control
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -78,6 +77,10 @@ def lqr_gain(
         If the pair (A, B) is not stabilizable at this point (v_q = w_q = 0) or
         the closed loop is not stable.
     """
+    # Imported here: python-control takes 1.1 s to import (matplotlib, scipy.signal),
+    # which commands that design no tracking law (twr scenarios, bad input) need not pay.
+    import control
+
     a, b = error_jacobians(np.zeros(3), np.array([v_q, w_q]), v_q)
     if np.linalg.matrix_rank(control.ctrb(a, b)) < 3:
         raise DesignError(
