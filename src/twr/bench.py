@@ -29,7 +29,9 @@ e. wall time of a 20 s ``paper-1`` run: the :func:`~twr.sim.simulate` call (plan
 f. peak resident memory of a ``twr run paper-1`` process and of a 1000-run sweep
    process (parent and largest worker).
 
-Run it with ``python scripts/bench.py`` (``--help`` for options).
+Run it with ``python scripts/bench.py`` or ``twr bench`` (``--help`` for options). It
+prints the table and appends it, with the machine's description, to the checkout's
+BENCHMARKS.md (``--append FILE`` elsewhere, ``--no-append`` not at all).
 """
 
 from __future__ import annotations
@@ -395,7 +397,7 @@ def table(rows: Sequence[tuple[str, str, str]]) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Runs the benchmarks, prints the table, optionally appends it to a Markdown file."""
+    """Runs the benchmarks, prints the table and appends it to BENCHMARKS.md (or --append)."""
     from twr.cli import _Parser  # one-line errors, exit status 2, as every twr command
 
     parser = _Parser(prog="twr bench", description=__doc__.splitlines()[0])
@@ -411,12 +413,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         default=1000,
         help="runs of the sweep whose peak memory is measured (0 skips it; 1000: ~75 s)",
     )
-    parser.add_argument("--append", metavar="FILE.md", help="append the table to this file")
+    parser.add_argument(
+        "--append",
+        metavar="FILE.md",
+        help="append the table to this file (default: the checkout's BENCHMARKS.md, if any)",
+    )
+    parser.add_argument("--no-append", action="store_true", help="print the table only")
     args = parser.parse_args(argv)
     if args.repeats < 1:
         parser.error("--repeats must be >= 1")
     if args.sweep_runs < 0:
         parser.error("--sweep-runs must be >= 0")
+    target = _append_target(args.append, args.no_append)
+    if target is not None and not _writable(target):  # checked before minutes of work
+        parser.error(f"--append: cannot write to {target}")
     rows = run(
         repeats=args.repeats,
         render=not args.no_render,
@@ -427,10 +437,30 @@ def main(argv: Sequence[str] | None = None) -> int:
     command = "python scripts/bench.py " + " ".join(argv if argv is not None else sys.argv[1:])
     text = f"{table(rows)}\n\nMachine: {machine()}. Command: `{command.strip()}`.\n"
     print(text)
-    if args.append:
-        with open(args.append, "a") as f:
-            f.write("\n" + text)
+    if target is not None:
+        stamp = datetime.datetime.now().strftime("%Y-%m-%d %H:%M")
+        with open(target, "a") as f:
+            f.write(f"\n### `twr bench`, {stamp}\n\n{text}")
+        print(f"appended to {target}")
     return 0
+
+
+_LOG = _ROOT / "BENCHMARKS.md"
+
+
+def _append_target(append: str | None, no_append: bool) -> Path | None:
+    """Returns the file the table goes to: --append, else the checkout's BENCHMARKS.md."""
+    if no_append:
+        return None
+    if append:
+        return Path(append)
+    return _LOG if _LOG.is_file() else None
+
+
+def _writable(path: Path) -> bool:
+    if path.exists():
+        return path.is_file() and os.access(path, os.W_OK)
+    return path.parent.is_dir() and os.access(path.parent, os.W_OK)
 
 
 if __name__ == "__main__":
