@@ -182,7 +182,10 @@ from twr import scenario as sc
 from twr.sweep import run_sweep
 base = sc.BUILTIN["paper-1"][1].with_controller(kind="feedforward")
 result = run_sweep(base, int(sys.argv[1]), seed=0, box=(10.0, 10.0))
-parent = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+# VmHWM, not RUSAGE_SELF: Linux carries ru_maxrss across exec, so a process started from
+# a large one (the bench itself) would report the bench's size. Workers do not exec.
+with open("/proc/self/status") as f:
+    parent = int(next(ln.split()[1] for ln in f if ln.startswith("VmHWM:"))) / 1024
 child = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
 print("SWEEP", result.summary["wall_time_s"], result.summary["success_rate"], parent, child)
 """
@@ -192,7 +195,8 @@ def sweep_peak_rss_mib(runs: int = 1000) -> tuple[float, float, float, float]:
     """Returns (wall s, success rate, parent MiB, largest worker MiB) of a fresh sweep process.
 
     The sweep of ``scripts/bench_sweep_memory.py``: paper-1 with feedforward from starts
-    in a 10 m x 10 m box, all cores; peak RSS from getrusage (KiB on Linux).
+    in a 10 m x 10 m box, all cores; the parent's peak RSS from ``/proc/self/status``
+    (VmHWM), the largest worker's from getrusage (KiB on Linux).
     """
     out = subprocess.run(
         [sys.executable, "-c", _SWEEP_RSS, str(runs)],
