@@ -729,7 +729,12 @@ class VideoRecorder:
             fps=self.fps,
             crf=_CRF[self.quality],
             encoded_format="yuv420p",
-            ffmpeg_args=["-preset", _PRESET[self.quality], "-movflags", "+faststart"],
+            # One encoder thread: x264's default (1.5 per core) competes with llvmpipe,
+            # which renders on every core; 0.5 s of a 12 s preview run (BENCHMARKS.md).
+            ffmpeg_args=[
+                *("-preset", _PRESET[self.quality], "-threads", "1"),
+                *("-movflags", "+faststart"),
+            ],
         )
         writer.__enter__()
         return writer
