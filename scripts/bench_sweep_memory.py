@@ -7,26 +7,17 @@ prints N, wall time, success rate and the peak RSS of the parent (VmHWM) and of 
 largest worker (getrusage; ru_maxrss is in KiB on Linux). Run each N in a fresh process.
 """
 
-import resource
 import sys
 
-from twr import scenario as sc
-from twr.sweep import run_sweep
+from twr.bench import memory_sweep
 
 
 def main() -> None:
     n = int(sys.argv[1])
     out = sys.argv[2] if len(sys.argv) > 2 else None
-    base = sc.BUILTIN["paper-1"][1].with_controller(kind="feedforward")
-    result = run_sweep(base, n, seed=0, box=(10.0, 10.0), out=out)
-    # VmHWM, not RUSAGE_SELF: Linux carries ru_maxrss across exec (a process started
-    # from a larger one would report that one's size).
-    with open("/proc/self/status") as f:
-        parent = int(next(ln.split()[1] for ln in f if ln.startswith("VmHWM:"))) / 1024
-    child = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
-    s = result.summary
+    wall, success, parent, child = memory_sweep(n, out)
     print(
-        f"n={n} wall={s['wall_time_s']:.1f}s success={s['success_rate']:.3f} "
+        f"n={n} wall={wall:.1f}s success={success:.3f} "
         f"parent_peak_rss={parent:.1f}MiB worker_peak_rss={child:.1f}MiB"
     )
 

@@ -228,9 +228,7 @@ class BalancingPlant:
 
     name = "mujoco"
 
-    def __init__(
-        self, scenario: Scenario, *, robot: Robot | None = None, inner_loop: str = "auto"
-    ):
+    def __init__(self, scenario: Scenario, *, robot: Robot | None = None, inner_loop: str = "auto"):
         sim = scenario.simulation
         c = scenario.controller
         if not (math.isfinite(c.v_max) and math.isfinite(c.w_max)):
@@ -429,7 +427,7 @@ class BalancingPlant:
             steps -= n
             self._steps_until_inner -= n
             if robot.has_warning():
-                self._fall("MuJoCo warning: " + ", ".join(robot.warnings()))
+                self._fall_warned()
                 return
 
     def _advance_compiled(self, v: float, w: float, steps: int) -> None:
@@ -457,7 +455,7 @@ class BalancingPlant:
         if status == compiled.MUJOCO_ERROR:  # the state is where the error left it
             raise mujoco.FatalError(self._compiled.error_message())
         if status == compiled.FELL_WARNING:
-            self._fall("MuJoCo warning: " + ", ".join(self.robot.warnings()))
+            self._fall_warned()
         elif status:
             self._fall(compiled.fall_reason(status, fall_pitch))
 
@@ -490,7 +488,7 @@ class BalancingPlant:
             if self._step == self._next_event:  # a push ends (or starts) right here
                 self._switch_pushes()
             if robot.has_warning():
-                self._fall("MuJoCo warning: " + ", ".join(robot.warnings()))
+                self._fall_warned()
                 return
 
     def _fallen(self, s: tuple[float, ...], what: str) -> bool:
@@ -502,7 +500,7 @@ class BalancingPlant:
             self._fall(f"non-finite {what}")
             return True
         if abs(pitch) > self._pitch_limit:
-            self._fall(f"pitch {math.degrees(pitch):.1f} deg beyond the limit")
+            self._fall(compiled.fall_reason(compiled.FELL_PITCH, pitch))
             return True
         if abs(pitch) > self.peak_pitch:
             self.peak_pitch = abs(pitch)
@@ -529,13 +527,17 @@ class BalancingPlant:
         nxt = self._pushes.next_event(self._step)
         self._next_event = math.inf if nxt is None else nxt
 
-    def measured_posture(self) -> Array:
-        """Returns the posture the tracking law sees: the true one plus the pose noise."""
-        p = self.robot.posture()
+    def measured_posture(self, true: Array | None = None) -> Array:
+        """Returns the posture the tracking law sees: the true one (``true``, if the
+        caller has just read it) plus the pose noise."""
+        p = self.robot.posture() if true is None else true
         if self._pose_std.any():
             p = p + self._pose_std * self.rng.standard_normal(3)
             p[2] = wrap_angle(p[2])
         return p
+
+    def _fall_warned(self) -> None:
+        self._fall(compiled.fall_reason(compiled.FELL_WARNING, warnings=self.robot.warnings()))
 
     def _fall(self, reason: str) -> None:
         self.fell = True

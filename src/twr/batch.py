@@ -38,7 +38,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-import mujoco
 import numpy as np
 
 from twr import compiled
@@ -46,6 +45,7 @@ from twr import metrics as met
 from twr.balancing_plant import BalancingPlant
 from twr.errors import ConfigError
 from twr.kinematics import Array, posture_error, wrap_angle
+from twr.robot import warning_counts
 from twr.scenario import Scenario
 from twr.sim import tracking_controller
 
@@ -281,13 +281,10 @@ class _BatchLoop:
             code = int(status[i])
             if code == compiled.MUJOCO_ERROR:
                 self.error[i] = f"MuJoCo error: {self.inner.message(i)}"
-            elif code == compiled.FELL_WARNING:
-                counts = self.datas[i].warning.number
-                names = [mujoco.mjtWarning(w).name for w in np.flatnonzero(counts).tolist()]
-                self.fall_reason[i] = "MuJoCo warning: " + ", ".join(names)
             else:
                 pitch = float(self.inner.column("fall_pitch")[i])
-                self.fall_reason[i] = compiled.fall_reason(code, pitch)
+                names = warning_counts(self.datas[i])
+                self.fall_reason[i] = compiled.fall_reason(code, pitch, names)
 
     # -- results ------------------------------------------------------------------------------
 

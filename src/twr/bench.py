@@ -156,13 +156,28 @@ def _twr() -> list[str]:
     return [sys.executable, "-m", "twr"]
 
 
+def own_peak_rss_mib() -> float:
+    """Returns this process's peak resident memory, MiB (VmHWM).
+
+    Not ``getrusage(RUSAGE_SELF)``: Linux carries ``ru_maxrss`` across ``exec``, so a
+    process started from a larger one (the bench itself) would report that one's size.
+    Falls back to it where ``/proc`` is missing.
+    """
+    try:
+        with open("/proc/self/status") as f:
+            return int(next(ln.split()[1] for ln in f if ln.startswith("VmHWM:"))) / 1024
+    except (OSError, StopIteration):
+        import resource
+
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
 _PEAK_RSS = """
-import resource, sys
+import sys
+from twr.bench import own_peak_rss_mib
 from twr.cli import main
 status = main(["run", "paper-1", "--plant", "mujoco"])
-with open("/proc/self/status") as f:
-    hwm = [line.split()[1] for line in f if line.startswith("VmHWM:")]
-print("VmHWM_kB", hwm[0] if hwm else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+print("PEAK_MiB", own_peak_rss_mib())
 sys.exit(status)
 """
 
@@ -172,31 +187,37 @@ def peak_rss_mb() -> float:
     out = subprocess.run(
         [sys.executable, "-c", _PEAK_RSS], check=True, capture_output=True, text=True, cwd=_ROOT
     ).stdout
-    kb = next(line.split()[1] for line in out.splitlines() if line.startswith("VmHWM_kB"))
-    return int(kb) / 1024.0
+    return float(next(ln.split()[1] for ln in out.splitlines() if ln.startswith("PEAK_MiB")))
 
 
 _SWEEP_RSS = """
-import resource, sys
-from twr import scenario as sc
-from twr.sweep import run_sweep
-base = sc.BUILTIN["paper-1"][1].with_controller(kind="feedforward")
-result = run_sweep(base, int(sys.argv[1]), seed=0, box=(10.0, 10.0))
-# VmHWM, not RUSAGE_SELF: Linux carries ru_maxrss across exec, so a process started from
-# a large one (the bench itself) would report the bench's size. Workers do not exec.
-with open("/proc/self/status") as f:
-    parent = int(next(ln.split()[1] for ln in f if ln.startswith("VmHWM:"))) / 1024
-child = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
-print("SWEEP", result.summary["wall_time_s"], result.summary["success_rate"], parent, child)
+import sys
+from twr.bench import memory_sweep
+wall, success, parent, child = memory_sweep(int(sys.argv[1]))
+print("SWEEP", wall, success, parent, child)
 """
+
+
+def memory_sweep(runs: int, out: str | None = None) -> tuple[float, float, float, float]:
+    """Runs the memory sweep in this process: (wall s, success rate, own and largest
+    worker's peak resident memory, MiB). Workers are forked (no exec): getrusage is right."""
+    import resource
+
+    from twr import scenario as sc
+    from twr.sweep import run_sweep
+
+    base = sc.BUILTIN["paper-1"][1].with_controller(kind="feedforward")
+    result = run_sweep(base, runs, seed=0, box=(10.0, 10.0), out=out)
+    child = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+    s = result.summary
+    return s["wall_time_s"], s["success_rate"], own_peak_rss_mib(), child
 
 
 def sweep_peak_rss_mib(runs: int = 1000) -> tuple[float, float, float, float]:
     """Returns (wall s, success rate, parent MiB, largest worker MiB) of a fresh sweep process.
 
-    The sweep of ``scripts/bench_sweep_memory.py``: paper-1 with feedforward from starts
-    in a 10 m x 10 m box, all cores; the parent's peak RSS from ``/proc/self/status``
-    (VmHWM), the largest worker's from getrusage (KiB on Linux).
+    :func:`memory_sweep` (as ``scripts/bench_sweep_memory.py`` runs it): paper-1 with
+    feedforward from starts in a 10 m x 10 m box, all cores.
     """
     out = subprocess.run(
         [sys.executable, "-c", _SWEEP_RSS, str(runs)],

@@ -35,6 +35,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+from collections.abc import Iterable
 from pathlib import Path
 
 import mujoco
@@ -102,10 +103,12 @@ def _offsets(layout: tuple[tuple[str, int], ...]) -> tuple[dict[str, int], int]:
 _P, _NP = _offsets(_PARAMS)
 _S, _NS = _offsets(_STATE)
 
-# Status codes of twr_advance (the enum at the top of _inner.c); 2 is a pitch fall.
+# Status codes of twr_advance (the enum at the top of _inner.c).
+FELL_NONFINITE = 1
+FELL_PITCH = 2
 FELL_WARNING = 3
 MUJOCO_ERROR = 4
-_FELL = {1: "non-finite state", FELL_WARNING: "MuJoCo warning"}
+
 _FLAGS = ("-O2", "-fPIC", "-shared", "-pthread", "-ffp-contract=off", "-std=c11")
 
 _library: ctypes.CDLL | None = None
@@ -314,11 +317,19 @@ STATE_FIELDS = tuple(
 )
 
 
-def fall_reason(status: int, pitch: float) -> str:
-    """Returns the plant's fall message for a non-zero status of :meth:`InnerLoop.advance`."""
-    if status == 2:
+def fall_reason(status: int, pitch: float = math.nan, warnings: Iterable[str] = ()) -> str:
+    """Returns the fall message of a status (of either inner loop: both report falls so).
+
+    ``pitch`` is the pitch seen, rad (:data:`FELL_PITCH`); ``warnings`` the names of
+    the MuJoCo warnings raised (:data:`FELL_WARNING`).
+    """
+    if status == FELL_NONFINITE:
+        return "non-finite state"
+    if status == FELL_PITCH:
         return f"pitch {math.degrees(pitch):.1f} deg beyond the limit"
-    return _FELL.get(status, f"compiled loop status {status}")
+    if status == FELL_WARNING:
+        return "MuJoCo warning: " + ", ".join(warnings)
+    return f"compiled loop status {status}"
 
 
 _MESSAGE = 256  # bytes per robot for a MuJoCo error message (TWR_MESSAGE in _inner.c)

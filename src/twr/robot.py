@@ -58,6 +58,12 @@ _IMU_SITE = "imu"
 _FD_EPS = 1e-6  # finite-difference step of mjd_transitionFD (tangent units)
 
 
+def warning_counts(data: mujoco.MjData) -> dict[str, int]:
+    """Returns the non-zero MuJoCo warning counters of ``data`` by name."""
+    counts = data.warning.number.tolist()
+    return {mujoco.mjtWarning(i).name: n for i, n in enumerate(counts) if n > 0}
+
+
 def _quat_from_heading_pitch(heading: float, pitch: float) -> np.ndarray:
     """Returns the chassis quaternion Rz(heading) Ry(pitch), MuJoCo (w, x, y, z) order."""
     qz = np.array([np.cos(heading / 2), 0.0, 0.0, np.sin(heading / 2)])
@@ -450,11 +456,7 @@ class Robot:
 
     def warnings(self) -> dict[str, int]:
         """Returns the non-zero MuJoCo warning counters by name."""
-        return {
-            mujoco.mjtWarning(i).name: int(w.number)
-            for i, w in enumerate(self._data.warning)
-            if w.number > 0
-        }
+        return warning_counts(self._data)
 
     # -- linearization ----------------------------------------------------------------
 

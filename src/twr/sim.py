@@ -177,7 +177,7 @@ def simulate(
         if done:
             u = (math.nan, math.nan)
         else:
-            seen = pa if measured_posture is None else measured_posture()
+            seen = pa if measured_posture is None else measured_posture(pa)
             u = controller.command(seen, pb, vb, wb)
         _record(rows[k], t, pa, pb, vb, wb, u, plant_obj.readings())
         if on_update is not None:

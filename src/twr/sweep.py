@@ -476,8 +476,12 @@ def run_sweep(
             progress(len(rows) / n)
 
     wall0 = time.perf_counter()
+    # Imported (and built) before the pools fork their workers, which inherit them:
+    # python-control alone takes each worker 1.1 s to import (a 64-run sweep: 4.5 s
+    # with it imported here, 5.9 s without).
+    import control  # noqa: F401
+
     if plant == "mujoco":
-        # Imported and built before the pools fork their workers, which inherit them.
         from twr import balancing_plant, compiled  # noqa: F401
 
         compiled.load()
