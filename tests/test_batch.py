@@ -1,4 +1,4 @@
-"""twr.batch: N ideal scenarios in one mujoco.batch loop give simulate()'s metrics."""
+"""twr.batch: N ideal scenarios in one compiled loop give simulate()'s metrics, bit for bit."""
 
 from __future__ import annotations
 
@@ -11,13 +11,11 @@ from twr import scenario as sc
 from twr.batch import batch_key, ideal_reason, run_batch, simulate_batch
 from twr.sim import make_plant, simulate
 
-# Both loops integrate the same equations with bit-identical physics (mujoco.batch's
-# contract); the controllers' array paths differ from their float paths only in
-# the last bits (numpy's vectorized trigonometry, matrix products). Perturbing the
-# torques of the sequential loop by one ulp moves its metrics by ~1e-11 m and
-# ~1e-9 deg; the batch differs by as much (1e-9 deg measured). 1e-7 is two orders
-# above that and five below any behavioural change (position errors are metres).
-_TOL = 1e-7
+# The batch runs the same physics and the same inner loop (one C source), and its
+# tracking law in C is a twin of the float path simulate() takes, with the same libm
+# calls in the same order: the metrics must be equal, not close. Perturbing the
+# torques of the sequential loop by one ulp moves its metrics by ~1e-11 m, so any
+# difference in the law's arithmetic shows here.
 _TIMING = ("wall_time_s", "realtime_factor")  # the batch reports its per-robot share
 _DURATION = 8.0  # s: the paper's straight run, its 90 deg turn (5-7 s) and a second more
 
@@ -30,24 +28,18 @@ def _at(s: sc.Scenario, x: float, y: float, heading_deg: float) -> sc.Scenario:
 def _assert_same(batch: dict, sequential: dict) -> None:
     assert batch.keys() == sequential.keys()
     for key, expected in sequential.items():
-        got = batch[key]
-        if key in _TIMING:
-            continue
-        if isinstance(expected, float) and isinstance(got, float):
-            assert got == pytest.approx(expected, rel=0.0, abs=_TOL), key
-        else:
-            assert got == expected, key
+        if key not in _TIMING:
+            assert batch[key] == expected, key
 
 
 def test_batch_matches_simulate_per_scenario():
+    # Every tracking law: the fixed-point, feedforward and scheduled linear laws and
+    # Kanayama's; from the reference's start, a few metres off and askew, and behind it
+    # facing away (the heading error near pi, where wrapping matters).
     paper = sc.resolve("paper-1").replace(duration=_DURATION)
-    feedforward = paper.with_controller(kind="feedforward")
-    groups = [
-        # identical start; a few metres off and askew; behind and facing away
-        [paper, _at(paper, -2.0, 3.5, -60.0), _at(paper, 3.0, -1.0, 150.0)],
-        [feedforward, _at(feedforward, -1.0, 2.0, 30.0)],
-    ]
-    for group in groups:
+    for kind in ("paper", "feedforward", "scheduled", "kanayama"):
+        base = paper.with_controller(kind=kind)
+        group = [base, _at(base, -2.0, 3.5, -60.0), _at(base, 3.0, -1.0, 150.0)]
         got = simulate_batch(group, nthread=2)
         assert len(got) == len(group)
         for scenario, metrics in zip(group, got, strict=True):

@@ -275,10 +275,11 @@ def test_the_cache_is_readable_by_others_and_a_broken_file_is_built_again(tmp_pa
     assert target.read_bytes()[:4] == b"\x7fELF"
 
 
-def test_a_batch_robot_with_a_mujoco_error_stops_alone():
+def test_a_closed_batch_robot_with_a_mujoco_error_stops_alone():
     # Both robots on a model with a 4 kB arena, too small for the wheel contacts: robot
-    # 1 fails on its first step, robot 0 starts 1 m up (no contact in 10 steps) and goes
-    # on. Each gets its own status and message; the batch call itself returns.
+    # 1 fails on its first step, robot 0 starts 1 m up (no contact in 10 steps) and runs
+    # its 2 outer periods. Each gets its own status and message, the batch call itself
+    # returns, and the failed robot gets one more log row, without a command.
     import mujoco
 
     plant = _compiled_plant(sc.BUILTIN["paper-1"][1])
@@ -286,9 +287,21 @@ def test_a_batch_robot_with_a_mujoco_error_stops_alone():
     spec.memory = 4000
     model = spec.compile()
     datas = [mujoco.MjData(model) for _ in range(2)]
-    datas[0].qpos[2] = 1.0  # 1 m up: falling freely for the 10 steps, no contact
+    datas[0].qpos[2] = 1.0
     batch = compiled.BatchLoop(plant.inner_loop_params(), model, datas, compiled.load(), 2)
-    batch.advance(np.zeros((2, 2)), 10)
+    law = {"kind": compiled.LAW_LINEAR, "v_max": 1.0, "w_max": 1.0, "accel_max": math.inf}
+    law["gains"] = (0.0, 0.0, 0.0)
+    rows = 3
+    zeros = np.zeros(rows)
+    columns = {name: zeros for name in ("xb", "yb", "psib", "vb", "wb", "vq", "wq")}
+    table = compiled.law_table({**columns, "k": np.zeros((rows, 6))}, rows)
+    log, end = batch.run_closed(
+        law, [table, table], n_updates=2, steps_per_update=5, total_steps=10
+    )
     assert batch.status.tolist() == [0, compiled.MUJOCO_ERROR]
     assert batch.message(0) == "" and "stack" in batch.message(1)
+    assert end.tolist() == [2, 1]
     assert batch.column("physics_steps").tolist() == [10.0, 0.0]
+    assert np.isnan(log[1, 1, 6:]).all() and np.isnan(log[1, 2]).all()
+    assert log[0, :2, 6:].tolist() == [[0.0, 0.0], [0.0, 0.0]]  # u_q - K z with K = 0
+    assert np.isnan(log[0, 2, 6:]).all()  # the final row: the run is done

@@ -66,17 +66,14 @@ _TIMING = ("wall_time_s", "realtime_factor")  # the batch reports its per-robot 
 
 
 def _assert_same_rows(got: list[dict], expected: list[dict]) -> None:
-    # Same columns in the same order; metrics within 1e-7 (test_batch.py: the batch
-    # differs from simulate() by ~1e-9), everything else (success, fell, error) equal.
+    # Same columns in the same order, and the same values (test_batch.py: the batch
+    # gives simulate()'s metrics bit for bit); only the wall times differ.
     assert [list(r) for r in got] == [list(r) for r in expected]
     for g, e in zip(got, expected, strict=True):
         for key, value in e.items():
             if key in _TIMING:
                 continue
-            if isinstance(value, float) and isinstance(g[key], float):
-                assert g[key] == pytest.approx(value, rel=0.0, abs=1e-7), (e["run"], key)
-            else:
-                assert g[key] == value, (e["run"], key)
+            assert g[key] == value, (e["run"], key)
 
 
 def test_batch_engine_gives_the_pool_rows(tmp_path):

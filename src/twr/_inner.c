@@ -17,8 +17,8 @@
  * in twr.compiled, which passes every index to the compiler as a -D flag
  * (P_STEPS_PER_INNER, S_SHAPER_V, ...). P is read-only here; S holds everything the
  * loop carries between calls, and twr.compiled copies it back into the Python
- * objects after each call. twr_advance_batch runs many robots (one MjData each, one
- * model) on POSIX threads for twr.batch.
+ * objects after each call. twr_run_batch runs many robots' whole closed loops (one
+ * MjData each, one model, the tracking law too) on POSIX threads for twr.batch.
  */
 #include <math.h>
 #include <pthread.h>
@@ -33,7 +33,7 @@ enum { RUNNING = 0, FELL_NONFINITE = 1, FELL_PITCH = 2, FELL_WARNING = 3, MUJOCO
 
 /*
  * MuJoCo's default error handler exits the process. Inside twr_advance and
- * twr_advance_batch, errors jump back instead (the plant then raises
+ * twr_run_batch, errors jump back instead (the plant then raises
  * mujoco.FatalError, as the Python bindings do). The handler is installed once per
  * process and never removed: swapping a global per call races between threads. The
  * jump buffer is per thread; an error on a thread with none armed goes to the handler
@@ -233,74 +233,162 @@ void twr_balance_state(const mjData* d, const double* P, double* out) {
   balance_state(d, P, out);
 }
 
+#define TWR_MESSAGE 256  /* bytes per robot for a MuJoCo error message */
+
+/*
+ * The outer loop of twr.sim.simulate for a batch of ideal runs (twr.batch): the
+ * tracking law of TrackingController._command_single, in the same floating-point
+ * order with the same libm calls, so that a batch run and a single run give the same
+ * run to the last bit (tests/test_batch.py). Law constants L (layout L_* from
+ * twr.compiled); per robot a table of (n_updates + 1) rows of T_SIZE values, one row
+ * per outer update: TWR-B's posture and velocities, and for the linear laws the
+ * feedforward u_q and the gain K of u = u_q - K z (eq. 32), so that the fixed-point,
+ * feedforward and scheduled laws are one loop here.
+ */
+enum { LAW_LINEAR = 0, LAW_KANAYAMA = 1 };
+
+static const double PI = 3.141592653589793;  /* math.pi */
+
+/* Python's float a % b (CPython's float_rem; numpy's np.mod does the same). */
+static double py_mod(double a, double b) {
+  double mod = fmod(a, b);
+  if (mod != 0.0) {
+    if ((b < 0.0) != (mod < 0.0)) mod += b;
+  } else {
+    mod = copysign(0.0, b);
+  }
+  return mod;
+}
+
+/* twr.kinematics.wrap_angle_float: to (-pi, pi]. */
+static double wrap_angle(double a) { return PI - py_mod(PI - a, 2.0 * PI); }
+
+/* (x m, y m, heading rad in (-pi, pi], pitch rad) of the chassis, as Robot.posture. */
+static void read_posture(const mjData* d, const double* P, double out[4]) {
+  const mjtNum* r = d->xmat + (int)P[P_XMAT_ADR];
+  const mjtNum* q = d->qpos + (int)P[P_QPOS_ADR];
+  out[0] = q[0];
+  out[1] = q[1];
+  out[2] = wrap_angle(atan2(r[3], r[0]));
+  out[3] = atan2(-r[6], sqrt(r[7] * r[7] + r[8] * r[8]));
+}
+
+/* TrackingController._command_single: the limited command (v m/s, w rad/s). */
+static void track(const double* L, const double* row, const double a[3], double* v_out,
+                  double* w_out) {
+  double ex = row[T_XB] - a[0], ey = row[T_YB] - a[1];  /* posture_error_floats */
+  double epsi = wrap_angle(row[T_PSIB] - a[2]);
+  double c = cos(a[2]), s = sin(a[2]);  /* body_error_floats */
+  double z0 = c * ex + s * ey, z1 = -s * ex + c * ey, z2 = epsi;
+  double v, w, v_ff;
+  double vb = row[T_VB], wb = row[T_WB];
+  if (L[L_KIND] == LAW_KANAYAMA) {
+    double kx = L[L_GAINS], ky = L[L_GAINS + 1], kth = L[L_GAINS + 2];
+    v = vb * cos(z2) + kx * z0;
+    w = wb + vb * (ky * z1 + kth * sin(z2));
+    v_ff = vb * cos(z2) + kx * 0.0;  /* the law with z0 = 0 */
+  } else {  /* _minus_k_z */
+    const double* k = row + T_K;
+    double vq = row[T_VQ], wq = row[T_WQ];
+    v = vq - (k[0] * z0 + k[1] * z1 + k[2] * z2);
+    w = wq - (k[3] * z0 + k[4] * z1 + k[5] * z2);
+    v_ff = vq - (k[0] * 0.0 + k[1] * z1 + k[2] * z2);
+  }
+  if (isfinite(L[L_ACCEL_MAX])) {
+    double bound = sqrt(2.0 * L[L_ACCEL_MAX] * fabs(z0));
+    v = v_ff + clamp(v - v_ff, -bound, bound);
+  }
+  *v_out = clamp(v, -L[L_V_MAX], L[L_V_MAX]);
+  *w_out = clamp(w, -L[L_W_MAX], L[L_W_MAX]);
+}
+
+/*
+ * One robot's whole run, as the loop of twr.batch (and of simulate()): at outer update
+ * k (physics step min(k * spu, total)) the posture is read, the command computed
+ * unless the run is done or the robot has fallen, the log row written
+ * (e_x, e_y, e_psi, pitch, torque_left, torque_right, v_cmd, w_cmd), and the robot
+ * advanced one outer period. A fallen robot gets one more row and stops. Returns the
+ * index of the last row; *status as twr_advance's (MUJOCO_ERROR: message copied).
+ */
+static int run_closed(const mjModel* m, mjData* d, const double* P, double* S, const double* L,
+                      const double* table, int n_updates, int spu, int total, double* log,
+                      int* status, char* message) {
+  for (int k = 0; k <= n_updates; k++) {
+    int step = (k * spu < total) ? k * spu : total;
+    int done = step >= total;
+    const double* row = table + (size_t)k * T_SIZE;
+    double a[4], v = NAN, w = NAN;
+    read_posture(d, P, a);
+    if (!done && *status == RUNNING) track(L, row, a, &v, &w);
+    double* out = log + (size_t)k * 8;
+    out[0] = row[T_XB] - a[0];
+    out[1] = row[T_YB] - a[1];
+    out[2] = wrap_angle(row[T_PSIB] - a[2]);
+    out[3] = a[3];
+    out[4] = S[S_TORQUE_LEFT];
+    out[5] = S[S_TORQUE_RIGHT];
+    out[6] = v;
+    out[7] = w;
+    if (done || *status != RUNNING) return k;
+    int steps = (spu < total - step) ? spu : total - step;
+    *status = advance_guarded(m, d, P, S, v, w, steps);
+    if (*status == MUJOCO_ERROR) strncpy(message, error_message, TWR_MESSAGE - 1);
+  }
+  return n_updates;
+}
+
 typedef struct {
   const mjModel* m;
   mjData** d;
-  const double* P;
-  double* S;          /* n x S_SIZE */
-  const double* cmd;  /* n x 2: (v m/s, w rad/s) */
-  int n, steps, first, last;  /* this thread's robots: first <= i < last */
-  int* status;        /* n: robots with a non-zero status are not stepped */
-  double* out;        /* n x 4: x m, y m, heading rad (atan2), pitch rad */
-  char* messages;     /* n x TWR_MESSAGE */
-} batch_work;
+  const double *P, *L;
+  double* S;              /* n x S_SIZE */
+  const double** tables;  /* n: each (n_updates + 1) x T_SIZE */
+  int n_updates, spu, total, first, last;
+  double* log;            /* n x (n_updates + 1) x 8 */
+  int *end, *status;
+  char* messages;
+} run_work;
 
-#define TWR_MESSAGE 256
-
-static void* run_batch(void* arg) {
-  const batch_work* b = (const batch_work*)arg;
+static void* run_closed_block(void* arg) {
+  const run_work* b = (const run_work*)arg;
   for (int i = b->first; i < b->last; i++) {
-    mjData* d = b->d[i];
-    if (b->status[i] == RUNNING) {
-      int status = advance_guarded(b->m, d, b->P, b->S + (size_t)i * S_SIZE, b->cmd[2 * i],
-                                   b->cmd[2 * i + 1], b->steps);
-      if (status == MUJOCO_ERROR) {
-        strncpy(b->messages + (size_t)i * TWR_MESSAGE, error_message, TWR_MESSAGE - 1);
-      }
-      b->status[i] = status;
-    }
-    const mjtNum* r = d->xmat + (int)b->P[P_XMAT_ADR];
-    const mjtNum* q = d->qpos + (int)b->P[P_QPOS_ADR];
-    double* out = b->out + 4 * (size_t)i;
-    out[0] = q[0];
-    out[1] = q[1];
-    out[2] = atan2(r[3], r[0]);
-    out[3] = atan2(-r[6], sqrt(r[7] * r[7] + r[8] * r[8]));
+    b->end[i] = run_closed(b->m, b->d[i], b->P, b->S + (size_t)i * S_SIZE, b->L, b->tables[i],
+                           b->n_updates, b->spu, b->total,
+                           b->log + (size_t)i * (b->n_updates + 1) * 8, &b->status[i],
+                           b->messages + (size_t)i * TWR_MESSAGE);
   }
   return NULL;
 }
 
 /*
- * Advances n robots by `steps` physics steps each, robot i with the held command
- * cmd[i], on `nthread` threads (each a contiguous block of robots), and writes each
- * robot's posture and pitch to out (stepped or not). status[i] becomes non-zero when
- * robot i falls (twr_advance's codes; the MuJoCo message in messages[i]), and a robot
- * with a non-zero status is left as it is. Returns 0, or -1 if a thread could not start
- * (the robots of the threads that did start have been advanced: the caller must stop).
+ * Runs n robots' whole runs (run_closed), on `nthread` threads, each a contiguous block
+ * of robots. Returns 0, or -1 if a thread could not start (its robots were not run:
+ * the caller must not use the results).
  */
-int twr_advance_batch(const mjModel* m, mjData** d, const double* P, double* S,
-                      const double* cmd, int n, int steps, int* status, double* out,
-                      char* messages, int nthread) {
+int twr_run_batch(const mjModel* m, mjData** d, const double* P, double* S, const double* L,
+                  const double** tables, int n, int n_updates, int spu, int total, double* log,
+                  int* end, int* status, char* messages, int nthread) {
   enum { MAX_THREADS = 64 };
   if (nthread < 1) nthread = 1;
   if (nthread > MAX_THREADS) nthread = MAX_THREADS;
   if (nthread > n) nthread = n > 0 ? n : 1;
-  batch_work work[MAX_THREADS];
+  run_work work[MAX_THREADS];
   pthread_t threads[MAX_THREADS];
   int started = 0, failed = 0;
   pthread_once(&handler_once, install_handler);
   for (int t = 0; t < nthread; t++) {
     int first = (int)((long)n * t / nthread), last = (int)((long)n * (t + 1) / nthread);
-    work[t] = (batch_work){m, d, P, S, cmd, n, steps, first, last, status, out, messages};
+    work[t] = (run_work){m, d, P, L, S, tables, n_updates, spu, total, first, last,
+                         log, end, status, messages};
   }
-  for (int t = 1; t < nthread; t++) {  /* thread 0 is the caller's */
-    if (pthread_create(&threads[t], NULL, run_batch, &work[t]) != 0) {
+  for (int t = 1; t < nthread; t++) {
+    if (pthread_create(&threads[t], NULL, run_closed_block, &work[t]) != 0) {
       failed = 1;
       break;
     }
     started = t;
   }
-  run_batch(&work[0]);
+  run_closed_block(&work[0]);
   for (int t = 1; t <= started; t++) pthread_join(threads[t], NULL);
   return failed ? -1 : 0;
 }

@@ -1,11 +1,15 @@
-"""Many ideal scenarios at once: compiled inner loops on C threads, the outer law vectorized.
+"""Many ideal scenarios at once: whole closed loops in C, robots spread over threads.
 
 :func:`twr.sim.simulate` with :class:`~twr.balancing_plant.BalancingPlant` pays a
 Python outer loop per robot and designs a plant per run. Here N robots share one
-plant design and one loop: each robot has its own ``MjData``, the compiled inner
-loop of :mod:`twr.compiled` (the same C code that single runs use) advances all of
-them for one outer period per call, spread over POSIX threads, and the tracking
-law runs once per outer update on arrays with a leading batch axis.
+plant design, and each runs its whole closed loop in one C call: its own
+``MjData``, the compiled inner loop of :mod:`twr.compiled` (the same C code that
+single runs use) and a C twin of the tracking law's float path
+(``TrackingController._command_single``), fed with tables of TWR-B's posture and
+velocities and the law's u_q and K at every outer update, tabulated here in Python
+from the controller itself (:meth:`~twr.tracking.PaperController.linear_terms`).
+Robots are spread over POSIX threads; ``twr sweep`` runs one thread per worker
+process.
 
 The semantics are those of ``simulate(scenario, plant="mujoco")``, update by
 update: the same nominal robot, balance gain and command limits, the same reset
@@ -14,10 +18,8 @@ inner (``simulation.inner_rate_hz``) and physics timing, the same fall rules
 (pitch beyond the limit or a non-finite state at an inner update, a MuJoCo
 warning after a physics call) and the same log rows, of which only the columns
 :func:`twr.metrics.compute` reads are kept. A fallen robot is frozen (no longer
-stepped); its log ends at the fall, as in the sequential loop. Physics and inner
-loop are bit-identical to the sequential run; the tracking law's array path
-differs from its float path only in the last bits of numpy's vectorized
-trigonometry (``tests/test_batch.py``).
+stepped); its log ends at the fall, as in the sequential loop. The metrics equal
+the sequential run's bit for bit (``tests/test_batch.py``).
 
 Only *ideal* scenarios qualify (:func:`ideal_reason`, then the plant itself must
 choose its plain inner loop): no pushes, the true state in the inner loop, no
@@ -44,14 +46,16 @@ from twr import compiled
 from twr import metrics as met
 from twr.balancing_plant import BalancingPlant
 from twr.errors import ConfigError
-from twr.kinematics import Array, posture_error, wrap_angle
+from twr.kinematics import Array, posture_error
 from twr.robot import warning_counts
 from twr.scenario import Scenario
 from twr.sim import tracking_controller
+from twr.tracking import KanayamaController, PaperController
 
-# Log columns kept per robot and outer update: what twr.metrics.compute reads.
+# Log columns kept per robot and outer update (compiled.LOG_COLUMNS): what
+# twr.metrics.compute reads.
 _E_X, _E_Y, _E_PSI, _PITCH, _TAU_L, _TAU_R, _V_CMD, _W_CMD = range(8)
-_N_COLUMNS = 8
+_N_COLUMNS = len(compiled.LOG_COLUMNS)
 
 
 @dataclass
@@ -190,10 +194,7 @@ class _BatchLoop:
         for i, s in enumerate(scenarios):
             speed = float(s.robot.speed)
             self.inner.set_state(i, shaper_v=speed, lead_state=speed)
-        self.inner.read()
 
-        self.command = np.full((n, 2), np.nan)
-        self.live = np.ones(n, dtype=bool)  # not fallen, not failed
         self.fall_time = np.full(n, np.nan)
         self.fall_reason = [""] * n
         self.error = [""] * n
@@ -220,62 +221,56 @@ class _BatchLoop:
         self.ref_posture = np.stack([tables[r][0] for r in which], axis=1)  # (k, n, 3)
         self.ref_velocity = np.stack([tables[r][1] for r in which], axis=1)  # (k, n, 2)
 
-    def posture(self) -> Array:
-        """Returns (n, 3) axle-midpoint postures, heading in (-pi, pi], as Robot.posture."""
-        out = self.inner.out[:, :3].copy()
-        out[:, 2] = wrap_angle(out[:, 2])  # atan2 gives [-pi, pi]; -pi becomes pi
-        return out
+    def _law(self) -> tuple[dict[str, object], list[Array]]:
+        """Returns the tracking law's constants and each robot's table for the C loop."""
+        c = self.controller
+        kanayama = isinstance(c, KanayamaController)
+        if not (kanayama or isinstance(c, PaperController)):
+            raise ValueError(f"no compiled tracking law for {c.kind!r}; use twr.sim.simulate")
+        law = {
+            "kind": compiled.LAW_KANAYAMA if kanayama else compiled.LAW_LINEAR,
+            "v_max": c.v_max,
+            "w_max": c.w_max,
+            "accel_max": c.accel_max,
+            "gains": c.gains if kanayama else (0.0, 0.0, 0.0),
+        }
+        rows = self.n_updates + 1
+        tables: dict[Any, Array] = {}
+        for i, s in enumerate(self.scenarios):
+            if s.reference in tables:
+                continue
+            posture, velocity = self.ref_posture[:, i], self.ref_velocity[:, i]
+            u_q, k = np.zeros((rows, 2)), np.zeros((rows, 6))
+            if not kanayama:
+                for j, (v_b, w_b) in enumerate(velocity.tolist()):
+                    (u_q[j, 0], u_q[j, 1]), gain = c.linear_terms(v_b, w_b)
+                    k[j] = np.ravel(gain)
+            tables[s.reference] = compiled.law_table(
+                {
+                    "xb": posture[:, 0],
+                    "yb": posture[:, 1],
+                    "psib": posture[:, 2],
+                    "vb": velocity[:, 0],
+                    "wb": velocity[:, 1],
+                    "vq": u_q[:, 0],
+                    "wq": u_q[:, 1],
+                    "k": k,
+                },
+                rows,
+            )
+        return law, [tables[s.reference] for s in self.scenarios]
 
     # -- the loop -----------------------------------------------------------------------------
 
     def run(self) -> None:
-        spu, total = self.steps_per_update, self.total_steps
-        for k in range(self.n_updates + 1):
-            step = min(k * spu, total)
-            done = step >= total
-            open_rows = self.end < 0
-            if not open_rows.any():
-                break
-            pa = self.posture()
-            pb = self.ref_posture[k]
-            self.command[:] = np.nan
-            if not done and self.live.any():
-                idx = slice(None) if self.live.all() else np.flatnonzero(self.live)
-                vb, wb = self.ref_velocity[k, idx, 0], self.ref_velocity[k, idx, 1]
-                self.command[idx] = self.controller.command(pa[idx], pb[idx], vb, wb)
-            self._record(k, pa, pb, open_rows)
-            closing = open_rows & (~self.live | done)
-            self.end[closing] = k
-            if done or not self.live.any():
-                break
-            self.inner.advance(self.command, min(spu, total - step))
-            self._falls()
-
-    def _record(self, k: int, pa: Array, pb: Array, rows: Array) -> None:
-        inner = self.inner
-        e_psi = wrap_angle(pb[:, 2] - pa[:, 2])  # B - A, eqs. (6)-(7)
-        values = np.column_stack(
-            [
-                pb[:, 0] - pa[:, 0],
-                pb[:, 1] - pa[:, 1],
-                e_psi,
-                inner.out[:, 3],
-                inner.column("torque_left"),
-                inner.column("torque_right"),
-                self.command,
-            ]
+        """Runs every robot to its end or fall, the whole closed loop in C."""
+        law, tables = self._law()
+        self.log, self.end = self.inner.run_closed(
+            law, tables, self.n_updates, self.steps_per_update, self.total_steps
         )
-        self.log[rows, k] = values[rows]
-
-    def _falls(self) -> None:
-        """Stops the robots whose inner loop reported a fall or a MuJoCo error."""
         status = self.inner.status
-        new = self.live & (status != 0)
-        if not new.any():
-            return
         steps = self.inner.column("physics_steps")
-        for i in np.flatnonzero(new).tolist():
-            self.live[i] = False
+        for i in np.flatnonzero(status != 0).tolist():
             # The plant's clock, from its step count (MuJoCo may reset data.time).
             self.fall_time[i] = round(int(steps[i]) * self.dt, 9)
             code = int(status[i])

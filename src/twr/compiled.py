@@ -92,6 +92,30 @@ _STATE = (
 )
 
 
+# The tracking law of a batch (twr.batch, run_closed in _inner.c): constants L, and one
+# table row T per outer update.
+_LAW = (
+    ("kind", 1),  # LAW_LINEAR (u = u_q - K z) or LAW_KANAYAMA
+    ("v_max", 1),  # m/s
+    ("w_max", 1),  # rad/s
+    ("accel_max", 1),  # m/s^2, inf for no bound on the along-track correction
+    ("gains", 3),  # Kanayama's (K_x, K_y, K_theta)
+)
+_TABLE = (
+    ("xb", 1),  # TWR-B's posture: m, m, rad
+    ("yb", 1),
+    ("psib", 1),
+    ("vb", 1),  # TWR-B's velocities: m/s, rad/s
+    ("wb", 1),
+    ("vq", 1),  # the linear laws' u_q: m/s, rad/s
+    ("wq", 1),
+    ("k", 6),  # and their gain K, rows (v, w)
+)
+LAW_LINEAR, LAW_KANAYAMA = 0, 1
+LOG_COLUMNS = ("e_x", "e_y", "e_psi", "pitch", "torque_left", "torque_right", "v_cmd", "w_cmd")
+"""Columns of :meth:`BatchLoop.run_closed`'s log, one row per outer update."""
+
+
 def _offsets(layout: tuple[tuple[str, int], ...]) -> tuple[dict[str, int], int]:
     offsets, n = {}, 0
     for name, length in layout:
@@ -102,6 +126,8 @@ def _offsets(layout: tuple[tuple[str, int], ...]) -> tuple[dict[str, int], int]:
 
 _P, _NP = _offsets(_PARAMS)
 _S, _NS = _offsets(_STATE)
+_L, _NL = _offsets(_LAW)
+_T, _NT = _offsets(_TABLE)
 
 # Status codes of twr_advance (the enum at the top of _inner.c).
 FELL_NONFINITE = 1
@@ -120,6 +146,9 @@ def _defines() -> list[str]:
         [f"-DP_{k.upper()}={v}" for k, v in _P.items()]
         + [f"-DS_{k.upper()}={v}" for k, v in _S.items()]
         + [f"-DS_SIZE={_NS}"]
+        + [f"-DL_{k.upper()}={v}" for k, v in _L.items()]
+        + [f"-DT_{k.upper()}={v}" for k, v in _T.items()]
+        + [f"-DT_SIZE={_NT}"]
     )
 
 
@@ -171,14 +200,10 @@ def _bind(library: ctypes.CDLL) -> ctypes.CDLL:
     fn = library.twr_advance
     fn.restype = ctypes.c_int
     fn.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_double, ctypes.c_double, ctypes.c_int]
-    batch = library.twr_advance_batch
-    batch.restype = ctypes.c_int
-    batch.argtypes = (
-        [ctypes.c_void_p] * 5
-        + [ctypes.c_int, ctypes.c_int]
-        + [ctypes.c_void_p] * 3
-        + [ctypes.c_int]
-    )
+    closed = library.twr_run_batch
+    closed.restype = ctypes.c_int
+    closed.argtypes = [ctypes.c_void_p] * 6 + [ctypes.c_int] * 4 + [ctypes.c_void_p] * 4
+    closed.argtypes += [ctypes.c_int]
     library.twr_error_message.restype = ctypes.c_char_p
     library.twr_error_message.argtypes = []
     library.twr_balance_state.restype = None
@@ -235,18 +260,31 @@ def failure() -> str | None:
     return _failure
 
 
-def _pack(params: dict[str, object]) -> np.ndarray:
-    """Returns the parameter array P from a dict of every name of the layout."""
-    missing = set(_P) - set(params)
+def _pack(params: dict[str, object], layout: tuple[tuple[str, int], ...] = _PARAMS) -> np.ndarray:
+    """Returns the flat array of a layout (default: the parameters P) from a dict of
+    every name of the layout."""
+    offsets, size = _offsets(layout)
+    missing = set(offsets) - set(params)
     if missing:
         raise ValueError(f"compiled inner loop: parameters missing: {sorted(missing)}")
-    p = np.zeros(_NP)
-    for name, length in _PARAMS:
+    p = np.zeros(size)
+    for name, length in layout:
         values = np.ravel(np.asarray(params[name], dtype=float))
         if values.size != length:
             raise ValueError(f"compiled inner loop: {name} has {values.size} values, not {length}")
-        p[_P[name] : _P[name] + length] = values
+        p[offsets[name] : offsets[name] + length] = values
     return p
+
+
+def law_table(columns: dict[str, object], rows: int) -> np.ndarray:
+    """Returns a tracking-law table for :meth:`BatchLoop.run_closed`: ``rows`` rows of
+    the table layout, from a dict mapping each name to an array of ``rows`` values
+    (``k``: ``rows`` x 6)."""
+    table = np.zeros((rows, _NT))
+    for name, length in _TABLE:
+        values = np.asarray(columns[name], dtype=float).reshape(rows, length)
+        table[:, _T[name] : _T[name] + length] = values
+    return table
 
 
 def _fill_state(row: np.ndarray, values: dict[str, object]) -> None:
@@ -336,13 +374,12 @@ _MESSAGE = 256  # bytes per robot for a MuJoCo error message (TWR_MESSAGE in _in
 
 
 class BatchLoop:
-    """The compiled inner loop of N robots of one model, stepped on C threads (twr.batch).
+    """N robots of one model, each running its whole closed loop in C (twr.batch).
 
-    Robot i has its own ``MjData`` and state row; all share the parameters. After
-    every :meth:`advance` (and :meth:`read`), :attr:`out` holds each robot's
-    (x m, y m, heading rad from atan2, pitch rad) and :attr:`status` its
-    :meth:`InnerLoop.advance` status: a robot with a non-zero status is no longer
-    stepped.
+    Robot i has its own ``MjData`` and inner-loop state row (:meth:`set_state`,
+    :meth:`column`); all share the parameters. :meth:`run_closed` runs the tracking
+    law and the inner loop of every robot to its end, on C threads; afterwards
+    :attr:`status` holds each robot's :meth:`InnerLoop.advance` status.
     """
 
     def __init__(
@@ -357,12 +394,10 @@ class BatchLoop:
         self._params = _pack(params)
         self.state = np.zeros((n, _NS))
         self.status = np.zeros(n, dtype=np.intc)
-        self.out = np.zeros((n, 4))
-        self._command = np.zeros((n, 2))
         self._messages = ctypes.create_string_buffer(n * _MESSAGE)
         self._model, self._datas = model, datas  # kept alive: the C side holds addresses
         self._pointers = np.array([d._address for d in datas], dtype=np.uintp)
-        self._call = library.twr_advance_batch
+        self._library = library
         self._nthread = max(1, int(nthread))
 
     def column(self, name: str) -> np.ndarray:
@@ -373,28 +408,49 @@ class BatchLoop:
         """Sets robot ``i``'s loop state, as :meth:`InnerLoop.set_state`."""
         _fill_state(self.state[i], values)
 
-    def advance(self, command: np.ndarray, steps: int) -> None:
-        """Advances every running robot by ``steps`` physics steps with its (v, w) command."""
-        self._command[:] = command
-        done = self._call(
+    def run_closed(
+        self,
+        law: dict[str, object],
+        tables: list[np.ndarray],
+        n_updates: int,
+        steps_per_update: int,
+        total_steps: int,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Runs every robot's whole closed loop in C: tracking law and inner loop.
+
+        ``law`` maps the names of the law layout to values, ``tables[i]`` is robot
+        i's :func:`law_table` of ``n_updates + 1`` rows. Returns the log, (N,
+        n_updates + 1, len(:data:`LOG_COLUMNS`)), NaN beyond each robot's last row,
+        and the index of each robot's last row. :attr:`status` tells which fell.
+        """
+        rows = n_updates + 1
+        if len(tables) != self.n or any(t.shape != (rows, _NT) for t in tables):
+            raise ValueError(f"compiled batch loop: needs {self.n} tables of {rows} rows")
+        law_array = _pack(law, _LAW)
+        tables = [np.ascontiguousarray(t, dtype=float) for t in tables]
+        pointers = np.array([t.ctypes.data for t in tables], dtype=np.uintp)
+        log = np.full((self.n, rows, len(LOG_COLUMNS)), np.nan)
+        end = np.full(self.n, -1, dtype=np.intc)
+        done = self._library.twr_run_batch(
             self._model._address,
             self._pointers.ctypes.data,
             self._params.ctypes.data,
             self.state.ctypes.data,
-            self._command.ctypes.data,
+            law_array.ctypes.data,
+            pointers.ctypes.data,
             self.n,
-            int(steps),
+            int(n_updates),
+            int(steps_per_update),
+            int(total_steps),
+            log.ctypes.data,
+            end.ctypes.data,
             self.status.ctypes.data,
-            self.out.ctypes.data,
             self._messages,
             self._nthread,
         )
         if done != 0:
             raise RuntimeError("compiled batch loop: could not start its threads")
-
-    def read(self) -> None:
-        """Fills :attr:`out` without stepping."""
-        self.advance(np.zeros((self.n, 2)), 0)
+        return log, end
 
     def message(self, i: int) -> str:
         """Returns robot ``i``'s MuJoCo error message (status ``MUJOCO_ERROR``)."""

@@ -229,11 +229,15 @@ class PaperController(TrackingController):
     def _feedforward_single(self, v_b: float, w_b: float) -> tuple[float, float]:
         return self.design_point
 
+    def linear_terms(self, v_b: float, w_b: float) -> tuple[tuple[float, float], Array]:
+        """Returns ``(u_q, K)`` of u = u_q - K z at TWR-B's velocities (v_b m/s, w_b rad/s)."""
+        return self._feedforward_single(v_b, w_b), self.K
+
     def _law_single(
         self, z: tuple[float, float, float], v_b: float, w_b: float
     ) -> tuple[float, float]:
-        v_q, w_q = self._feedforward_single(v_b, w_b)
-        return _minus_k_z(v_q, w_q, self.K.tolist(), z)
+        (v_q, w_q), k = self.linear_terms(v_b, w_b)
+        return _minus_k_z(v_q, w_q, k.tolist(), z)
 
 
 class FeedforwardController(PaperController):
@@ -271,10 +275,8 @@ class ScheduledController(FeedforwardController):
             u[i] -= k @ zz[i]
         return u.reshape(*shape, 2)
 
-    def _law_single(
-        self, z: tuple[float, float, float], v_b: float, w_b: float
-    ) -> tuple[float, float]:
-        return _minus_k_z(v_b, w_b, self._gain(v_b, w_b).tolist(), z)
+    def linear_terms(self, v_b: float, w_b: float) -> tuple[tuple[float, float], Array]:
+        return (v_b, w_b), self._gain(v_b, w_b)
 
     def _gain(self, v_b: float, w_b: float) -> Array:
         v = v_b if abs(v_b) >= _SCHEDULE_MIN_SPEED else math.copysign(_SCHEDULE_MIN_SPEED, v_b)
