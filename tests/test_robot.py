@@ -203,3 +203,28 @@ def test_reduced_model_keeps_full_closed_loop_poles(robot, controller):
     s_red = np.log(controller.closed_loop_poles().astype(complex)) / DT
     for pole in s_red[np.abs(s_red) < 20.0]:
         assert np.min(np.abs(s_full - pole)) / abs(pole) < 0.02, (pole, np.sort_complex(s_full))
+
+
+def test_mujoco_timers_off_change_no_physics_and_stop_the_clock():
+    # The timers only read a clock around each stage: a driven, turning robot must take
+    # the same steps to the last bit with them off, and data.timer must stop filling.
+    from twr.robot import mujoco_timers
+
+    def drive() -> tuple[np.ndarray, float]:
+        robot = Robot()
+        robot.reset(x=0.0, y=0.0, heading=0.3, speed=0.5)
+        m, d = robot.model, robot.data
+        for k in range(400):
+            d.ctrl[:] = (0.05 * math.sin(0.01 * k), 0.04)
+            mujoco.mj_step(m, d)
+        return d.qpos.copy(), float(d.timer[mujoco.mjtTimer.mjTIMER_STEP].duration)
+
+    try:
+        mujoco_timers(True)
+        timed, clocked = drive()
+        mujoco_timers(False)
+        untimed, unclocked = drive()
+    finally:
+        mujoco_timers(True)
+    assert clocked > 0.0 and unclocked == 0.0
+    assert np.array_equal(timed, untimed)

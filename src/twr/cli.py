@@ -239,6 +239,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Runs ``twr`` and returns its exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
+    # MuJoCo's profiling timers off in this process and its children (twr.robot.mujoco_timers)
+    os.environ.setdefault("TWR_MUJOCO_TIMERS", "0")
     if argv[:1] == ["bench"]:  # its own options, parsed by twr.bench (argparse cannot pass them on)
         from twr import bench
 

@@ -14,7 +14,9 @@ a positive wheel velocity rolls that wheel forward relative to the chassis.
 
 from __future__ import annotations
 
+import ctypes
 import math
+import os
 from pathlib import Path
 
 import mujoco
@@ -25,6 +27,42 @@ from twr.kinematics import wrap_angle_float
 
 DEFAULT_SCENE = Path(__file__).resolve().parents[2] / "models" / "scene.xml"
 """The scene the package ships: robot, floor, light and the ``track`` camera."""
+
+_default_timer: int | None = None  # the bindings' mjcb_time, kept to restore it
+_timer_setting_read = False
+
+
+def mujoco_timers(enabled: bool) -> None:
+    """Turns MuJoCo's per-stage profiling timers (``MjData.timer``) on or off, process-wide.
+
+    MuJoCo's C library times nothing by default; its Python bindings install a clock
+    callback (``mjcb_time``) at import, so that ``data.timer`` fills. On this small
+    model the clock calls cost 13-17 % of every physics step (BENCHMARKS.md), and twr
+    reads no timer. The physics is the same either way (``tests/test_robot.py``);
+    off, ``data.timer`` stays 0. ``enabled=True`` puts the bindings' callback back.
+
+    The first :class:`Robot` of a process turns them off if the environment has
+    ``TWR_MUJOCO_TIMERS=0``, which twr's command line sets for itself and its child
+    processes (``TWR_MUJOCO_TIMERS=1 twr ...`` keeps them); as a library twr leaves
+    them alone unless asked.
+    """
+    global _default_timer
+    from twr.compiled import mujoco_library_path
+
+    callback = ctypes.c_void_p.in_dll(ctypes.CDLL(mujoco_library_path()), "mjcb_time")
+    if _default_timer is None:
+        _default_timer = callback.value or 0
+    callback.value = (_default_timer or None) if enabled else None
+
+
+def _read_timer_setting() -> None:
+    """Applies ``TWR_MUJOCO_TIMERS=0`` from the environment, once per process."""
+    global _timer_setting_read
+    if not _timer_setting_read:
+        _timer_setting_read = True
+        if os.environ.get("TWR_MUJOCO_TIMERS", "").strip() == "0":
+            mujoco_timers(False)
+
 
 BALANCE_STATE = ("pitch", "pitch_rate", "forward_velocity", "yaw_rate")
 """Order of the reduced state ``s`` of the inner (balance) loop, SI units.
@@ -90,6 +128,7 @@ class Robot:
     """
 
     def __init__(self, model: str | Path | mujoco.MjModel = DEFAULT_SCENE):
+        _read_timer_setting()
         if isinstance(model, mujoco.MjModel):
             self._model = model
         else:
