@@ -11,11 +11,11 @@ from twr import scenario as sc
 from twr.batch import batch_key, ideal_reason, run_batch, simulate_batch
 from twr.sim import make_plant, simulate
 
-# The batch runs the same physics and the same inner loop (one C source), and its
-# tracking law in C is a twin of the float path simulate() takes, with the same libm
-# calls in the same order: the metrics must be equal, not close. Perturbing the
-# torques of the sequential loop by one ulp moves its metrics by ~1e-11 m, so any
-# difference in the law's arithmetic shows here.
+# The batch runs the same physics, inner loop and tracking law (one C source, whose
+# law tests/test_compiled.py checks against the Python loop's to the last bit); what
+# is tested here is the rest: one plant design shared, each robot's reset, its tables,
+# threads, and the last row of a fall. The metrics must be equal, not close: perturbing
+# the torques by one ulp moves them by ~1e-11 m, so any difference shows.
 _TIMING = ("wall_time_s", "realtime_factor")  # the batch reports its per-robot share
 _DURATION = 8.0  # s: the paper's straight run, its 90 deg turn (5-7 s) and a second more
 

@@ -8,6 +8,7 @@ both), so the runs must be equal to the last bit: no tolerance. A wrong index, a
 swapped wheel, a missed branch or a different rounding shows up here.
 """
 
+import dataclasses
 import math
 
 import numpy as np
@@ -72,10 +73,29 @@ def _assert_same_run(a, b):
     ids=["paper-1", "paper-2", "lqr", "saturating", "slope"],
 )
 def test_compiled_loop_runs_the_python_loop(scenario, monkeypatch):
-    _assert_same_run(
-        simulate(scenario, plant=_compiled_plant(scenario)),
-        simulate(scenario, plant=_python_plant(scenario, monkeypatch)),
-    )
+    # Three ways, one run: the whole loop in C (simulate's default here), the Python
+    # outer loop around the compiled inner loop (as when rendering), all in Python.
+    closed = simulate(scenario, plant=_compiled_plant(scenario))
+    _assert_same_run(closed, simulate(scenario, plant=_python_plant(scenario, monkeypatch)))
+    _assert_same_run(closed, _python_outer_loop(scenario))
+
+
+def _python_outer_loop(scenario, progress=None):
+    """simulate() with the Python outer loop (an on_update callback asks for it) around
+    the compiled inner loop."""
+    plant = _compiled_plant(scenario)
+    return simulate(scenario, plant=plant, progress=progress, on_update=lambda *_: None)
+
+
+@pytest.mark.parametrize("kind", ["paper", "feedforward", "scheduled", "kanayama"])
+def test_the_c_tracking_law_is_the_python_law(kind):
+    # Each law from a start a few metres off, askew (paper-1's turns for the
+    # scheduled gains), and from behind facing away: the heading error near pi.
+    base = _variant("paper-1", controller={"kind": kind}).replace(duration=8.0)
+    for start in ((-2.0, 3.5, math.radians(-60.0)), (3.0, -1.0, math.radians(150.0))):
+        scenario = base.replace(robot=dataclasses.replace(base.robot, start=start))
+        _assert_same_run(simulate(scenario, plant=_compiled_plant(scenario)),
+                         _python_outer_loop(scenario))  # fmt: skip
 
 
 def test_compiled_loop_reports_the_same_fall(monkeypatch):
@@ -85,6 +105,20 @@ def test_compiled_loop_reports_the_same_fall(monkeypatch):
     b = simulate(scenario, plant=_python_plant(scenario, monkeypatch))
     assert a.metrics["fell"] and "pitch" in a.extras["fall_reason"]
     _assert_same_run(a, b)
+
+
+def test_a_fall_between_two_c_calls_and_the_progress_are_the_python_loops():
+    # A 1 s run has 100 outer updates, so with progress the C loop is called once per
+    # update and the fall is always seen at the end of a call: the next call must only
+    # log the last row. The progress reports must be the Python loop's too.
+    base = _variant("paper-1", simulation={"pitch_limit_deg": 3.0}).replace(duration=1.0)
+    scenario = base.replace(robot=dataclasses.replace(base.robot, start=(-2.0, 3.5, -1.0)))
+    seen_c, seen_python = [], []
+    a = simulate(scenario, plant=_compiled_plant(scenario), progress=seen_c.append)
+    b = _python_outer_loop(scenario, progress=seen_python.append)
+    assert a.metrics["fell"] and 0.0 < a.metrics["fall_time_s"] < 1.0
+    _assert_same_run(a, b)
+    assert seen_c == seen_python and len(seen_c) > 3
 
 
 def test_compiled_loop_without_reference_model(monkeypatch):
@@ -296,12 +330,13 @@ def test_a_closed_batch_robot_with_a_mujoco_error_stops_alone():
     columns = {name: zeros for name in ("xb", "yb", "psib", "vb", "wb", "vq", "wq")}
     table = compiled.law_table({**columns, "k": np.zeros((rows, 6))}, rows)
     log, end = batch.run_closed(
-        law, [table, table], n_updates=2, steps_per_update=5, total_steps=10
-    )
+        law, [table, table], n_updates=2, steps_per_update=5, total_steps=10,
+        columns=("v_cmd", "w_cmd"),
+    )  # fmt: skip
     assert batch.status.tolist() == [0, compiled.MUJOCO_ERROR]
     assert batch.message(0) == "" and "stack" in batch.message(1)
     assert end.tolist() == [2, 1]
     assert batch.column("physics_steps").tolist() == [10.0, 0.0]
-    assert np.isnan(log[1, 1, 6:]).all() and np.isnan(log[1, 2]).all()
-    assert log[0, :2, 6:].tolist() == [[0.0, 0.0], [0.0, 0.0]]  # u_q - K z with K = 0
-    assert np.isnan(log[0, 2, 6:]).all()  # the final row: the run is done
+    assert np.isnan(log[1, 1]).all() and np.isnan(log[1, 2]).all()
+    assert log[0, :2].tolist() == [[0.0, 0.0], [0.0, 0.0]]  # u_q - K z with K = 0
+    assert np.isnan(log[0, 2]).all()  # the final row: the run is done

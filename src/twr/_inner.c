@@ -239,7 +239,7 @@ void twr_balance_state(const mjData* d, const double* P, double* out) {
  * The outer loop of twr.sim.simulate for a batch of ideal runs (twr.batch): the
  * tracking law of TrackingController._command_single, in the same floating-point
  * order with the same libm calls, so that a batch run and a single run give the same
- * run to the last bit (tests/test_batch.py). Law constants L (layout L_* from
+ * run to the last bit (tests/test_batch.py, tests/test_compiled.py). Law constants L (layout L_* from
  * twr.compiled); per robot a table of (n_updates + 1) rows of T_SIZE values, one row
  * per outer update: TWR-B's posture and velocities, and for the linear laws the
  * feedforward u_q and the gain K of u = u_q - K z (eq. 32), so that the fixed-point,
@@ -303,38 +303,59 @@ static void track(const double* L, const double* row, const double a[3], double*
 }
 
 /*
- * One robot's whole run, as the loop of twr.batch (and of simulate()): at outer update
- * k (physics step min(k * spu, total)) the posture is read, the command computed
- * unless the run is done or the robot has fallen, the log row written
- * (e_x, e_y, e_psi, pitch, torque_left, torque_right, v_cmd, w_cmd), and the robot
- * advanced one outer period. A fallen robot gets one more row and stops. Returns the
- * index of the last row; *status as twr_advance's (MUJOCO_ERROR: message copied).
+ * Outer updates k_first <= k < k_last of one robot's run, as the loop of
+ * twr.sim.simulate: at update k (physics step min(k * spu, total)) the posture is read,
+ * the command computed unless the run is done or the robot has fallen, the log row
+ * written, and the robot advanced one outer period. A fallen robot gets one more row
+ * and stops. The row has the columns of twr.sim.LOG_COLUMNS (C_* offsets; the time
+ * C_T is left to the caller, who snaps it to the step grid in Python); column c goes
+ * to out[cols[c]] of a row of `width` values, or nowhere if cols[c] < 0. Returns the
+ * index of the last row if the run ended, else -1 (call again from k_last);
+ * *status as twr_advance's (MUJOCO_ERROR: the message in `message`).
  */
 static int run_closed(const mjModel* m, mjData* d, const double* P, double* S, const double* L,
-                      const double* table, int n_updates, int spu, int total, double* log,
-                      int* status, char* message) {
-  for (int k = 0; k <= n_updates; k++) {
+                      const double* table, int k_first, int k_last, int spu, int total,
+                      const int* cols, int width, double* log, int* status, char* message) {
+  for (int k = k_first; k < k_last; k++) {
     int step = (k * spu < total) ? k * spu : total;
     int done = step >= total;
-    const double* row = table + (size_t)k * T_SIZE;
-    double a[4], v = NAN, w = NAN;
+    const double* ref = table + (size_t)k * T_SIZE;
+    double a[4], s[4], row[C_SIZE], v = NAN, w = NAN;
     read_posture(d, P, a);
-    if (!done && *status == RUNNING) track(L, row, a, &v, &w);
-    double* out = log + (size_t)k * 8;
-    out[0] = row[T_XB] - a[0];
-    out[1] = row[T_YB] - a[1];
-    out[2] = wrap_angle(row[T_PSIB] - a[2]);
-    out[3] = a[3];
-    out[4] = S[S_TORQUE_LEFT];
-    out[5] = S[S_TORQUE_RIGHT];
-    out[6] = v;
-    out[7] = w;
+    balance_state(d, P, s);
+    if (!done && *status == RUNNING) track(L, ref, a, &v, &w);
+    row[C_T] = NAN;
+    row[C_X_A] = a[0], row[C_Y_A] = a[1], row[C_PSI_A] = a[2];
+    row[C_X_B] = ref[T_XB], row[C_Y_B] = ref[T_YB], row[C_PSI_B] = ref[T_PSIB];
+    row[C_V_B] = ref[T_VB], row[C_W_B] = ref[T_WB];
+    row[C_V_CMD] = v, row[C_W_CMD] = w;
+    row[C_V_A] = s[2], row[C_W_A] = s[3];
+    row[C_E_X] = ref[T_XB] - a[0];  /* B - A, posture_error_floats */
+    row[C_E_Y] = ref[T_YB] - a[1];
+    row[C_E_PSI] = wrap_angle(ref[T_PSIB] - a[2]);
+    row[C_PITCH] = s[0];
+    row[C_TORQUE_LEFT] = S[S_TORQUE_LEFT], row[C_TORQUE_RIGHT] = S[S_TORQUE_RIGHT];
+    double* out = log + (size_t)k * width;
+    for (int c = 0; c < C_SIZE; c++) {
+      if (cols[c] >= 0) out[cols[c]] = row[c];
+    }
     if (done || *status != RUNNING) return k;
     int steps = (spu < total - step) ? spu : total - step;
     *status = advance_guarded(m, d, P, S, v, w, steps);
-    if (*status == MUJOCO_ERROR) strncpy(message, error_message, TWR_MESSAGE - 1);
+    if (*status == MUJOCO_ERROR && message != error_message) {
+      strncpy(message, error_message, TWR_MESSAGE - 1);
+    }
   }
-  return n_updates;
+  return -1;
+}
+
+/* run_closed for one robot on the caller's thread (a single run of twr.sim.simulate). */
+int twr_run_closed(const mjModel* m, mjData* d, const double* P, double* S, const double* L,
+                   const double* table, int k_first, int k_last, int spu, int total,
+                   const int* cols, int width, double* log, int* status) {
+  pthread_once(&handler_once, install_handler);
+  return run_closed(m, d, P, S, L, table, k_first, k_last, spu, total, cols, width, log, status,
+                    error_message);
 }
 
 typedef struct {
@@ -344,30 +365,34 @@ typedef struct {
   double* S;              /* n x S_SIZE */
   const double** tables;  /* n: each (n_updates + 1) x T_SIZE */
   int n_updates, spu, total, first, last;
-  double* log;            /* n x (n_updates + 1) x 8 */
+  const int* cols;
+  int width;
+  double* log;            /* n x (n_updates + 1) x width */
   int *end, *status;
   char* messages;
 } run_work;
 
 static void* run_closed_block(void* arg) {
   const run_work* b = (const run_work*)arg;
+  size_t rows = (size_t)b->n_updates + 1;
   for (int i = b->first; i < b->last; i++) {
     b->end[i] = run_closed(b->m, b->d[i], b->P, b->S + (size_t)i * S_SIZE, b->L, b->tables[i],
-                           b->n_updates, b->spu, b->total,
-                           b->log + (size_t)i * (b->n_updates + 1) * 8, &b->status[i],
+                           0, b->n_updates + 1, b->spu, b->total, b->cols, b->width,
+                           b->log + (size_t)i * rows * b->width, &b->status[i],
                            b->messages + (size_t)i * TWR_MESSAGE);
   }
   return NULL;
 }
 
 /*
- * Runs n robots' whole runs (run_closed), on `nthread` threads, each a contiguous block
- * of robots. Returns 0, or -1 if a thread could not start (its robots were not run:
- * the caller must not use the results).
+ * Runs n robots' whole runs (run_closed over every update), on `nthread` threads, each
+ * a contiguous block of robots. Returns 0, or -1 if a thread could not start (its robots
+ * were not run: the caller must not use the results).
  */
 int twr_run_batch(const mjModel* m, mjData** d, const double* P, double* S, const double* L,
-                  const double** tables, int n, int n_updates, int spu, int total, double* log,
-                  int* end, int* status, char* messages, int nthread) {
+                  const double** tables, int n, int n_updates, int spu, int total,
+                  const int* cols, int width, double* log, int* end, int* status,
+                  char* messages, int nthread) {
   enum { MAX_THREADS = 64 };
   if (nthread < 1) nthread = 1;
   if (nthread > MAX_THREADS) nthread = MAX_THREADS;
@@ -379,7 +404,7 @@ int twr_run_batch(const mjModel* m, mjData** d, const double* P, double* S, cons
   for (int t = 0; t < nthread; t++) {
     int first = (int)((long)n * t / nthread), last = (int)((long)n * (t + 1) / nthread);
     work[t] = (run_work){m, d, P, L, S, tables, n_updates, spu, total, first, last,
-                         log, end, status, messages};
+                         cols, width, log, end, status, messages};
   }
   for (int t = 1; t < nthread; t++) {
     if (pthread_create(&threads[t], NULL, run_closed_block, &work[t]) != 0) {

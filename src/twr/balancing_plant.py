@@ -434,7 +434,43 @@ class BalancingPlant:
         """:meth:`advance` in C (:mod:`twr.compiled`): the same arithmetic, one call."""
         if self.fell:
             return
-        status, state = self._compiled.advance(v, w, steps)
+        self._take_state(*self._compiled.advance(v, w, steps))
+
+    @property
+    def closed_loop_ready(self) -> bool:
+        """True if :meth:`run_closed` can run: the compiled inner loop, no pose noise."""
+        return self._compiled is not None and not self._pose_std.any()
+
+    def run_closed(
+        self,
+        law: np.ndarray,
+        table: np.ndarray,
+        updates: tuple[int, int],
+        steps_per_update: int,
+        total_steps: int,
+        log: Array,
+    ) -> int:
+        """Runs outer updates ``updates[0] <= k < updates[1]`` of the whole closed loop in C.
+
+        For :func:`twr.sim.simulate`: the tracking law (``law``, ``table``: see
+        :meth:`twr.compiled.InnerLoop.run_closed`) and this plant's inner loop, with
+        the same results as the Python outer loop calling :meth:`advance`. Fills the
+        rows of ``log`` (all columns but ``t``); returns the index of the last row if
+        the run ended (at its end, or one row after a fall), else -1.
+        """
+        if not self.closed_loop_ready:
+            raise RuntimeError("run_closed needs the compiled inner loop and no pose noise")
+        status = compiled.FELL_PITCH if self.fell else 0  # a fall of an earlier call
+        status, end, state = self._compiled.run_closed(
+            law, table, updates, steps_per_update, total_steps, log, status
+        )
+        if not self.fell:
+            self._take_state(status, state)
+        return end
+
+    def _take_state(self, status: int, state: list[float]) -> None:
+        """Copies the compiled loop's state into the Python objects; records a fall or
+        raises ``mujoco.FatalError`` (the state is where the error left it)."""
         # In the order of compiled.STATE_FIELDS:
         (
             shaper_v, shaper_w, lead_state, integral, model_started, m0, m1, m2, m3,

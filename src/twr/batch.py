@@ -46,16 +46,22 @@ from twr import compiled
 from twr import metrics as met
 from twr.balancing_plant import BalancingPlant
 from twr.errors import ConfigError
-from twr.kinematics import Array, posture_error
+from twr.kinematics import Array
 from twr.robot import warning_counts
 from twr.scenario import Scenario
-from twr.sim import tracking_controller
-from twr.tracking import KanayamaController, PaperController
+from twr.sim import (
+    compiled_law,
+    compiled_law_table,
+    fall_grid_time,
+    fall_row,
+    tracking_controller,
+)
 
-# Log columns kept per robot and outer update (compiled.LOG_COLUMNS): what
-# twr.metrics.compute reads.
+# Log columns kept per robot and outer update: what twr.metrics.compute reads.
+# (The posture of A is kept for the last row of a fall: see twr.sim.fall_row.)
+_COLUMNS = ("e_x", "e_y", "e_psi", "pitch", "torque_left", "torque_right", "v_cmd", "w_cmd")
+_COLUMNS += ("x_a", "y_a", "psi_a")
 _E_X, _E_Y, _E_PSI, _PITCH, _TAU_L, _TAU_R, _V_CMD, _W_CMD = range(8)
-_N_COLUMNS = len(compiled.LOG_COLUMNS)
 
 
 @dataclass
@@ -198,7 +204,7 @@ class _BatchLoop:
         self.fall_time = np.full(n, np.nan)
         self.fall_reason = [""] * n
         self.error = [""] * n
-        self.log = np.full((n, self.n_updates + 1, _N_COLUMNS), np.nan)
+        self.log = np.full((n, self.n_updates + 1, len(_COLUMNS)), np.nan)
         self.end = np.full(n, -1)  # index of each robot's last log row
         self._reference_tables()
 
@@ -223,41 +229,15 @@ class _BatchLoop:
 
     def _law(self) -> tuple[dict[str, object], list[Array]]:
         """Returns the tracking law's constants and each robot's table for the C loop."""
-        c = self.controller
-        kanayama = isinstance(c, KanayamaController)
-        if not (kanayama or isinstance(c, PaperController)):
-            raise ValueError(f"no compiled tracking law for {c.kind!r}; use twr.sim.simulate")
-        law = {
-            "kind": compiled.LAW_KANAYAMA if kanayama else compiled.LAW_LINEAR,
-            "v_max": c.v_max,
-            "w_max": c.w_max,
-            "accel_max": c.accel_max,
-            "gains": c.gains if kanayama else (0.0, 0.0, 0.0),
-        }
-        rows = self.n_updates + 1
+        law = compiled_law(self.controller)
+        if law is None:
+            raise ValueError(f"no compiled law for {self.controller.kind!r}; use twr.sim.simulate")
         tables: dict[Any, Array] = {}
         for i, s in enumerate(self.scenarios):
-            if s.reference in tables:
-                continue
-            posture, velocity = self.ref_posture[:, i], self.ref_velocity[:, i]
-            u_q, k = np.zeros((rows, 2)), np.zeros((rows, 6))
-            if not kanayama:
-                for j, (v_b, w_b) in enumerate(velocity.tolist()):
-                    (u_q[j, 0], u_q[j, 1]), gain = c.linear_terms(v_b, w_b)
-                    k[j] = np.ravel(gain)
-            tables[s.reference] = compiled.law_table(
-                {
-                    "xb": posture[:, 0],
-                    "yb": posture[:, 1],
-                    "psib": posture[:, 2],
-                    "vb": velocity[:, 0],
-                    "wb": velocity[:, 1],
-                    "vq": u_q[:, 0],
-                    "wq": u_q[:, 1],
-                    "k": k,
-                },
-                rows,
-            )
+            if s.reference not in tables:
+                tables[s.reference] = compiled_law_table(
+                    self.controller, self.ref_posture[:, i], self.ref_velocity[:, i]
+                )
         return law, [tables[s.reference] for s in self.scenarios]
 
     # -- the loop -----------------------------------------------------------------------------
@@ -266,7 +246,7 @@ class _BatchLoop:
         """Runs every robot to its end or fall, the whole closed loop in C."""
         law, tables = self._law()
         self.log, self.end = self.inner.run_closed(
-            law, tables, self.n_updates, self.steps_per_update, self.total_steps
+            law, tables, self.n_updates, self.steps_per_update, self.total_steps, _COLUMNS
         )
         status = self.inner.status
         steps = self.inner.column("physics_steps")
@@ -286,15 +266,9 @@ class _BatchLoop:
     def _end_at_fall(self, i: int, t: Array, rows: Array) -> tuple[Array, Array]:
         """Returns the log of fallen robot ``i`` with its last row moved to the fall time,
         as twr.sim.simulate logs it (the robot is frozen from the fall on)."""
-        k = self.end[i]
-        fall = float(self.fall_time[i])
-        pb_grid = self.ref_posture[k, i]
-        last = rows[-1]
-        pa = pb_grid - last[[_E_X, _E_Y, _E_PSI]]  # the error is B - A
-        pb = self.scenarios[i].reference.build().posture(fall)
         t, rows = t.copy(), rows.copy()
-        t[-1] = fall
-        rows[-1, [_E_X, _E_Y, _E_PSI]] = posture_error(pa, pb)
+        t[-1] = fall_grid_time(float(self.fall_time[i]), self.dt)
+        fall_row(rows[-1], t[-1], self.scenarios[i].reference.build(), _COLUMNS)
         return t, rows
 
     def results(self, wall: float) -> list[BatchRun]:

@@ -41,6 +41,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from twr.sim import LOG_COLUMNS
+
 _SOURCE = Path(__file__).with_name("_inner.c")
 
 # Layout of the parameter array P and the state array S: (name, length). The C
@@ -112,8 +114,8 @@ _TABLE = (
     ("k", 6),  # and their gain K, rows (v, w)
 )
 LAW_LINEAR, LAW_KANAYAMA = 0, 1
-LOG_COLUMNS = ("e_x", "e_y", "e_psi", "pitch", "torque_left", "torque_right", "v_cmd", "w_cmd")
-"""Columns of :meth:`BatchLoop.run_closed`'s log, one row per outer update."""
+# The closed loop writes rows of twr.sim.LOG_COLUMNS (offsets C_<NAME>), or a choice of them.
+_LOG = {name: i for i, name in enumerate(LOG_COLUMNS)}
 
 
 def _offsets(layout: tuple[tuple[str, int], ...]) -> tuple[dict[str, int], int]:
@@ -149,6 +151,8 @@ def _defines() -> list[str]:
         + [f"-DL_{k.upper()}={v}" for k, v in _L.items()]
         + [f"-DT_{k.upper()}={v}" for k, v in _T.items()]
         + [f"-DT_SIZE={_NT}"]
+        + [f"-DC_{k.upper()}={v}" for k, v in _LOG.items()]
+        + [f"-DC_SIZE={len(_LOG)}"]
     )
 
 
@@ -161,7 +165,8 @@ def _cache_dirs() -> list[Path]:
     return [Path(base) / "twr", Path(tempfile.gettempdir()) / f"twr-{os.getuid()}"]
 
 
-def _mujoco_library() -> str:
+def mujoco_library_path() -> str:
+    """Returns the path of the ``libmujoco`` that the ``mujoco`` wheel loads."""
     here = os.path.dirname(mujoco.__file__)
     found = sorted(glob.glob(os.path.join(here, "libmujoco.so*")))
     if not found:
@@ -200,10 +205,14 @@ def _bind(library: ctypes.CDLL) -> ctypes.CDLL:
     fn = library.twr_advance
     fn.restype = ctypes.c_int
     fn.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_double, ctypes.c_double, ctypes.c_int]
-    closed = library.twr_run_batch
-    closed.restype = ctypes.c_int
-    closed.argtypes = [ctypes.c_void_p] * 6 + [ctypes.c_int] * 4 + [ctypes.c_void_p] * 4
-    closed.argtypes += [ctypes.c_int]
+    pointer, integer = ctypes.c_void_p, ctypes.c_int
+    one = library.twr_run_closed
+    one.restype = integer
+    one.argtypes = [pointer] * 6 + [integer] * 4 + [pointer, integer, pointer, pointer]
+    many = library.twr_run_batch
+    many.restype = integer
+    many.argtypes = [pointer] * 6 + [integer] * 4 + [pointer, integer] + [pointer] * 4
+    many.argtypes += [integer]
     library.twr_error_message.restype = ctypes.c_char_p
     library.twr_error_message.argtypes = []
     library.twr_balance_state.restype = None
@@ -218,7 +227,7 @@ def _build() -> ctypes.CDLL:
         raise OSError(f"no C compiler ({' '.join(compiler) or 'cc'}) on PATH")
     compiler[0] = str(shutil.which(compiler[0]))
     include = os.path.join(os.path.dirname(mujoco.__file__), "include")
-    lib = _mujoco_library()
+    lib = mujoco_library_path()
     command = [*_FLAGS, *_defines(), f"-I{include}"]
     parts = [_SOURCE.read_bytes(), " ".join(compiler + command), mujoco.__version__, lib]
     parts += [platform.machine(), platform.platform()]
@@ -274,6 +283,20 @@ def _pack(params: dict[str, object], layout: tuple[tuple[str, int], ...] = _PARA
             raise ValueError(f"compiled inner loop: {name} has {values.size} values, not {length}")
         p[offsets[name] : offsets[name] + length] = values
     return p
+
+
+def column_map(columns: Iterable[str]) -> np.ndarray:
+    """Returns, for each of twr.sim.LOG_COLUMNS, its index among ``columns`` or -1."""
+    columns = list(columns)
+    unknown = set(columns) - set(_LOG)
+    if unknown:
+        raise ValueError(f"compiled closed loop: no log columns {sorted(unknown)}")
+    return np.array([columns.index(c) if c in columns else -1 for c in LOG_COLUMNS], np.intc)
+
+
+def pack_law(law: dict[str, object]) -> np.ndarray:
+    """Returns the law constants L from a dict of every name of the law layout."""
+    return _pack(law, _LAW)
 
 
 def law_table(columns: dict[str, object], rows: int) -> np.ndarray:
@@ -337,6 +360,46 @@ class InnerLoop:
         status = self._call(*self._args, v, w, steps)
         return status, self._state.tolist()
 
+    def run_closed(
+        self,
+        law: np.ndarray,
+        table: np.ndarray,
+        updates: tuple[int, int],
+        steps_per_update: int,
+        total_steps: int,
+        log: np.ndarray,
+        status: int = 0,
+    ) -> tuple[int, int, list[float]]:
+        """Runs outer updates ``updates[0] <= k < updates[1]`` of the whole closed loop in C.
+
+        ``law`` is :func:`pack_law`'s array, ``table`` a :func:`law_table` with a row
+        per update, ``log`` a C-contiguous (updates, len(LOG_COLUMNS)) array whose rows
+        are filled (all but the time ``t``); ``status`` is 0, or that of a fall in an
+        earlier call (the robot then only gets its last row). Returns (status as
+        :meth:`advance`'s, index of the last row if the run ended or -1, state as
+        :meth:`advance`'s).
+        """
+        rows = log.shape[0]
+        if not (0 <= updates[0] <= updates[1] <= rows == table.shape[0]):
+            raise ValueError("compiled closed loop: updates beyond the table or the log")
+        if log.shape[1:] != (len(LOG_COLUMNS),) or not log.flags.c_contiguous:
+            raise ValueError("compiled closed loop: the log needs C-contiguous full rows")
+        status_in = ctypes.c_int(status)
+        end = self._library.twr_run_closed(
+            *self._args,
+            law.ctypes.data,
+            np.ascontiguousarray(table).ctypes.data,
+            int(updates[0]),
+            int(updates[1]),
+            int(steps_per_update),
+            int(total_steps),
+            _ALL_COLUMNS.ctypes.data,
+            len(LOG_COLUMNS),
+            log.ctypes.data,
+            ctypes.byref(status_in),
+        )
+        return status_in.value, end, self._state.tolist()
+
     def error_message(self) -> str:
         """Returns the MuJoCo error of the last :meth:`advance` on this thread."""
         return self._library.twr_error_message().decode(errors="replace")
@@ -369,6 +432,8 @@ def fall_reason(status: int, pitch: float = math.nan, warnings: Iterable[str] = 
         return "MuJoCo warning: " + ", ".join(warnings)
     return f"compiled loop status {status}"
 
+
+_ALL_COLUMNS = column_map(LOG_COLUMNS)
 
 _MESSAGE = 256  # bytes per robot for a MuJoCo error message (TWR_MESSAGE in _inner.c)
 
@@ -415,21 +480,24 @@ class BatchLoop:
         n_updates: int,
         steps_per_update: int,
         total_steps: int,
+        columns: tuple[str, ...] = LOG_COLUMNS,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Runs every robot's whole closed loop in C: tracking law and inner loop.
 
         ``law`` maps the names of the law layout to values, ``tables[i]`` is robot
         i's :func:`law_table` of ``n_updates + 1`` rows. Returns the log, (N,
-        n_updates + 1, len(:data:`LOG_COLUMNS`)), NaN beyond each robot's last row,
-        and the index of each robot's last row. :attr:`status` tells which fell.
+        n_updates + 1, len(columns)) of the chosen twr.sim.LOG_COLUMNS (``t`` is
+        not filled), NaN beyond each robot's last row, and the index of each robot's
+        last row. :attr:`status` tells which fell.
         """
         rows = n_updates + 1
         if len(tables) != self.n or any(t.shape != (rows, _NT) for t in tables):
             raise ValueError(f"compiled batch loop: needs {self.n} tables of {rows} rows")
-        law_array = _pack(law, _LAW)
+        law_array = pack_law(law)
         tables = [np.ascontiguousarray(t, dtype=float) for t in tables]
         pointers = np.array([t.ctypes.data for t in tables], dtype=np.uintp)
-        log = np.full((self.n, rows, len(LOG_COLUMNS)), np.nan)
+        cols = column_map(columns)
+        log = np.full((self.n, rows, len(columns)), np.nan)
         end = np.full(self.n, -1, dtype=np.intc)
         done = self._library.twr_run_batch(
             self._model._address,
@@ -442,6 +510,8 @@ class BatchLoop:
             int(n_updates),
             int(steps_per_update),
             int(total_steps),
+            cols.ctypes.data,
+            len(columns),
             log.ctypes.data,
             end.ctypes.data,
             self.status.ctypes.data,

@@ -7,6 +7,12 @@ What happens inside that period is the plant's business: the ideal unicycle
 moves along the exact arc; the balancing robot runs its inner loop and physics
 at their own rates.
 
+On the balancing robot with its compiled inner loop, no pose noise and no
+``on_update`` callback, the whole loop runs in C (:mod:`twr.compiled`): a twin of
+this loop and of the tracking law's float path, fed with the reference and the
+law's terms tabulated here per update. The run is the same to the last bit
+(``tests/test_compiled.py``); only the Python loop calls ``plant.advance``.
+
 The log holds one row per outer update, plus the final state, with the columns
 of :data:`LOG_COLUMNS`.
 """
@@ -25,7 +31,7 @@ from twr import metrics as met
 from twr.errors import ConfigError
 from twr.kinematics import Array, posture_error_floats, unicycle_advance, wrap_angle
 from twr.scenario import PLANTS, Scenario
-from twr.tracking import TrackingController, make_controller
+from twr.tracking import KanayamaController, PaperController, TrackingController, make_controller
 
 LOG_COLUMNS = (
     "t",  # s
@@ -165,9 +171,58 @@ def simulate(
     plant_obj.reset(np.asarray(scenario.robot.start, dtype=float), scenario.robot.speed)
     controller.reset()
 
+    report_every = max(1, n_updates // 100)
+    law = None
+    if on_update is None and getattr(plant_obj, "closed_loop_ready", False):
+        law = compiled_law(controller)
+    grid = {"dt": dt, "steps_per_update": steps_per_update, "total_steps": total_steps}
+    if law is not None:
+        every = report_every if progress is not None else 0
+        k = _run_compiled(plant_obj, controller, law, reference, rows, every, progress, **grid)
+    else:
+        k = _run_python(
+            plant_obj, controller, reference, rows, report_every, progress, measured_posture,
+            on_update, **grid,
+        )  # fmt: skip
+    wall = time.perf_counter() - wall0
+
+    log = {name: rows[: k + 1, i] for i, name in enumerate(LOG_COLUMNS)}
+    metrics = met.compute(
+        log,
+        scenario=scenario.name,
+        plant=plant_obj.name,
+        controller=controller.kind,
+        fell=plant_obj.fell,
+        fall_time_s=plant_obj.fall_time,
+        saturation_fraction=plant_obj.saturation_fraction(),
+        wall_time_s=wall,
+        # Peaks seen between log rows by a plant with a faster inner loop.
+        peak_pitch_rad=getattr(plant_obj, "peak_pitch", 0.0),
+        peak_torque_nm=getattr(plant_obj, "peak_torque", 0.0),
+    )
+    extras = {"fall_reason": getattr(plant_obj, "fall_reason", "")}
+    return RunResult(
+        scenario=scenario, plant=plant_obj.name, log=log, metrics=metrics, extras=extras
+    )
+
+
+def _run_python(
+    plant_obj: Plant,
+    controller: TrackingController,
+    reference: Any,
+    rows: Array,
+    report_every: int,
+    progress: Callable[[float], None] | None,
+    measured_posture: Callable[[Array], Array] | None,
+    on_update: Callable[[float, Plant, Array], None] | None,
+    *,
+    dt: float,
+    steps_per_update: int,
+    total_steps: int,
+) -> int:
+    """Runs the loop in Python, filling ``rows``; returns the index of the last row."""
     step = 0
     k = 0
-    report_every = max(1, n_updates // 100)
     while True:
         t = round(step * dt, 9)  # snap to the step grid so segment ends land exactly
         pa = plant_obj.posture()
@@ -193,26 +248,103 @@ def simulate(
         k += 1
         if progress is not None and k % report_every == 0:
             progress(step / total_steps)
-    wall = time.perf_counter() - wall0
+    return k
 
-    log = {name: rows[: k + 1, i] for i, name in enumerate(LOG_COLUMNS)}
-    metrics = met.compute(
-        log,
-        scenario=scenario.name,
-        plant=plant_obj.name,
-        controller=controller.kind,
-        fell=plant_obj.fell,
-        fall_time_s=plant_obj.fall_time,
-        saturation_fraction=plant_obj.saturation_fraction(),
-        wall_time_s=wall,
-        # Peaks seen between log rows by a plant with a faster inner loop.
-        peak_pitch_rad=getattr(plant_obj, "peak_pitch", 0.0),
-        peak_torque_nm=getattr(plant_obj, "peak_torque", 0.0),
-    )
-    extras = {"fall_reason": getattr(plant_obj, "fall_reason", "")}
-    return RunResult(
-        scenario=scenario, plant=plant_obj.name, log=log, metrics=metrics, extras=extras
-    )
+
+def _run_compiled(
+    plant: Any,
+    controller: TrackingController,
+    law: dict[str, object],
+    reference: Any,
+    rows: Array,
+    report_every: int,
+    progress: Callable[[float], None] | None,
+    *,
+    dt: float,
+    steps_per_update: int,
+    total_steps: int,
+) -> int:
+    """Runs the loop in C (``plant.run_closed``), filling ``rows``; returns the index of
+    the last row. ``report_every`` updates per call (0: one call) for ``progress``."""
+    from twr import compiled
+
+    n_rows = len(rows)
+    steps = [min(k * steps_per_update, total_steps) for k in range(n_rows)]
+    t = [round(step * dt, 9) for step in steps]  # the Python loop's grid
+    posture = np.array([reference.posture(x) for x in t])
+    velocity = np.array([reference.velocity(x) for x in t])
+    table = compiled_law_table(controller, posture, velocity)
+    law_array = compiled.pack_law(law)
+    chunk = report_every or n_rows
+    first = 0
+    while True:
+        last = min(first + chunk, n_rows)
+        end = plant.run_closed(law_array, table, (first, last), steps_per_update, total_steps, rows)
+        if end >= 0:
+            break
+        first = last
+        if progress is not None:  # where the Python loop stands after update first - 1
+            step = round(plant.fall_time / dt) if plant.fell else steps[first]
+            progress(step / total_steps)
+    rows[: end + 1, 0] = t[: end + 1]
+    if plant.fell and plant.fall_time is not None:
+        # The last row is at the fall, as the Python loop logs it, not at the grid.
+        fall_row(rows[end], fall_grid_time(plant.fall_time, dt), reference)
+    return end
+
+
+def fall_grid_time(fall_time: float, dt: float) -> float:
+    """Returns the time of a fallen run's last log row: the fall, on the step grid."""
+    return round(round(fall_time / dt) * dt, 9)
+
+
+def fall_row(row: Array, t: float, reference: Any, columns: tuple[str, ...] = LOG_COLUMNS) -> None:
+    """Moves the last log row of a frozen, fallen robot to time ``t``, as the loop logs
+    it: TWR-B's posture and velocities there, and the posture error to them. ``row``
+    holds ``columns`` (of :data:`LOG_COLUMNS`; x_a, y_a and psi_a among them)."""
+    i = {name: j for j, name in enumerate(columns)}
+    a = (float(row[i["x_a"]]), float(row[i["y_a"]]), float(row[i["psi_a"]]))
+    b = tuple(np.asarray(reference.posture(t), dtype=float).tolist())
+    v_b, w_b = reference.velocity(t)
+    e_x, e_y, e_psi = posture_error_floats(a, b)
+    values = {"t": t, "x_b": b[0], "y_b": b[1], "psi_b": b[2], "v_b": v_b, "w_b": w_b}
+    values.update(e_x=e_x, e_y=e_y, e_psi=e_psi)
+    for name, value in values.items():
+        if name in i:
+            row[i[name]] = value
+
+
+def compiled_law(controller: TrackingController) -> dict[str, object] | None:
+    """Returns the constants of ``controller``'s law for the C loop, or None if it has none."""
+    kanayama = isinstance(controller, KanayamaController)
+    if not (kanayama or isinstance(controller, PaperController)):
+        return None
+    from twr import compiled
+
+    return {
+        "kind": compiled.LAW_KANAYAMA if kanayama else compiled.LAW_LINEAR,
+        "v_max": controller.v_max,
+        "w_max": controller.w_max,
+        "accel_max": controller.accel_max,
+        "gains": controller.gains if kanayama else (0.0, 0.0, 0.0),
+    }
+
+
+def compiled_law_table(controller: TrackingController, posture: Array, velocity: Array) -> Array:
+    """Returns the C loop's table: per outer update TWR-B's posture (rows of ``posture``)
+    and velocities (``velocity``), and for the linear laws their u_q and K there."""
+    from twr import compiled
+
+    posture, velocity = np.asarray(posture), np.asarray(velocity)
+    rows = len(posture)
+    u_q, k = np.zeros((rows, 2)), np.zeros((rows, 6))
+    if isinstance(controller, PaperController):
+        for j, (v_b, w_b) in enumerate(velocity.tolist()):
+            (u_q[j, 0], u_q[j, 1]), gain = controller.linear_terms(v_b, w_b)
+            k[j] = np.ravel(gain)
+    columns = {"xb": posture[:, 0], "yb": posture[:, 1], "psib": posture[:, 2]}
+    columns.update(vb=velocity[:, 0], wb=velocity[:, 1], vq=u_q[:, 0], wq=u_q[:, 1], k=k)
+    return compiled.law_table(columns, rows)
 
 
 def _record(
