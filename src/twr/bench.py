@@ -263,28 +263,41 @@ def sweep_steps_per_second(runs: int = 64, engine: str = "auto") -> tuple[float,
 
 
 def _sweep_row(
-    runs: int = 64, moving: float = math.nan, log: Callable[[str], None] = print
+    runs: int = 64,
+    moving: float = math.nan,
+    repeats: int = 3,
+    log: Callable[[str], None] = print,
 ) -> list[tuple[str, str, str]]:
-    """Returns the rows of c: batched sweep and process pool, each with c / a (and c / a')."""
+    """Returns the rows of c: batched sweep (median of ``repeats``, each with a measured
+    just before and after it) and process pool (once), each with c / a and c / a'."""
     label = f"c. sweep `run_sweep('{_SCENARIO}', {runs}, box=(1, 1))`, {os.cpu_count()} cores"
     if importlib.util.find_spec("twr.batch") is None:
         return [(label, "measured when `twr.batch` lands", "")]
     sweep_steps_per_second(2)  # warm-up: imports, caches
     rows = []
-    for engine, name in (("auto", "batch engine"), ("pool", "process pool")):
-        a_before = bare_steps_per_second(steps=60000)
-        c, wall = sweep_steps_per_second(runs, engine)
-        a = 0.5 * (a_before + bare_steps_per_second(steps=60000))
-        log(
-            f"sweep {name}: c {c:,.0f} steps/s in {wall:.1f} s, a {a:,.0f} steps/s, c/a {c / a:.2f}"
-        )
+    for engine, name, times in (("auto", "batch engine", repeats), ("pool", "process pool", 1)):
+        cs, walls, a_values, ratios = [], [], [], []
+        for i in range(max(1, times)):
+            a_before = bare_steps_per_second(steps=60000)
+            c, wall = sweep_steps_per_second(runs, engine)
+            a = 0.5 * (a_before + bare_steps_per_second(steps=60000))
+            cs.append(c)
+            walls.append(wall)
+            a_values.append(a)
+            ratios.append(c / a)
+            log(
+                f"sweep {name} {i + 1}/{times}: c {c:,.0f} steps/s in {wall:.1f} s, "
+                f"a {a:,.0f} steps/s, c/a {c / a:.2f}"
+            )
+        c, ratio = _median(cs), _median(ratios)
+        spread = f", range {min(ratios):.2f}-{max(ratios):.2f}" if len(ratios) > 1 else ""
         goal = _GOALS["sweep_ratio"]
-        verdict = "met" if c / a >= goal else "MISSED"
+        verdict = "met" if ratio >= goal else "MISSED"
         rows.append(
             (
-                f"{label}, {name}",
-                f"{c:,.0f} steps/s ({wall:.1f} s); c / a = {c / a:.2f} (a {a:,.0f}); "
-                f"c / a' = {c / moving:.2f}",
+                f"{label}, {name}" + (f" (median of {len(cs)})" if len(cs) > 1 else ""),
+                f"{c:,.0f} steps/s ({_median(walls):.1f} s); c / a = {ratio:.2f}{spread} "
+                f"(a {_median(a_values):,.0f}); c / a' = {c / moving:.2f}",
                 f">= {goal}: {verdict}" if engine == "auto" else "",
             )
         )
@@ -321,7 +334,8 @@ def run(
     from twr.balancing_plant import BalancingPlant
     from twr.scenario import resolve
 
-    loop = BalancingPlant(resolve(_SCENARIO)).inner_loop
+    plant = BalancingPlant(resolve(_SCENARIO))
+    loop = "whole loop in C" if plant.closed_loop_ready else f"{plant.inner_loop} inner loop"
 
     def ok(good: bool) -> str:
         return "met" if good else "MISSED"
@@ -334,7 +348,7 @@ def run(
             "",
         ),
         (
-            f"b. closed loop, simulate() paper-1 ({loop} inner loop)",
+            f"b. closed loop, simulate() paper-1 ({loop})",
             f"{_median(b_values):,.0f} steps/s",
             "",
         ),
@@ -343,7 +357,7 @@ def run(
             f"{ratio:.2f} (range {min(ratios):.2f}-{max(ratios):.2f})",
             f">= {_GOALS['ratio']}: {ok(ratio >= _GOALS['ratio'])}",
         ),
-        *_sweep_row(moving=moving, log=log),
+        *_sweep_row(moving=moving, repeats=min(repeats, 3), log=log),
     ]
     if render:
         from twr.render import render_fps
