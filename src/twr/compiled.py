@@ -1,13 +1,16 @@
-"""The balancing plant's inner loop compiled: a C twin of the Python path (issue 6).
+"""The closed loop compiled: C twins of the Python paths (issue 6).
 
 At 500 Hz the Python inner loop (state read, command shaping, LQI, fall checks)
 cost about as much as the physics it drives. ``_inner.c`` does the same
 arithmetic, in the same floating-point order, and calls ``mj_step`` itself, so one
-ctypes call covers a whole outer period. :class:`InnerLoop` is the bridge: it packs
-the plant's constants into a parameter array once, carries the loop's state in a
-second array, and copies that state back into the Python objects after every call,
-so that the plant, the shaper and the balance controller always read as if the
-Python path had run (tests/test_compiled.py checks that both give the same run).
+ctypes call covers a whole outer period (:meth:`InnerLoop.advance`). It also twins
+the outer loop of :func:`twr.sim.simulate` with the tracking law's float path, so
+that a whole run, or a batch of runs, is one call (:meth:`InnerLoop.run_closed`,
+:meth:`BatchLoop.run_closed`). :class:`InnerLoop` is the bridge: it packs the
+plant's constants into a parameter array once, carries the loop's state in a second
+array, and copies that state back into the Python objects after every call, so that
+the plant, the shaper and the balance controller always read as if the Python path
+had run (tests/test_compiled.py checks that all paths give the same run).
 The constants are packed when the loop is built: a plant whose gains, limits or
 shaper are changed afterwards must call ``BalancingPlant.rebuild_inner_loop()``.
 
