@@ -228,3 +228,24 @@ def test_mujoco_timers_off_change_no_physics_and_stop_the_clock():
         mujoco_timers(True)
     assert clocked > 0.0 and unclocked == 0.0
     assert np.array_equal(timed, untimed)
+
+
+@pytest.mark.parametrize("setting,clocked", [("0", False), ("1", True)])
+def test_the_environment_turns_the_timers_off_at_the_first_robot(setting, clocked):
+    # twr's command line sets TWR_MUJOCO_TIMERS=0 for itself and its children; a fresh
+    # process with it reads no clock once a Robot exists, and with 1 it keeps the clock.
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import mujoco; from twr.robot import Robot; r = Robot(); "
+        "mujoco.mj_step(r.model, r.data, nstep=5); "
+        "print(r.data.timer[mujoco.mjtTimer.mjTIMER_STEP].duration > 0)"
+    )
+    env = {**os.environ, "TWR_MUJOCO_TIMERS": setting}
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == str(clocked)

@@ -21,7 +21,7 @@ shared library is kept in a cache directory (``$TWR_CACHE_DIR``, else
 system's temp dir) under a name that hashes the source, the compiler and flags, the
 mujoco version and the platform; a cached file that does not load is built again.
 Without a compiler, or with ``TWR_COMPILED=0``, :func:`load` returns None and the
-plant keeps its Python loop (same results, the closed loop about 1.5x slower); the
+plant keeps its Python loop (same results, the closed loop about 2x slower); the
 reason is printed once on stderr.
 """
 
@@ -383,15 +383,19 @@ class InnerLoop:
         :meth:`advance`'s).
         """
         rows = log.shape[0]
+        table = np.ascontiguousarray(table, dtype=float)  # held: C reads it through a pointer
+        if law.shape != (_NL,) or table.shape[1:] != (_NT,):
+            raise ValueError("compiled closed loop: law or table not of the layouts")
         if not (0 <= updates[0] <= updates[1] <= rows == table.shape[0]):
             raise ValueError("compiled closed loop: updates beyond the table or the log")
-        if log.shape[1:] != (len(LOG_COLUMNS),) or not log.flags.c_contiguous:
-            raise ValueError("compiled closed loop: the log needs C-contiguous full rows")
+        full_rows = log.shape[1:] == (len(LOG_COLUMNS),) and log.dtype == np.float64
+        if not (full_rows and log.flags.c_contiguous):
+            raise ValueError("compiled closed loop: the log needs C-contiguous rows of doubles")
         status_in = ctypes.c_int(status)
         end = self._library.twr_run_closed(
             *self._args,
             law.ctypes.data,
-            np.ascontiguousarray(table).ctypes.data,
+            table.ctypes.data,
             int(updates[0]),
             int(updates[1]),
             int(steps_per_update),
