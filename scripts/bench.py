@@ -3,6 +3,8 @@
 import sys
 
 from twr.bench import main
+from twr.cli import program_environment
 
 if __name__ == "__main__":
+    program_environment()  # as the twr command runs (MuJoCo's timers off)
     sys.exit(main(sys.argv[1:]))

@@ -340,3 +340,22 @@ def test_a_closed_batch_robot_with_a_mujoco_error_stops_alone():
     assert np.isnan(log[1, 1]).all() and np.isnan(log[1, 2]).all()
     assert log[0, :2].tolist() == [[0.0, 0.0], [0.0, 0.0]]  # u_q - K z with K = 0
     assert np.isnan(log[0, 2]).all()  # the final row: the run is done
+
+
+def test_a_run_in_c_returns_to_python_between_calls(monkeypatch):
+    # Without a progress callback too, the C loop runs in slices of ~1 % of the run, so
+    # that Ctrl-C (a KeyboardInterrupt between two calls) stops a long run at once.
+    scenario = sc.BUILTIN["paper-1"][1]
+    plant = _compiled_plant(scenario)
+    run_closed, calls = plant.run_closed, []
+
+    def interrupted(*args, **kwargs):
+        calls.append(args[2])  # the updates of this call
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return run_closed(*args, **kwargs)
+
+    monkeypatch.setattr(plant, "run_closed", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        simulate(scenario, plant=plant)
+    assert calls == [(0, 20), (20, 40), (40, 60)]  # 2000 updates of 10 ms: 1 % each

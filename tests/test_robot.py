@@ -249,3 +249,28 @@ def test_the_environment_turns_the_timers_off_at_the_first_robot(setting, clocke
     )
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == str(clocked)
+
+
+def test_an_unreachable_mujoco_library_leaves_the_timers_on(monkeypatch):
+    # Where the bindings' libmujoco cannot be found (another platform's file name), the
+    # setting must not stop the robot from being built: the timers simply stay on.
+    from twr import compiled, robot
+
+    def missing() -> str:
+        raise OSError("no libmujoco.so")
+
+    monkeypatch.setattr(compiled, "mujoco_library_path", missing)
+    monkeypatch.setattr(robot, "_timer_setting_read", False)
+    monkeypatch.setenv("TWR_MUJOCO_TIMERS", "0")
+    Robot()  # must not raise
+
+
+def test_calling_the_cli_from_python_leaves_the_environment_alone(monkeypatch, capsys):
+    # Only twr's programs set TWR_MUJOCO_TIMERS (for themselves and their children).
+    import os
+
+    from twr import cli
+
+    monkeypatch.delenv("TWR_MUJOCO_TIMERS", raising=False)
+    assert cli.main(["scenarios"]) == 0
+    assert "TWR_MUJOCO_TIMERS" not in os.environ

@@ -2,6 +2,6 @@
 
 import sys
 
-from twr.cli import main
+from twr.cli import program
 
-sys.exit(main())
+sys.exit(program())

@@ -306,8 +306,9 @@ static void track(const double* L, const double* row, const double a[3], double*
  * Outer updates k_first <= k < k_last of one robot's run, as the loop of
  * twr.sim.simulate: at update k (physics step min(k * spu, total)) the posture is read,
  * the command computed unless the run is done or the robot has fallen, the log row
- * written, and the robot advanced one outer period. A fallen robot gets one more row
- * and stops. The row has the columns of twr.sim.LOG_COLUMNS (C_* offsets; the time
+ * written, and the robot advanced one outer period; `table` holds the rows of these
+ * updates only (row k - k_first for update k). A fallen robot gets one more row and
+ * stops. The row has the columns of twr.sim.LOG_COLUMNS (C_* offsets; the time
  * C_T is left to the caller, who snaps it to the step grid in Python); column c goes
  * to out[cols[c]] of a row of `width` values, or nowhere if cols[c] < 0. Returns the
  * index of the last row if the run ended, else -1 (call again from k_last);
@@ -319,7 +320,7 @@ static int run_closed(const mjModel* m, mjData* d, const double* P, double* S, c
   for (int k = k_first; k < k_last; k++) {
     int step = (k * spu < total) ? k * spu : total;
     int done = step >= total;
-    const double* ref = table + (size_t)k * T_SIZE;
+    const double* ref = table + (size_t)(k - k_first) * T_SIZE;
     double a[4], s[4], row[C_SIZE], v = NAN, w = NAN;
     read_posture(d, P, a);
     balance_state(d, P, s);

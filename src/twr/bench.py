@@ -439,8 +439,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Runs the benchmarks, prints the table and appends it to BENCHMARKS.md (or --append)."""
     from twr.cli import _Parser  # one-line errors, exit status 2, as every twr command
 
-    os.environ.setdefault("TWR_MUJOCO_TIMERS", "0")  # as twr's CLI: a, b and c alike
-
     parser = _Parser(prog="twr bench", description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5, help="closed-loop repeats (median)")
     parser.add_argument("--no-render", action="store_true", help="skip the render fps rows")

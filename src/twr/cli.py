@@ -236,11 +236,22 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def program_environment() -> None:
+    """Sets what twr's programs (``twr``, ``scripts/*.py``) run with, for them and their
+    children: MuJoCo's profiling timers off (:func:`twr.robot.mujoco_timers`), unless
+    ``TWR_MUJOCO_TIMERS`` is set already. Calling :func:`main` from Python does not."""
+    os.environ.setdefault("TWR_MUJOCO_TIMERS", "0")
+
+
+def program() -> int:
+    """The ``twr`` program (console script, ``python -m twr``): :func:`main` as a program."""
+    program_environment()
+    return main()
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Runs ``twr`` and returns its exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    # MuJoCo's profiling timers off in this process and its children (twr.robot.mujoco_timers)
-    os.environ.setdefault("TWR_MUJOCO_TIMERS", "0")
     if argv[:1] == ["bench"]:  # its own options, parsed by twr.bench (argparse cannot pass them on)
         from twr import bench
 

@@ -376,18 +376,21 @@ class InnerLoop:
         """Runs outer updates ``updates[0] <= k < updates[1]`` of the whole closed loop in C.
 
         ``law`` is :func:`pack_law`'s array, ``table`` a :func:`law_table` with a row
-        per update, ``log`` a C-contiguous (updates, len(LOG_COLUMNS)) array whose rows
-        are filled (all but the time ``t``); ``status`` is 0, or that of a fall in an
-        earlier call (the robot then only gets its last row). Returns (status as
+        for each of these updates, ``log`` a C-contiguous (all updates,
+        len(LOG_COLUMNS)) array whose rows k are filled (all but the time ``t``);
+        ``status`` is 0, or that of a fall in an earlier call (the robot then only gets
+        its last row). Returns (status as
         :meth:`advance`'s, index of the last row if the run ended or -1, state as
         :meth:`advance`'s).
         """
-        rows = log.shape[0]
-        table = np.ascontiguousarray(table, dtype=float)  # held: C reads it through a pointer
-        if law.shape != (_NL,) or table.shape[1:] != (_NT,):
+        first, last = int(updates[0]), int(updates[1])
+        # Held in locals: C reads them through pointers during the call.
+        law = np.ascontiguousarray(law, dtype=np.float64)
+        table = np.ascontiguousarray(table, dtype=np.float64)
+        if law.shape != (_NL,) or table.shape != (last - first, _NT):
             raise ValueError("compiled closed loop: law or table not of the layouts")
-        if not (0 <= updates[0] <= updates[1] <= rows == table.shape[0]):
-            raise ValueError("compiled closed loop: updates beyond the table or the log")
+        if not 0 <= first <= last <= log.shape[0]:
+            raise ValueError("compiled closed loop: updates beyond the log")
         full_rows = log.shape[1:] == (len(LOG_COLUMNS),) and log.dtype == np.float64
         if not (full_rows and log.flags.c_contiguous):
             raise ValueError("compiled closed loop: the log needs C-contiguous rows of doubles")
@@ -396,8 +399,8 @@ class InnerLoop:
             *self._args,
             law.ctypes.data,
             table.ctypes.data,
-            int(updates[0]),
-            int(updates[1]),
+            first,
+            last,
             int(steps_per_update),
             int(total_steps),
             _ALL_COLUMNS.ctypes.data,

@@ -10,7 +10,6 @@ Writes, into ``media/``:
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import time
 from collections.abc import Sequence
@@ -90,7 +89,6 @@ def main(argv: Sequence[str] = ()) -> int:
     parser.add_argument("--no-video", action="store_true", help="skip the MP4s")
     parser.add_argument("--table", action="store_true", help="print the scenario table only")
     args = parser.parse_args(list(argv))
-    os.environ.setdefault("TWR_MUJOCO_TIMERS", "0")  # as twr's CLI (twr.robot.mujoco_timers)
     if args.table:
         print(scenario_table())
         return 0

@@ -42,9 +42,15 @@ def mujoco_timers(enabled: bool) -> None:
     off, ``data.timer`` stays 0. ``enabled=True`` puts the bindings' callback back.
 
     The first :class:`Robot` of a process turns them off if the environment has
-    ``TWR_MUJOCO_TIMERS=0``, which twr's command line sets for itself and its child
-    processes (``TWR_MUJOCO_TIMERS=1 twr ...`` keeps them); as a library twr leaves
-    them alone unless asked.
+    ``TWR_MUJOCO_TIMERS=0`` (and leaves them on if the library cannot be reached),
+    which twr's programs set for themselves and their child processes
+    (:func:`twr.cli.program_environment`; ``TWR_MUJOCO_TIMERS=1 twr ...`` keeps
+    them); as a library twr leaves them alone unless asked.
+
+    Raises
+    ------
+    OSError
+        The ``libmujoco`` shared library of the bindings was not found.
     """
     global _default_timer
     from twr.compiled import mujoco_library_path
@@ -61,7 +67,10 @@ def _read_timer_setting() -> None:
     if not _timer_setting_read:
         _timer_setting_read = True
         if os.environ.get("TWR_MUJOCO_TIMERS", "").strip() == "0":
-            mujoco_timers(False)
+            try:
+                mujoco_timers(False)
+            except (OSError, ValueError):  # no libmujoco.so to reach: timers stay on, no harm
+                pass
 
 
 BALANCE_STATE = ("pitch", "pitch_rate", "forward_velocity", "yaw_rate")

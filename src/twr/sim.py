@@ -177,8 +177,9 @@ def simulate(
         law = compiled_law(controller)
     grid = {"dt": dt, "steps_per_update": steps_per_update, "total_steps": total_steps}
     if law is not None:
-        every = report_every if progress is not None else 0
-        k = _run_compiled(plant_obj, controller, law, reference, rows, every, progress, **grid)
+        k = _run_compiled(
+            plant_obj, controller, law, reference, rows, report_every, progress, **grid
+        )
     else:
         k = _run_python(
             plant_obj, controller, reference, rows, report_every, progress, measured_posture,
@@ -265,28 +266,31 @@ def _run_compiled(
     total_steps: int,
 ) -> int:
     """Runs the loop in C (``plant.run_closed``), filling ``rows``; returns the index of
-    the last row. ``report_every`` updates per call (0: one call) for ``progress``."""
+    the last row. One call per ``report_every`` updates: each reports progress, Ctrl-C
+    is seen between two, and the law's table is made for those updates only."""
     from twr import compiled
 
-    n_rows = len(rows)
-    steps = [min(k * steps_per_update, total_steps) for k in range(n_rows)]
-    t = [round(step * dt, 9) for step in steps]  # the Python loop's grid
-    posture = np.array([reference.posture(x) for x in t])
-    velocity = np.array([reference.velocity(x) for x in t])
-    table = compiled_law_table(controller, posture, velocity)
+    def steps_at(k: int) -> int:  # the physics step of update k
+        return min(k * steps_per_update, total_steps)
+
     law_array = compiled.pack_law(law)
-    chunk = report_every or n_rows
+    n_rows = len(rows)
     first = 0
     while True:
-        last = min(first + chunk, n_rows)
+        last = min(first + report_every, n_rows)
+        t = [round(steps_at(k) * dt, 9) for k in range(first, last)]  # the Python loop's grid
+        posture = np.array([reference.posture(x) for x in t])
+        velocity = np.array([reference.velocity(x) for x in t])
+        table = compiled_law_table(controller, posture, velocity)
         end = plant.run_closed(law_array, table, (first, last), steps_per_update, total_steps, rows)
+        done = last if end < 0 else end + 1
+        rows[first:done, 0] = t[: done - first]  # C leaves the time to this grid
         if end >= 0:
             break
         first = last
         if progress is not None:  # where the Python loop stands after update first - 1
-            step = round(plant.fall_time / dt) if plant.fell else steps[first]
+            step = round(plant.fall_time / dt) if plant.fell else steps_at(first)
             progress(step / total_steps)
-    rows[: end + 1, 0] = t[: end + 1]
     if plant.fell and plant.fall_time is not None:
         # The last row is at the fall, as the Python loop logs it, not at the grid.
         fall_row(rows[end], fall_grid_time(plant.fall_time, dt), reference)
