@@ -204,8 +204,8 @@ class _BatchLoop:
         self.fall_time = np.full(n, np.nan)
         self.fall_reason = [""] * n
         self.error = [""] * n
-        self.log = np.full((n, self.n_updates + 1, len(_COLUMNS)), np.nan)
-        self.end = np.full(n, -1)  # index of each robot's last log row
+        self.log: Array | None = None  # (n, updates + 1, _COLUMNS) once run
+        self.end: Array | None = None  # index of each robot's last log row
         self._reference_tables()
 
     def _reference_tables(self) -> None:
