@@ -359,3 +359,27 @@ def test_a_run_in_c_returns_to_python_between_calls(monkeypatch):
     with pytest.raises(KeyboardInterrupt):
         simulate(scenario, plant=plant)
     assert calls == [(0, 20), (20, 40), (40, 60)]  # 2000 updates of 10 ms: 1 % each
+
+
+def test_a_subclassed_law_runs_in_the_python_loop(monkeypatch):
+    # The C loop twins the four laws of twr.tracking only: a subclass that changes the
+    # law must be run as written, not as its parent's C twin. The run starts on the
+    # reference, so feedforward's first command is v_b; the subclass halves it.
+    from twr import sim, tracking
+
+    class Halved(tracking.FeedforwardController):
+        def _command_single(self, a, b, v_b, w_b):
+            v, w = super()._command_single(a, b, v_b, w_b)
+            return 0.5 * v, w
+
+    scenario = _variant("paper-1", controller={"kind": "feedforward"}).replace(duration=3.0)
+    plain = simulate(scenario, plant=_compiled_plant(scenario)).log["v_cmd"][0]
+    made = sim.tracking_controller
+
+    def halved(*args, **kwargs):
+        c = made(*args, **kwargs)
+        return Halved(Q=c.Q, R=c.R, v_max=c.v_max, w_max=c.w_max, accel_max=c.accel_max)
+
+    monkeypatch.setattr(sim, "tracking_controller", halved)
+    run = simulate(scenario, plant=_compiled_plant(scenario))
+    assert plain > 0.5 and run.log["v_cmd"][0] == 0.5 * plain

@@ -31,7 +31,14 @@ from twr import metrics as met
 from twr.errors import ConfigError
 from twr.kinematics import Array, posture_error_floats, unicycle_advance, wrap_angle
 from twr.scenario import PLANTS, Scenario
-from twr.tracking import KanayamaController, PaperController, TrackingController, make_controller
+from twr.tracking import (
+    FeedforwardController,
+    KanayamaController,
+    PaperController,
+    ScheduledController,
+    TrackingController,
+    make_controller,
+)
 
 LOG_COLUMNS = (
     "t",  # s
@@ -319,10 +326,14 @@ def fall_row(row: Array, t: float, reference: Any, columns: tuple[str, ...] = LO
 
 
 def compiled_law(controller: TrackingController) -> dict[str, object] | None:
-    """Returns the constants of ``controller``'s law for the C loop, or None if it has none."""
-    kanayama = isinstance(controller, KanayamaController)
-    if not (kanayama or isinstance(controller, PaperController)):
+    """Returns the constants of ``controller``'s law for the C loop, or None if it has none.
+
+    Only the four laws of :mod:`twr.tracking` themselves have a C twin: a subclass may
+    have changed the law, so it runs in the Python loop.
+    """
+    if type(controller) not in _COMPILED_LAWS:
         return None
+    kanayama = isinstance(controller, KanayamaController)
     from twr import compiled
 
     return {
@@ -332,6 +343,9 @@ def compiled_law(controller: TrackingController) -> dict[str, object] | None:
         "accel_max": controller.accel_max,
         "gains": controller.gains if kanayama else (0.0, 0.0, 0.0),
     }
+
+
+_COMPILED_LAWS = (PaperController, FeedforwardController, ScheduledController, KanayamaController)
 
 
 def compiled_law_table(controller: TrackingController, posture: Array, velocity: Array) -> Array:
