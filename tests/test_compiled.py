@@ -383,3 +383,18 @@ def test_a_subclassed_law_runs_in_the_python_loop(monkeypatch):
     monkeypatch.setattr(sim, "tracking_controller", halved)
     run = simulate(scenario, plant=_compiled_plant(scenario))
     assert plain > 0.5 and run.log["v_cmd"][0] == 0.5 * plain
+
+
+def test_a_replaced_advance_is_called_by_simulate():
+    # Code that wraps plant.advance (to log, to disturb) keeps the Python loop.
+    scenario = sc.BUILTIN["paper-1"][1].replace(duration=1.0)
+    plant = _compiled_plant(scenario)
+    calls, advance = [], plant.advance
+
+    def counted(v, w, steps):
+        calls.append(steps)
+        advance(v, w, steps)
+
+    plant.advance = counted
+    simulate(scenario, plant=plant)
+    assert len(calls) == 100  # one per outer update of 10 ms

@@ -438,8 +438,13 @@ class BalancingPlant:
 
     @property
     def closed_loop_ready(self) -> bool:
-        """True if :meth:`run_closed` can run: the compiled inner loop, no pose noise."""
-        return self._compiled is not None and not self._pose_std.any()
+        """True if :meth:`run_closed` can run: the compiled inner loop, no pose noise, and
+        :meth:`advance` not replaced (code that wraps it wants the Python loop)."""
+        return (
+            self._compiled is not None
+            and not self._pose_std.any()
+            and self.advance == self._advance_compiled
+        )
 
     def run_closed(
         self,
