@@ -7,8 +7,8 @@ What happens inside that period is the plant's business: the ideal unicycle
 moves along the exact arc; the balancing robot runs its inner loop and physics
 at their own rates.
 
-On the balancing robot with its compiled inner loop, no pose noise and no
-``on_update`` callback, the whole loop runs in C (:mod:`twr.compiled`): a twin of
+On the balancing robot with its compiled inner loop, no pose noise, one of the four
+laws of :mod:`twr.tracking` and no ``on_update`` callback, the whole loop runs in C (:mod:`twr.compiled`): a twin of
 this loop and of the tracking law's float path, fed with the reference and the
 law's terms tabulated here per update. The run is the same to the last bit
 (``tests/test_compiled.py``); only the Python loop calls ``plant.advance``.
