@@ -8,13 +8,14 @@ moves along the exact arc; the balancing robot runs its inner loop and physics
 at their own rates.
 
 On the balancing robot with its compiled inner loop, no pose noise, one of the four
-laws of :mod:`twr.tracking` and no ``on_update`` callback, the whole loop runs in C (:mod:`twr.compiled`): a twin of
-this loop and of the tracking law's float path, fed with the reference and the
-law's terms tabulated here per update. The run is the same to the last bit
-(``tests/test_compiled.py``); only the Python loop calls ``plant.advance``.
+laws of :mod:`twr.tracking` and no ``on_update`` callback, the whole loop runs in C
+(:mod:`twr.compiled`): a twin of this loop and of the tracking law's float path, fed
+with the reference and the law's terms tabulated here per update. The run is the
+same to the last bit (``tests/test_compiled.py``); only the Python loop calls
+``plant.advance``.
 
-The log holds one row per outer update, plus the final state, with the columns
-of :data:`LOG_COLUMNS`.
+The log holds one row per outer update, plus the final state, with the columns of
+:data:`LOG_COLUMNS`.
 """
 
 from __future__ import annotations
