@@ -263,14 +263,13 @@ static double py_mod(double a, double b) {
 /* twr.kinematics.wrap_angle_float: to (-pi, pi]. */
 static double wrap_angle(double a) { return PI - py_mod(PI - a, 2.0 * PI); }
 
-/* (x m, y m, heading rad in (-pi, pi], pitch rad) of the chassis, as Robot.posture. */
-static void read_posture(const mjData* d, const double* P, double out[4]) {
+/* (x m, y m, heading rad in (-pi, pi]) of the axle midpoint, as Robot.posture. */
+static void read_posture(const mjData* d, const double* P, double out[3]) {
   const mjtNum* r = d->xmat + (int)P[P_XMAT_ADR];
   const mjtNum* q = d->qpos + (int)P[P_QPOS_ADR];
   out[0] = q[0];
   out[1] = q[1];
   out[2] = wrap_angle(atan2(r[3], r[0]));
-  out[3] = atan2(-r[6], sqrt(r[7] * r[7] + r[8] * r[8]));
 }
 
 /* TrackingController._command_single: the limited command (v m/s, w rad/s). */
@@ -321,7 +320,7 @@ static int run_closed(const mjModel* m, mjData* d, const double* P, double* S, c
     int step = (k * spu < total) ? k * spu : total;
     int done = step >= total;
     const double* ref = table + (size_t)(k - k_first) * T_SIZE;
-    double a[4], s[4], row[C_SIZE], v = NAN, w = NAN;
+    double a[3], s[4], row[C_SIZE], v = NAN, w = NAN;
     read_posture(d, P, a);
     balance_state(d, P, s);
     if (!done && *status == RUNNING) track(L, ref, a, &v, &w);

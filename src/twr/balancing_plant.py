@@ -379,11 +379,6 @@ class BalancingPlant:
         """Returns the physics steps per inner-loop update."""
         return self._steps_per_inner
 
-    @property
-    def pitch_limit(self) -> float:
-        """Returns the pitch beyond which the robot has fallen, rad."""
-        return self._pitch_limit
-
     def reset(self, posture: Array, speed: float) -> None:
         x, y, heading = (float(p) for p in posture)
         self.robot.reset(x=x, y=y, heading=heading, speed=speed)
@@ -448,7 +443,7 @@ class BalancingPlant:
 
     def run_closed(
         self,
-        law: np.ndarray,
+        law: dict[str, object],
         table: np.ndarray,
         updates: tuple[int, int],
         steps_per_update: int,

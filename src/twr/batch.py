@@ -54,7 +54,9 @@ from twr.sim import (
     compiled_law_table,
     fall_grid_time,
     fall_row,
+    grid_times,
     tracking_controller,
+    update_grid,
 )
 
 # Log columns kept per robot and outer update: what twr.metrics.compute reads.
@@ -169,7 +171,6 @@ class _BatchLoop:
     def __init__(self, scenarios: list[Scenario], nthread: int | None):
         self.scenarios = scenarios
         first = scenarios[0]
-        sim, c = first.simulation, first.controller
         n = self.n = len(scenarios)
         # The plant of the first scenario designs what every robot of the batch shares:
         # nominal robot, balance gain, command limits and shaper, exactly as simulate().
@@ -180,10 +181,8 @@ class _BatchLoop:
         if library is None:
             raise ValueError(f"no compiled inner loop ({compiled.failure()}); use twr.sim.simulate")
         self.controller = tracking_controller(first, accel_max=plant.limits.braking_accel)
-        self.dt = sim.timestep
-        self.steps_per_update = round(1.0 / (c.rate_hz * sim.timestep))
-        self.total_steps = max(1, round(first.duration / sim.timestep))
-        self.n_updates = -(-self.total_steps // self.steps_per_update)  # integer ceiling
+        self.dt = first.simulation.timestep
+        self.steps_per_update, self.total_steps, self.n_updates = update_grid(first)
 
         # One MjData per robot, each reset exactly as BalancingPlant.reset resets its
         # robot (a copy of the plant's data after its reset), and its loop state likewise.
@@ -206,38 +205,20 @@ class _BatchLoop:
         self.error = [""] * n
         self.log: Array | None = None  # (n, updates + 1, _COLUMNS) once run
         self.end: Array | None = None  # index of each robot's last log row
-        self._reference_tables()
-
-    def _reference_tables(self) -> None:
-        """Tabulates TWR-B's posture and velocities at the outer updates, per distinct reference."""
-        spu, total = self.steps_per_update, self.total_steps
-        steps = [min(k * spu, total) for k in range(self.n_updates + 1)]
-        # Snapped to the step grid exactly as simulate() does.
-        self.t = np.array([round(step * self.dt, 9) for step in steps])
-        tables: dict[Any, tuple[Array, Array]] = {}
-        which = []
-        for s in self.scenarios:
-            if s.reference not in tables:
-                ref = s.reference.build()
-                tables[s.reference] = (
-                    np.array([ref.posture(t) for t in self.t.tolist()]),
-                    np.array([ref.velocity(t) for t in self.t.tolist()]),
-                )
-            which.append(s.reference)
-        self.ref_posture = np.stack([tables[r][0] for r in which], axis=1)  # (k, n, 3)
-        self.ref_velocity = np.stack([tables[r][1] for r in which], axis=1)  # (k, n, 2)
+        updates = range(self.n_updates + 1)
+        self.t = np.array(grid_times(updates, self.dt, self.steps_per_update, self.total_steps))
 
     def _law(self) -> tuple[dict[str, object], list[Array]]:
-        """Returns the tracking law's constants and each robot's table for the C loop."""
+        """Returns the tracking law's constants and each robot's table for the C loop
+        (one table per distinct reference)."""
         law = compiled_law(self.controller)
         if law is None:
             raise ValueError(f"no compiled law for {self.controller.kind!r}; use twr.sim.simulate")
+        t = self.t.tolist()
         tables: dict[Any, Array] = {}
-        for i, s in enumerate(self.scenarios):
+        for s in self.scenarios:
             if s.reference not in tables:
-                tables[s.reference] = compiled_law_table(
-                    self.controller, self.ref_posture[:, i], self.ref_velocity[:, i]
-                )
+                tables[s.reference] = compiled_law_table(self.controller, s.reference.build(), t)
         return law, [tables[s.reference] for s in self.scenarios]
 
     # -- the loop -----------------------------------------------------------------------------

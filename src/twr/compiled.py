@@ -97,7 +97,7 @@ _STATE = (
 )
 
 
-# The tracking law of a batch (twr.batch, run_closed in _inner.c): constants L, and one
+# The tracking law of the closed loop (run_closed in _inner.c): constants L, and one
 # table row T per outer update.
 _LAW = (
     ("kind", 1),  # LAW_LINEAR (u = u_q - K z) or LAW_KANAYAMA
@@ -297,11 +297,6 @@ def column_map(columns: Iterable[str]) -> np.ndarray:
     return np.array([columns.index(c) if c in columns else -1 for c in LOG_COLUMNS], np.intc)
 
 
-def pack_law(law: dict[str, object]) -> np.ndarray:
-    """Returns the law constants L from a dict of every name of the law layout."""
-    return _pack(law, _LAW)
-
-
 def law_table(columns: dict[str, object], rows: int) -> np.ndarray:
     """Returns a tracking-law table for :meth:`BatchLoop.run_closed`: ``rows`` rows of
     the table layout, from a dict mapping each name to an array of ``rows`` values
@@ -365,7 +360,7 @@ class InnerLoop:
 
     def run_closed(
         self,
-        law: np.ndarray,
+        law: dict[str, object],
         table: np.ndarray,
         updates: tuple[int, int],
         steps_per_update: int,
@@ -375,7 +370,8 @@ class InnerLoop:
     ) -> tuple[int, int, list[float]]:
         """Runs outer updates ``updates[0] <= k < updates[1]`` of the whole closed loop in C.
 
-        ``law`` is :func:`pack_law`'s array, ``table`` a :func:`law_table` with a row
+        ``law`` maps the names of the law layout to values, ``table`` is a
+        :func:`law_table` with a row
         for each of these updates, ``log`` a C-contiguous (all updates,
         len(LOG_COLUMNS)) array whose rows k are filled (all but the time ``t``);
         ``status`` is 0, or that of a fall in an earlier call (the robot then only gets
@@ -385,10 +381,10 @@ class InnerLoop:
         """
         first, last = int(updates[0]), int(updates[1])
         # Held in locals: C reads them through pointers during the call.
-        law = np.ascontiguousarray(law, dtype=np.float64)
+        law_array = _pack(law, _LAW)
         table = np.ascontiguousarray(table, dtype=np.float64)
-        if law.shape != (_NL,) or table.shape != (last - first, _NT):
-            raise ValueError("compiled closed loop: law or table not of the layouts")
+        if table.shape != (last - first, _NT):
+            raise ValueError("compiled closed loop: the table is not of its layout")
         if not 0 <= first <= last <= log.shape[0]:
             raise ValueError("compiled closed loop: updates beyond the log")
         full_rows = log.shape[1:] == (len(LOG_COLUMNS),) and log.dtype == np.float64
@@ -397,7 +393,7 @@ class InnerLoop:
         status_in = ctypes.c_int(status)
         end = self._library.twr_run_closed(
             *self._args,
-            law.ctypes.data,
+            law_array.ctypes.data,
             table.ctypes.data,
             first,
             last,
@@ -503,7 +499,7 @@ class BatchLoop:
         rows = n_updates + 1
         if len(tables) != self.n or any(t.shape != (rows, _NT) for t in tables):
             raise ValueError(f"compiled batch loop: needs {self.n} tables of {rows} rows")
-        law_array = pack_law(law)
+        law_array = _pack(law, _LAW)
         tables = [np.ascontiguousarray(t, dtype=float) for t in tables]
         pointers = np.array([t.ctypes.data for t in tables], dtype=np.uintp)
         cols = column_map(columns)

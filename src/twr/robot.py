@@ -94,11 +94,10 @@ with wheel rolling speeds (:meth:`Robot.wheel_state`).
 ``tests/test_robot.py`` keeps that check.
 """
 
-# Names in the MJCF. Public where another module must find the same elements (twr.batch).
-ROOT_JOINT = "root"
+_ROOT_JOINT = "root"
 _WHEEL_JOINTS = ("left_wheel", "right_wheel")
-MOTORS = ("left_motor", "right_motor")
-CHASSIS_BODY = "chassis"
+_MOTORS = ("left_motor", "right_motor")
+_CHASSIS_BODY = "chassis"
 _WHEEL_BODIES = ("left_wheel_body", "right_wheel_body")
 _WHEEL_GEOMS = ("left_wheel_collision", "right_wheel_collision")
 _IMU_SITE = "imu"
@@ -180,9 +179,9 @@ class Robot:
 
     def _bind_names(self) -> None:
         m = self._model
-        root = self._id(mujoco.mjtObj.mjOBJ_JOINT, ROOT_JOINT, "joint")
+        root = self._id(mujoco.mjtObj.mjOBJ_JOINT, _ROOT_JOINT, "joint")
         if m.jnt_type[root] != mujoco.mjtJoint.mjJNT_FREE:
-            raise ModelError(f"joint '{ROOT_JOINT}' must be a free joint")
+            raise ModelError(f"joint '{_ROOT_JOINT}' must be a free joint")
         self._root_qadr = int(m.jnt_qposadr[root])
         self._root_dadr = int(m.jnt_dofadr[root])
         wheels = [self._id(mujoco.mjtObj.mjOBJ_JOINT, n, "joint") for n in _WHEEL_JOINTS]
@@ -194,9 +193,9 @@ class Robot:
         self._wheel_qadr = np.array([m.jnt_qposadr[j] for j in wheels])
         self._wheel_dadr = np.array([m.jnt_dofadr[j] for j in wheels])
         self._actuators = np.array(
-            [self._id(mujoco.mjtObj.mjOBJ_ACTUATOR, n, "actuator") for n in MOTORS]
+            [self._id(mujoco.mjtObj.mjOBJ_ACTUATOR, n, "actuator") for n in _MOTORS]
         )
-        for a, j, name in zip(self._actuators, wheels, MOTORS, strict=True):
+        for a, j, name in zip(self._actuators, wheels, _MOTORS, strict=True):
             if m.actuator_trnid[a, 0] != j:
                 raise ModelError(
                     f"actuator '{name}' must drive joint '{_WHEEL_JOINTS[list(wheels).index(j)]}'"
@@ -207,7 +206,7 @@ class Robot:
             if not np.isclose(lo, -hi) or hi <= 0:
                 raise ModelError(f"actuator '{name}' ctrlrange must be symmetric, got [{lo}, {hi}]")
         self._gear = m.actuator_gear[self._actuators, 0].copy()
-        self._chassis = self._id(mujoco.mjtObj.mjOBJ_BODY, CHASSIS_BODY, "body")
+        self._chassis = self._id(mujoco.mjtObj.mjOBJ_BODY, _CHASSIS_BODY, "body")
         self._wheel_bodies = [self._id(mujoco.mjtObj.mjOBJ_BODY, n, "body") for n in _WHEEL_BODIES]
         geoms = [self._id(mujoco.mjtObj.mjOBJ_GEOM, n, "geom") for n in _WHEEL_GEOMS]
         for g, name in zip(geoms, _WHEEL_GEOMS, strict=True):

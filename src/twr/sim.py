@@ -140,6 +140,14 @@ def tracking_controller(scenario: Scenario, *, accel_max: float = math.inf) -> T
     )
 
 
+def update_grid(scenario: Scenario) -> tuple[int, int, int]:
+    """Returns (physics steps per outer update, physics steps of the run, outer updates)."""
+    dt = scenario.simulation.timestep
+    steps_per_update = round(1.0 / (scenario.controller.rate_hz * dt))
+    total_steps = max(1, round(scenario.duration / dt))
+    return steps_per_update, total_steps, -(-total_steps // steps_per_update)  # ceiling
+
+
 def simulate(
     scenario: Scenario,
     *,
@@ -159,7 +167,6 @@ def simulate(
         Called at each outer update with (t, plant, posture of B); used to render.
     """
     wall0 = time.perf_counter()  # the run's cost includes designing the plant's inner loop
-    c = scenario.controller
     plant_obj = make_plant(plant, scenario) if isinstance(plant, str) else plant
     # What the tracking law sees of TWR-A: the true posture, or a plant's noisy measurement.
     # The log and the metrics always use the true one.
@@ -171,9 +178,7 @@ def simulate(
     )
     reference = scenario.reference.build()
     dt = scenario.simulation.timestep
-    steps_per_update = round(1.0 / (c.rate_hz * dt))
-    total_steps = max(1, round(scenario.duration / dt))
-    n_updates = -(-total_steps // steps_per_update)  # integer ceiling
+    steps_per_update, total_steps, n_updates = update_grid(scenario)
 
     rows = np.full((n_updates + 1, len(LOG_COLUMNS)), np.nan)
     plant_obj.reset(np.asarray(scenario.robot.start, dtype=float), scenario.robot.speed)
@@ -276,33 +281,35 @@ def _run_compiled(
     """Runs the loop in C (``plant.run_closed``), filling ``rows``; returns the index of
     the last row. One call per ``report_every`` updates: each reports progress, Ctrl-C
     is seen between two, and the law's table is made for those updates only."""
-    from twr import compiled
-
-    def steps_at(k: int) -> int:  # the physics step of update k
-        return min(k * steps_per_update, total_steps)
-
-    law_array = compiled.pack_law(law)
     n_rows = len(rows)
     first = 0
     while True:
         last = min(first + report_every, n_rows)
-        t = [round(steps_at(k) * dt, 9) for k in range(first, last)]  # the Python loop's grid
-        posture = np.array([reference.posture(x) for x in t])
-        velocity = np.array([reference.velocity(x) for x in t])
-        table = compiled_law_table(controller, posture, velocity)
-        end = plant.run_closed(law_array, table, (first, last), steps_per_update, total_steps, rows)
+        t = grid_times(range(first, last), dt, steps_per_update, total_steps)
+        table = compiled_law_table(controller, reference, t)
+        end = plant.run_closed(law, table, (first, last), steps_per_update, total_steps, rows)
         done = last if end < 0 else end + 1
         rows[first:done, 0] = t[: done - first]  # C leaves the time to this grid
         if end >= 0:
             break
         first = last
         if progress is not None:  # where the Python loop stands after update first - 1
-            step = round(plant.fall_time / dt) if plant.fell else steps_at(first)
+            step = (
+                round(plant.fall_time / dt)
+                if plant.fell
+                else min(first * steps_per_update, total_steps)
+            )
             progress(step / total_steps)
     if plant.fell and plant.fall_time is not None:
         # The last row is at the fall, as the Python loop logs it, not at the grid.
         fall_row(rows[end], fall_grid_time(plant.fall_time, dt), reference)
     return end
+
+
+def grid_times(updates: range, dt: float, steps_per_update: int, total_steps: int) -> list[float]:
+    """Returns the times of these outer updates, s, snapped to the step grid as the
+    Python loop snaps them (its ``t = round(step * dt, 9)``)."""
+    return [round(min(k * steps_per_update, total_steps) * dt, 9) for k in updates]
 
 
 def fall_grid_time(fall_time: float, dt: float) -> float:
@@ -349,13 +356,14 @@ def compiled_law(controller: TrackingController) -> dict[str, object] | None:
 _COMPILED_LAWS = (PaperController, FeedforwardController, ScheduledController, KanayamaController)
 
 
-def compiled_law_table(controller: TrackingController, posture: Array, velocity: Array) -> Array:
-    """Returns the C loop's table: per outer update TWR-B's posture (rows of ``posture``)
-    and velocities (``velocity``), and for the linear laws their u_q and K there."""
+def compiled_law_table(controller: TrackingController, reference: Any, t: list[float]) -> Array:
+    """Returns the C loop's table for outer updates at times ``t``: TWR-B's posture and
+    velocities there (``reference``, built), and for the linear laws their u_q and K."""
     from twr import compiled
 
-    posture, velocity = np.asarray(posture), np.asarray(velocity)
-    rows = len(posture)
+    posture = np.array([reference.posture(x) for x in t])
+    velocity = np.array([reference.velocity(x) for x in t])
+    rows = len(t)
     u_q, k = np.zeros((rows, 2)), np.zeros((rows, 6))
     if isinstance(controller, PaperController):
         for j, (v_b, w_b) in enumerate(velocity.tolist()):
