@@ -8,7 +8,12 @@
 <mujoco model="twr">
   <compiler angle="radian" autolimits="true"/>
 
-  <option timestep="0.001" integrator="implicitfast"/>
+  <option timestep="0.001" integrator="implicitfast">
+    <!-- One kinematic tree is one constraint island: finding it each step is pure overhead
+      (8-9 % of the instructions of a step, callgrind); trajectories are bitwise the same
+      (tests/test_robot.py). -->
+    <flag island="disable"/>
+  </option>
 
   <default>
     <default class="twr">

@@ -230,6 +230,39 @@ def test_mujoco_timers_off_change_no_physics_and_stop_the_clock():
     assert np.array_equal(timed, untimed)
 
 
+def test_the_model_without_constraint_islands_moves_as_with_them():
+    # models/twr.xml disables MuJoCo's constraint islands, as pure overhead for one robot.
+    # That holds only if the physics is the same: a driving, turning closed loop, and a
+    # pushed robot that then falls over with its motors off and lies on the floor (the
+    # chassis in contact too), must end in the same state to the last bit with islands
+    # on as with them off.
+    from twr import scenario as sc
+    from twr.balancing_plant import BalancingPlant
+    from twr.sim import simulate
+
+    island = int(mujoco.mjtDisableBit.mjDSBL_ISLAND)
+    assert Robot().model.opt.disableflags & island  # as shipped
+    turning = sc.resolve("figure8").replace(duration=4.0)
+    doc = sc.to_dict(sc.resolve("paper-1").replace(duration=4.0))
+    doc["push"] = [{"start_s": 1.0, "force_n": 20.0, "duration_s": 0.2, "direction_deg": 0.0}]
+    pushed = sc.from_dict(doc)
+    for scenario in (turning, pushed):
+        ends = []
+        for islands in (False, True):
+            plant = BalancingPlant(scenario)
+            m, d = plant.robot.model, plant.robot.data
+            if islands:
+                m.opt.disableflags &= ~island
+            fell = simulate(scenario, plant=plant).metrics["fell"]
+            d.ctrl[:] = 0.0  # then 1 s more, motors off: it falls over
+            mujoco.mj_step(m, d, nstep=1000)
+            ends.append((d.qpos.copy(), d.qvel.copy(), fell, d.ncon))
+        (q0, v0, fell0, ncon0), (q1, v1, fell1, ncon1) = ends
+        assert np.array_equal(q0, q1) and np.array_equal(v0, v1), scenario.name
+        assert (fell0, ncon0) == (fell1, ncon1)
+    assert ncon0 >= 3  # the robot lies on its chassis as well as its wheels
+
+
 @pytest.mark.parametrize("setting,clocked", [("0", False), ("1", True)])
 def test_the_environment_turns_the_timers_off_at_the_first_robot(setting, clocked):
     # twr's command line sets TWR_MUJOCO_TIMERS=0 for itself and its children; a fresh
