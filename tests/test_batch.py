@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numpy as np
 import pytest
 
 from twr import scenario as sc
@@ -75,3 +76,30 @@ def test_non_ideal_or_mixed_scenarios_raise_value_error():
         simulate_batch([base, other])
     with pytest.raises(ValueError):
         simulate_batch([])
+
+
+def test_batch_skips_the_sensor_stage_and_restores_the_model():
+    # The batch turns MuJoCo's sensor stage off while it runs (nothing reads a batch
+    # robot's sensors) and must leave the model's flags as they were; the metrics
+    # equal simulate()'s, which computes the sensors, in the tests above. Here: the
+    # stage really was skipped (a stepped robot whose sensors ran has a nonzero
+    # accelerometer, gravity alone reads 9.81 m/s^2) and the flags are back.
+    import mujoco
+
+    from twr.batch import _BatchLoop
+
+    scenario = sc.resolve("paper-1").replace(duration=0.2)
+    loop = _BatchLoop([scenario], nthread=1)
+    model = loop.inner._model
+    flags = model.opt.disableflags
+    assert not flags & mujoco.mjtDisableBit.mjDSBL_SENSOR
+    before = loop.datas[0].sensordata.copy()
+    loop.run()
+    assert model.opt.disableflags == flags
+    assert loop.datas[0].time > 0.19  # it was stepped
+    assert (loop.datas[0].sensordata == before).all()
+    # The same data stepped once more with the stage on reads gravity.
+    mujoco.mj_step(model, loop.datas[0])
+    accel = loop.datas[0].sensor("imu_accel").data
+    assert abs(float(np.linalg.norm(accel)) - 9.81) < 1.0
+
