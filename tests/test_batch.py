@@ -103,3 +103,24 @@ def test_batch_skips_the_sensor_stage_and_restores_the_model():
     accel = loop.datas[0].sensor("imu_accel").data
     assert abs(float(np.linalg.norm(accel)) - 9.81) < 1.0
 
+
+def test_a_kept_plant_gives_the_same_batch_again():
+    # run_batch keeps its plant per batch_key for the next batch (twr.sweep runs many):
+    # a batch whose robots drove, fell and stopped must leave nothing behind in it. The
+    # batch after (a different group of the same key, which reuses the plant) must equal
+    # simulate() exactly, and so must the first group run again.
+    from twr import batch
+
+    base = sc.resolve("paper-1").replace(duration=3.0)
+    base = base.replace(simulation=dataclasses.replace(base.simulation, pitch_limit_deg=3.0))
+    first = [base, _at(base, -2.0, 3.5, -60.0)]
+    second = [_at(base, 1.0, -1.0, 30.0), _at(base, 0.5, 0.5, 170.0)]
+    batch._PLANTS.clear()
+    once = [r.metrics for r in run_batch(first, nthread=1)]
+    kept = batch._PLANTS[batch_key(base)]
+    got = [r.metrics for r in run_batch(second, nthread=1)]
+    assert batch._PLANTS[batch_key(base)] is kept  # the second batch did reuse it
+    for scenario, metrics in zip(second, got, strict=True):
+        _assert_same(metrics, simulate(scenario, plant="mujoco").metrics)
+    for again, before in zip(run_batch(first, nthread=1), once, strict=True):
+        _assert_same(again.metrics, before)

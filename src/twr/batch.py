@@ -35,7 +35,9 @@ import copy
 import dataclasses
 import math
 import os
+import threading
 import time
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -138,10 +140,45 @@ def run_batch(scenarios: Sequence[Scenario], *, nthread: int | None = None) -> l
     wall0 = time.perf_counter()
     scenarios = list(scenarios)
     _check(scenarios)
-    loop = _BatchLoop(scenarios, nthread)
+    plant = _take_plant(scenarios[0])
+    loop = _BatchLoop(scenarios, nthread, plant)
     loop.run()
+    _put_plant(scenarios[0], plant)  # not after an exception: the next batch builds its own
     wall = time.perf_counter() - wall0
     return loop.results(wall)
+
+
+# --- plant designs, kept per process ----------------------------------------------------------
+# The batches of a sweep share a few batch_keys, and designing a plant (the model loaded,
+# the LQR) took a fresh worker process 50-100 ms, 2-3 % of a 32-robot batch
+# (BENCHMARKS.md). A batch only resets the plant and copies its data, never steps it,
+# so one plant serves every batch of its key. It is taken out while a batch uses it
+# (concurrent batches never share one) and put back after; the last _KEEP are kept.
+_KEEP = 4
+_PLANTS: OrderedDict[Scenario, BalancingPlant] = OrderedDict()
+_PLANTS_LOCK = threading.Lock()
+
+
+def _take_plant(scenario: Scenario) -> BalancingPlant:
+    with _PLANTS_LOCK:
+        plant = _PLANTS.pop(batch_key(scenario), None)
+    return plant if plant is not None else BalancingPlant(scenario)
+
+
+def _put_plant(scenario: Scenario, plant: BalancingPlant) -> None:
+    key = batch_key(scenario)
+    with _PLANTS_LOCK:
+        _PLANTS[key] = plant
+        _PLANTS.move_to_end(key)
+        while len(_PLANTS) > _KEEP:
+            _PLANTS.popitem(last=False)
+
+
+def prepare(scenario: Scenario) -> None:
+    """Designs the plant of ``scenario``'s batch_key now, for the batches that follow in
+    this process and in processes forked from it (``twr sweep`` calls it before its
+    workers start, so that they inherit the design instead of each making its own)."""
+    _put_plant(scenario, _take_plant(scenario))
 
 
 def _check(scenarios: list[Scenario]) -> None:
@@ -168,13 +205,16 @@ def _check(scenarios: list[Scenario]) -> None:
 class _BatchLoop:
     """The loop of :func:`twr.sim.simulate` over N robots, their inner loops compiled."""
 
-    def __init__(self, scenarios: list[Scenario], nthread: int | None):
+    def __init__(
+        self, scenarios: list[Scenario], nthread: int | None, plant: BalancingPlant | None = None
+    ):
         self.scenarios = scenarios
         first = scenarios[0]
         n = self.n = len(scenarios)
-        # The plant of the first scenario designs what every robot of the batch shares:
-        # nominal robot, balance gain, command limits and shaper, exactly as simulate().
-        plant = BalancingPlant(first)
+        # The plant of the first scenario (or of its batch_key, kept from an earlier
+        # batch) designs what every robot of the batch shares: nominal robot, balance
+        # gain, command limits and shaper, exactly as simulate().
+        plant = plant if plant is not None else BalancingPlant(first)
         if plant.robust or plant.robot is not plant.nominal:
             raise ValueError(f"{first.name}: the plant runs its robust loop; use twr.sim.simulate")
         library = compiled.load()

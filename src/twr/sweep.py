@@ -341,6 +341,17 @@ def _split(chunk: list, parts: int) -> Iterator[list]:
             yield piece
 
 
+def _prepare(chunk: list[tuple]) -> bool:
+    """Designs the plant of a batch chunk in this process (twr.batch.prepare); True."""
+    from twr.batch import prepare
+
+    try:
+        prepare(chunk[0][3])
+    except Exception:  # the worker's own run_batch meets it again and reports it
+        pass
+    return True
+
+
 def _batch_chunk(chunk: list[tuple]) -> list[dict[str, Any]] | None:
     """Returns the rows of one batch_key chunk, or None if run_batch refused it."""
     from twr.batch import run_batch
@@ -498,6 +509,7 @@ def run_sweep(
             part
             for chunk in _batch_groups(runs, size)
             if len(chunk) > 1 or workers == 1  # a lone run of its key: the pool's
+            if _prepare(chunk)  # before the first chunk goes, so the workers inherit it
             for part in _split(chunk, workers)
         )
         if workers == 1:
