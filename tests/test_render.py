@@ -189,3 +189,35 @@ def test_trace_is_the_path_within_its_tolerance_with_few_vertices():
     assert max(_distance_to_polyline(p, circle.points) for p in samples) <= _TRACE_TOLERANCE
     chords = 2 * math.pi * radius / math.sqrt(8 * radius * _TRACE_TOLERANCE)  # ~56
     assert len(circle.points) < 1.5 * chords + 2 < len(samples) / 4
+
+
+@pytest.mark.parametrize("quality", render.QUALITIES)
+def test_frame_sized_buffer_renders_the_pixels_of_the_model_sized_one(robot, quality):
+    # FrameRenderer sizes its offscreen buffer to the frame (faster on llvmpipe) instead
+    # of the model's 1280x720; the frames must stay the same, pixel for pixel, shadows
+    # and multisampling included. The reference frame comes from the same renderer with
+    # its buffer swapped for one of the model's size.
+    def frames(renderer: render.FrameRenderer) -> list[np.ndarray]:
+        out = []
+        for k in range(3):
+            t = 0.4 * k
+            robot.reset(x=math.cos(t), y=math.sin(t), heading=t + math.pi / 2)
+            pa = robot.posture()
+            pb = np.array([pa[0] + 0.5, pa[1] + 0.3, pa[2]])
+            renderer.add_trace_points(pa, pb)
+            out.append(renderer.render(t, robot.data, pa, pb, [("t", (255, 255, 255))]).copy())
+        return out
+
+    small = render.FrameRenderer(robot.model, (320, 240), quality=quality)
+    big = render.FrameRenderer(robot.model, (320, 240), quality=quality)
+    try:
+        assert (small._model.vis.global_.offwidth, small._model.vis.global_.offheight) == (320, 240)
+        model = big._model
+        model.vis.global_.offwidth, model.vis.global_.offheight = 1280, 720
+        big._renderer.close()
+        big._renderer = render._make_renderer(model, 240, 320)
+        for got, expected in zip(frames(small), frames(big), strict=True):
+            assert np.array_equal(got, expected)
+    finally:
+        small.close()
+        big.close()

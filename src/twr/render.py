@@ -348,8 +348,11 @@ class FrameRenderer:
         if quality not in QUALITIES:
             raise ConfigError("quality", f"must be one of {', '.join(QUALITIES)}, got {quality!r}")
         vis_model = copy.deepcopy(model)
-        vis_model.vis.global_.offwidth = max(int(vis_model.vis.global_.offwidth), width)
-        vis_model.vis.global_.offheight = max(int(vis_model.vis.global_.offheight), height)
+        # The offscreen buffer the size of the frame, not the model's (1280x720): llvmpipe
+        # pays for every pixel of the buffer, drawn or not. The frames are the same to
+        # the last pixel; a 640x480 preview frame is 15 % faster (BENCHMARKS.md).
+        vis_model.vis.global_.offwidth = width
+        vis_model.vis.global_.offheight = height
         self._preview = quality == "preview"
         if self._preview:
             vis_model.vis.quality.shadowsize = 0
