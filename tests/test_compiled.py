@@ -121,6 +121,37 @@ def test_a_fall_between_two_c_calls_and_the_progress_are_the_python_loops():
     assert seen_c == seen_python and len(seen_c) > 3
 
 
+@pytest.mark.parametrize("case", ["end", "fall", "fall between calls"])
+def test_the_c_loop_leaves_the_data_as_the_python_loop_does(case):
+    # The whole loop in C skips MuJoCo's sensor stage and runs its last physics step
+    # again with it on. The data after the run, sensor readings and warning counts
+    # included, must be what the Python outer loop (sensors on at every step) leaves,
+    # to the last bit, at the end of a run, at a fall, and at a fall seen between two
+    # C calls (a call per outer update when progress is reported); and the model's
+    # flags must be as they were.
+    base = sc.BUILTIN["paper-1"][1].replace(duration=3.0)
+    progress = None
+    if case == "fall":
+        base = _variant("paper-2", robot={"torque_limit": 0.25})
+    elif case == "fall between calls":
+        base = _variant("paper-1", simulation={"pitch_limit_deg": 3.0}).replace(duration=1.0)
+        base = base.replace(robot=dataclasses.replace(base.robot, start=(-2.0, 3.5, -1.0)))
+        progress = [].append
+    plants = [_compiled_plant(base), _compiled_plant(base)]
+    flags = plants[0].robot.model.opt.disableflags
+    runs = [simulate(base, plant=plants[0], progress=progress)]
+    runs.append(simulate(base, plant=plants[1], progress=progress, on_update=lambda *_: None))
+    assert runs[0].metrics["fell"] == (case != "end")
+    _assert_same_run(*runs)
+    assert plants[0].robot.model.opt.disableflags == flags
+    a, b = (p.robot.data for p in plants)
+    assert a.sensordata.size > 0 and np.any(a.sensordata != 0.0)
+    for field in ("qpos", "qvel", "qacc", "qacc_warmstart", "ctrl", "sensordata", "xpos"):
+        np.testing.assert_array_equal(getattr(a, field), getattr(b, field), err_msg=field)
+    assert a.time == b.time
+    assert [w.number for w in a.warning] == [w.number for w in b.warning]
+
+
 def test_compiled_loop_without_reference_model(monkeypatch):
     # The textbook LQI (x_d = s_ref, u_d = 0) is a branch no built-in plant uses.
     scenario = sc.BUILTIN["paper-1"][1]

@@ -166,7 +166,7 @@ static int has_warning(const mjData* d) {
  * once for different robots (different d and S).
  */
 static int advance(const mjModel* m, mjData* d, const double* P, double* S, double v, double w,
-                   int steps) {
+                   int steps, mjtNum* pre) {
   int per_inner = (int)P[P_STEPS_PER_INNER];
   int until_inner = (int)S[S_STEPS_UNTIL_INNER];
   int status = RUNNING;
@@ -198,7 +198,10 @@ static int advance(const mjModel* m, mjData* d, const double* P, double* S, doub
       until_inner = per_inner;
     }
     int n = (steps < until_inner) ? steps : until_inner;
-    for (int i = 0; i < n; i++) mj_step(m, d);
+    for (int i = 0; i < n; i++) {
+      if (pre) mj_getState(m, d, pre, mjSTATE_INTEGRATION);  /* for redo_last_step */
+      mj_step(m, d);
+    }
     S[S_PHYSICS_STEPS] += n;
     steps -= n;
     until_inner -= n;
@@ -211,13 +214,16 @@ static int advance(const mjModel* m, mjData* d, const double* P, double* S, doub
   return status;
 }
 
-/* advance() with MuJoCo errors caught: MUJOCO_ERROR, the message in error_message. */
+/*
+ * advance() with MuJoCo errors caught: MUJOCO_ERROR, the message in error_message.
+ * `pre`, if not NULL, receives the integration state before each physics step.
+ */
 static int advance_guarded(const mjModel* m, mjData* d, const double* P, double* S, double v,
-                           double w, int steps) {
+                           double w, int steps, mjtNum* pre) {
   jmp_buf jump;
   volatile int status = MUJOCO_ERROR;
   error_jump = &jump;
-  if (!setjmp(jump)) status = advance(m, d, P, S, v, w, steps);
+  if (!setjmp(jump)) status = advance(m, d, P, S, v, w, steps, pre);
   error_jump = NULL;
   return status;
 }
@@ -225,7 +231,7 @@ static int advance_guarded(const mjModel* m, mjData* d, const double* P, double*
 int twr_advance(const mjModel* m, mjData* d, const double* P, double* S, double v, double w,
                 int steps) {
   pthread_once(&handler_once, install_handler);
-  return advance_guarded(m, d, P, S, v, w, steps);
+  return advance_guarded(m, d, P, S, v, w, steps, NULL);
 }
 
 /* The reduced state the loop sees, for tests: (pitch, pitch rate, forward v, yaw rate). */
@@ -315,7 +321,8 @@ static void track(const double* L, const double* row, const double a[3], double*
  */
 static int run_closed(const mjModel* m, mjData* d, const double* P, double* S, const double* L,
                       const double* table, int k_first, int k_last, int spu, int total,
-                      const int* cols, int width, double* log, int* status, char* message) {
+                      const int* cols, int width, double* log, int* status, char* message,
+                      mjtNum* pre) {
   for (int k = k_first; k < k_last; k++) {
     int step = (k * spu < total) ? k * spu : total;
     int done = step >= total;
@@ -341,7 +348,7 @@ static int run_closed(const mjModel* m, mjData* d, const double* P, double* S, c
     }
     if (done || *status != RUNNING) return k;
     int steps = (spu < total - step) ? spu : total - step;
-    *status = advance_guarded(m, d, P, S, v, w, steps);
+    *status = advance_guarded(m, d, P, S, v, w, steps, pre);
     if (*status == MUJOCO_ERROR && message != error_message) {
       strncpy(message, error_message, TWR_MESSAGE - 1);
     }
@@ -349,13 +356,57 @@ static int run_closed(const mjModel* m, mjData* d, const double* P, double* S, c
   return -1;
 }
 
-/* run_closed for one robot on the caller's thread (a single run of twr.sim.simulate). */
+/*
+ * Steps once more from `pre`, the state before the last step, with the sensor stage on:
+ * the same step to the last bit (MuJoCo is deterministic), now with its sensor readings.
+ * The warning counters are kept as they were, not counted twice. Returns 0, or
+ * MUJOCO_ERROR.
+ */
+static int redo_last_step(const mjModel* m, mjData* d, const mjtNum* pre) {
+  mjWarningStat warnings[mjNWARNING];
+  jmp_buf jump;
+  volatile int status = MUJOCO_ERROR;
+  memcpy(warnings, d->warning, sizeof(warnings));
+  error_jump = &jump;
+  if (!setjmp(jump)) {
+    mj_setState(m, d, pre, mjSTATE_INTEGRATION);
+    mj_step(m, d);
+    status = 0;
+  }
+  error_jump = NULL;
+  memcpy(d->warning, warnings, sizeof(warnings));
+  return status;
+}
+
+/*
+ * run_closed for one robot on the caller's thread (a single run of twr.sim.simulate).
+ *
+ * Nothing in the loop reads a sensor, so MuJoCo's sensor stage (the IMU accelerometer
+ * costs a second Newton-Euler pass) is skipped, as in the batch, but the data is left
+ * as the Python loop leaves it: the last physics step of the call is run again from the
+ * state saved before it, with the sensors on (redo_last_step). Only the model's
+ * disableflags is written, and restored before returning.
+ */
 int twr_run_closed(const mjModel* m, mjData* d, const double* P, double* S, const double* L,
                    const double* table, int k_first, int k_last, int spu, int total,
                    const int* cols, int width, double* log, int* status) {
   pthread_once(&handler_once, install_handler);
-  return run_closed(m, d, P, S, L, table, k_first, k_last, spu, total, cols, width, log, status,
-                    error_message);
+  mjModel* options = (mjModel*)m;
+  int flags = m->opt.disableflags;
+  mjtNum* pre = NULL;
+  if (m->nsensor > 0 && !(flags & mjDSBL_SENSOR)) {
+    pre = (mjtNum*)malloc(sizeof(mjtNum) * (size_t)mj_stateSize(m, mjSTATE_INTEGRATION));
+  }
+  double steps_before = S[S_PHYSICS_STEPS];
+  if (pre) options->opt.disableflags = flags | mjDSBL_SENSOR;
+  int end = run_closed(m, d, P, S, L, table, k_first, k_last, spu, total, cols, width, log,
+                       status, error_message, pre);
+  options->opt.disableflags = flags;
+  if (pre && S[S_PHYSICS_STEPS] > steps_before && *status != MUJOCO_ERROR) {
+    if (redo_last_step(m, d, pre) == MUJOCO_ERROR) *status = MUJOCO_ERROR;
+  }
+  free(pre);
+  return end;
 }
 
 typedef struct {
@@ -379,7 +430,7 @@ static void* run_closed_block(void* arg) {
     b->end[i] = run_closed(b->m, b->d[i], b->P, b->S + (size_t)i * S_SIZE, b->L, b->tables[i],
                            0, b->n_updates + 1, b->spu, b->total, b->cols, b->width,
                            b->log + (size_t)i * rows * b->width, &b->status[i],
-                           b->messages + (size_t)i * TWR_MESSAGE);
+                           b->messages + (size_t)i * TWR_MESSAGE, NULL);
   }
   return NULL;
 }
