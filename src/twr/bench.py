@@ -68,14 +68,21 @@ def _median(values: Sequence[float]) -> float:
     return float(statistics.median(values))
 
 
-def bare_steps_per_second(steps: int = 20000, timestep: float = 0.001) -> float:
-    """Returns bare-physics steps/s: one ``mj_step(m, d, nstep=steps)`` with zero control."""
+def bare_steps_per_second(
+    steps: int = 20000, timestep: float = 0.001, *, sensors: bool = True
+) -> float:
+    """Returns bare-physics steps/s: one ``mj_step(m, d, nstep=steps)`` with zero control.
+
+    ``sensors=False`` turns MuJoCo's sensor stage off, as the batch engine does.
+    """
     import mujoco
 
     from twr.robot import Robot
 
     robot = Robot()
     robot.model.opt.timestep = timestep
+    if not sensors:
+        robot.model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_SENSOR
     robot.reset()
     robot.data.ctrl[:] = 0.0
     t0 = time.perf_counter()
@@ -331,6 +338,14 @@ def run(
     moving = moving_physics_steps_per_second()
     a_median = _median(a_values)
     log(f"moving physics: {moving:,.0f} steps/s ({moving / a_median:.2f} a)")
+    # Paired readings, with and without the sensor stage: their ratio is what the batch
+    # engine gains on a over and above a (its c / a would be c / a0 times that).
+    pairs = [
+        (bare_steps_per_second(steps=60000), bare_steps_per_second(steps=60000, sensors=False))
+        for _ in range(3)
+    ]
+    sensorless = _median([a0 for _, a0 in pairs])
+    sensorless_ratio = _median([a0 / a for a, a0 in pairs])
     from twr.balancing_plant import BalancingPlant
     from twr.scenario import resolve
 
@@ -357,7 +372,12 @@ def run(
             f"{ratio:.2f} (range {min(ratios):.2f}-{max(ratios):.2f})",
             f">= {_GOALS['ratio']}: {ok(ratio >= _GOALS['ratio'])}",
         ),
-        *_sweep_row(moving=moving, repeats=min(repeats, 3), log=log),
+        (
+            "a0. bare physics without MuJoCo's sensor stage (as the batch engine steps)",
+            f"{sensorless:,.0f} steps/s = {sensorless_ratio:.2f} a (paired readings)",
+            "",
+        ),
+        *_sweep_row(moving=moving, repeats=repeats, log=log),
     ]
     if render:
         from twr.render import render_fps
@@ -440,7 +460,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     from twr.cli import _Parser  # one-line errors, exit status 2, as every twr command
 
     parser = _Parser(prog="twr bench", description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=5, help="closed-loop repeats (median)")
+    parser.add_argument(
+        "--repeats", type=int, default=5, help="closed-loop and sweep repeats (median)"
+    )
     parser.add_argument("--no-render", action="store_true", help="skip the render fps rows")
     parser.add_argument("--no-video", action="store_true", help="skip the MP4 run")
     parser.add_argument(
