@@ -349,8 +349,9 @@ class FrameRenderer:
             raise ConfigError("quality", f"must be one of {', '.join(QUALITIES)}, got {quality!r}")
         vis_model = copy.deepcopy(model)
         # The offscreen buffer the size of the frame, not the model's (1280x720): llvmpipe
-        # pays for every pixel of the buffer, drawn or not. The frames are the same to
-        # the last pixel; a 640x480 preview frame is 15 % faster (BENCHMARKS.md).
+        # pays for pixels of the buffer outside the frame too. The frames are the same to
+        # the last pixel (tests/test_render.py), at 640x480 with 9 % fewer instructions
+        # per preview frame and 5 % fewer per high one (callgrind; BENCHMARKS.md).
         vis_model.vis.global_.offwidth = width
         vis_model.vis.global_.offheight = height
         self._preview = quality == "preview"
