@@ -338,14 +338,14 @@ def run(
     moving = moving_physics_steps_per_second()
     a_median = _median(a_values)
     log(f"moving physics: {moving:,.0f} steps/s ({moving / a_median:.2f} a)")
-    # Paired readings, with and without the sensor stage: their ratio is what the batch
-    # engine gains on a over and above a (its c / a would be c / a0 times that).
+    # With and without the sensor stage, alternately, five readings each; the best of
+    # each (the host's load only ever slows a reading down) and their ratio.
     pairs = [
         (bare_steps_per_second(steps=60000), bare_steps_per_second(steps=60000, sensors=False))
-        for _ in range(3)
+        for _ in range(5)
     ]
-    sensorless = _median([a0 for _, a0 in pairs])
-    sensorless_ratio = _median([a0 / a for a, a0 in pairs])
+    sensorless = max(a0 for _, a0 in pairs)
+    sensorless_ratio = sensorless / max(a for a, _ in pairs)
     from twr.balancing_plant import BalancingPlant
     from twr.scenario import resolve
 
@@ -374,7 +374,7 @@ def run(
         ),
         (
             "a0. bare physics without MuJoCo's sensor stage (as the batch engine steps)",
-            f"{sensorless:,.0f} steps/s = {sensorless_ratio:.2f} a (paired readings)",
+            f"{sensorless:,.0f} steps/s = {sensorless_ratio:.2f} a (best of 5 each, alternating)",
             "",
         ),
         *_sweep_row(moving=moving, repeats=repeats, log=log),
