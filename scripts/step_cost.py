@@ -29,27 +29,10 @@ from twr.cli import program_environment
 
 
 def record(path: str) -> None:
-    from twr.balancing_plant import BalancingPlant
-    from twr.scenario import resolve
-    from twr.sim import simulate
+    from twr.bench import record_run
 
-    scenario = resolve("paper-1")
-    plant = BalancingPlant(scenario, inner_loop="python")  # its physics calls can be seen
-    m, d = plant.robot.model, plant.robot.data
-    kind = mujoco.mjtState.mjSTATE_INTEGRATION
-    start = np.zeros(mujoco.mj_stateSize(m, kind))
-    controls: list[np.ndarray] = []
-
-    def recording_step(n: int = 1) -> None:
-        for _ in range(int(n)):
-            if not controls:
-                mujoco.mj_getState(m, d, start, kind)
-            controls.append(d.ctrl.copy())
-            mujoco.mj_step(m, d)
-
-    plant.robot.step = recording_step  # type: ignore[method-assign]
-    simulate(scenario, plant=plant)
-    np.savez(path, start=start, ctrl=np.array(controls))
+    _, start, controls, _ = record_run("paper-1", mujoco.mjtState.mjSTATE_INTEGRATION)
+    np.savez(path, start=start, ctrl=controls)
     print(f"recorded {len(controls)} steps to {path}")
 
 

@@ -106,26 +106,20 @@ def closed_loop_run(scenario_name: str = _SCENARIO) -> tuple[float, float]:
     return steps / result.metrics["wall_time_s"], total
 
 
-def moving_physics_steps_per_second(scenario_name: str = _SCENARIO) -> float:
-    """Returns steps/s of the physics alone along the closed loop's own motion.
-
-    a is the robot at rest, where MuJoCo's constraint solver needs no iteration; a
-    driving, turning robot costs more per step. This replays the torques of one
-    closed-loop run open-loop in C (``mujoco.rollout``, one thread, the same initial
-    state): b could not beat it with a free controller. The replay must end where
-    the run ended (the physics is deterministic), or it raises.
-    """
+def record_run(scenario_name: str = _SCENARIO, kind: int | None = None):
+    """Runs ``scenario_name`` on the mujoco plant and returns what its physics stepped:
+    (model, state before the first step, the control of every step (steps, nu), state
+    after the last), states of MuJoCo's ``kind`` (default ``mjSTATE_FULLPHYSICS``)."""
     import mujoco
-    from mujoco import rollout
 
     from twr.balancing_plant import BalancingPlant
     from twr.scenario import resolve
     from twr.sim import simulate
 
+    kind = mujoco.mjtState.mjSTATE_FULLPHYSICS if kind is None else kind
     scenario = resolve(scenario_name)
     plant = BalancingPlant(scenario, inner_loop="python")  # its physics calls can be seen
     m, d = plant.robot.model, plant.robot.data
-    kind = mujoco.mjtState.mjSTATE_FULLPHYSICS
     start = np.zeros(mujoco.mj_stateSize(m, kind))
     controls: list[np.ndarray] = []
 
@@ -140,7 +134,23 @@ def moving_physics_steps_per_second(scenario_name: str = _SCENARIO) -> float:
     simulate(scenario, plant=plant)
     end = np.zeros_like(start)
     mujoco.mj_getState(m, d, end, kind)
-    ctrl = np.array(controls)[None]
+    return m, start, np.array(controls), end
+
+
+def moving_physics_steps_per_second(scenario_name: str = _SCENARIO) -> float:
+    """Returns steps/s of the physics alone along the closed loop's own motion.
+
+    a is the robot at rest, where MuJoCo's constraint solver needs no iteration; a
+    driving, turning robot costs more per step. This replays the torques of one
+    closed-loop run open-loop in C (``mujoco.rollout``, one thread, the same initial
+    state): b could not beat it with a free controller. The replay must end where
+    the run ended (the physics is deterministic), or it raises.
+    """
+    import mujoco
+    from mujoco import rollout
+
+    m, start, controls, end = record_run(scenario_name)
+    ctrl = controls[None]
     replay = mujoco.MjData(m)
     best = math.inf
     for _ in range(3):
