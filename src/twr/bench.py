@@ -12,6 +12,8 @@ a. bare physics: ``mujoco.mj_step(m, d, nstep=N)`` with zero control, on
 a'. the physics alone along the closed loop's own motion: the torques of one
    ``paper-1`` run replayed open-loop with ``mujoco.rollout`` (what bounds b / a: a
    moving robot's step costs more than a robot at rest);
+a0. a without MuJoCo's sensor stage, which twr's compiled loops skip (nothing in them
+   reads a sensor), best of five readings alternating with a;
 b. closed loop: :func:`twr.sim.simulate` of ``paper-1`` on the mujoco plant (inner
    loop 500 Hz, outer 100 Hz, 1 ms physics), physics steps per second of the loop
    (``wall_time_s`` of the metrics), and b / a;
@@ -48,6 +50,7 @@ import tempfile
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -106,7 +109,9 @@ def closed_loop_run(scenario_name: str = _SCENARIO) -> tuple[float, float]:
     return steps / result.metrics["wall_time_s"], total
 
 
-def record_run(scenario_name: str = _SCENARIO, kind: int | None = None):
+def record_run(
+    scenario_name: str = _SCENARIO, kind: int | None = None
+) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray]:
     """Runs ``scenario_name`` on the mujoco plant and returns what its physics stepped:
     (model, state before the first step, the control of every step (steps, nu), state
     after the last), states of MuJoCo's ``kind`` (default ``mjSTATE_FULLPHYSICS``)."""

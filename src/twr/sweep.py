@@ -341,15 +341,20 @@ def _split(chunk: list, parts: int) -> Iterator[list]:
             yield piece
 
 
-def _prepare(chunk: list[tuple]) -> bool:
-    """Designs the plant of a batch chunk in this process (twr.batch.prepare); True."""
+def _batch_parts(runs: Iterator[tuple[int, dict, dict]], size: int, workers: int) -> Iterator:
+    """Yields the pieces of each batch_key chunk for the workers, the chunk's plant
+    designed here first (``twr.batch.prepare``): before the first piece goes to the pool,
+    so that the workers fork with it instead of each designing its own."""
     from twr.batch import prepare
 
-    try:
-        prepare(chunk[0][3])
-    except Exception:  # the worker's own run_batch meets it again and reports it
-        pass
-    return True
+    for chunk in _batch_groups(runs, size):
+        if len(chunk) == 1 and workers > 1:  # a lone run of its key: the pool's
+            continue
+        try:
+            prepare(chunk[0][3])
+        except Exception:  # the worker's own run_batch meets it again and reports it
+            pass
+        yield from _split(chunk, workers)
 
 
 def _batch_chunk(chunk: list[tuple]) -> list[dict[str, Any]] | None:
@@ -505,13 +510,7 @@ def run_sweep(
 
     if engine != "pool" and plant == "mujoco":
         size = math.ceil(n / math.ceil(n / _BATCH_CHUNK))  # even chunks, none a remnant
-        parts = (
-            part
-            for chunk in _batch_groups(runs, size)
-            if len(chunk) > 1 or workers == 1  # a lone run of its key: the pool's
-            if _prepare(chunk)  # before the first chunk goes, so the workers inherit it
-            for part in _split(chunk, workers)
-        )
+        parts = _batch_parts(runs, size, workers)
         if workers == 1:
             for part in parts:
                 collect_batch(_batch_chunk(part), part)
