@@ -394,7 +394,9 @@ int twr_run_closed(const mjModel* m, mjData* d, const double* P, double* S, cons
   mjModel* options = (mjModel*)m;
   int flags = m->opt.disableflags;
   mjtNum* pre = NULL;
-  if (m->nsensor > 0 && !(flags & mjDSBL_SENSOR)) {
+  /* Not with history buffers (delayed sensors), which a skipped stage would leave stale;
+   * twr's model has none, and its LQR design (mjd_transitionFD) refuses delays anyway. */
+  if (m->nsensor > 0 && m->nhistory == 0 && !(flags & mjDSBL_SENSOR)) {
     pre = (mjtNum*)malloc(sizeof(mjtNum) * (size_t)mj_stateSize(m, mjSTATE_INTEGRATION));
   }
   double steps_before = S[S_PHYSICS_STEPS];
