@@ -123,18 +123,21 @@ def test_a_fall_between_two_c_calls_and_the_progress_are_the_python_loops():
 
 @pytest.mark.parametrize("case", ["end", "fall", "fall between calls"])
 def test_the_c_loop_leaves_the_data_as_the_python_loop_does(case):
-    # The whole loop in C skips MuJoCo's sensor stage and runs its last physics step
-    # again with it on. The data after the run, sensor readings and warning counts
-    # included, must be what the Python outer loop (sensors on at every step) leaves,
-    # to the last bit, at the end of a run, at a fall, and at a fall seen between two
-    # C calls (a call per outer update when progress is reported); and the model's
-    # flags must be as they were.
-    base = sc.BUILTIN["paper-1"][1].replace(duration=3.0)
+    # The whole loop in C skips MuJoCo's sensor stage in calls of 32 steps or more and
+    # runs its last physics step again with it on. The data after the run, sensor
+    # readings and warning counts included, must be what the Python outer loop (sensors
+    # on at every step) leaves, to the last bit, at the end of a run, at a fall, and at
+    # a fall seen between two C calls; and the model's flags must be as they were.
+    # Every case makes calls of 50 steps or more (one per 1 % of the run; a 1 s run at
+    # a 25 Hz outer rate, one per 40-step update).
+    base = sc.BUILTIN["paper-1"][1].replace(duration=5.0)
     progress = None
     if case == "fall":
         base = _variant("paper-2", robot={"torque_limit": 0.25})
     elif case == "fall between calls":
-        base = _variant("paper-1", simulation={"pitch_limit_deg": 3.0}).replace(duration=1.0)
+        base = _variant(
+            "paper-1", simulation={"pitch_limit_deg": 3.0}, controller={"rate_hz": 25.0}
+        ).replace(duration=1.0)
         base = base.replace(robot=dataclasses.replace(base.robot, start=(-2.0, 3.5, -1.0)))
         progress = [].append
     plants = [_compiled_plant(base), _compiled_plant(base)]
@@ -147,6 +150,60 @@ def test_the_c_loop_leaves_the_data_as_the_python_loop_does(case):
     a, b = (p.robot.data for p in plants)
     assert a.sensordata.size > 0 and np.any(a.sensordata != 0.0)
     for field in ("qpos", "qvel", "qacc", "qacc_warmstart", "ctrl", "sensordata", "xpos"):
+        np.testing.assert_array_equal(getattr(a, field), getattr(b, field), err_msg=field)
+    assert a.time == b.time
+    assert [w.number for w in a.warning] == [w.number for w in b.warning]
+
+
+_ERROR_CALLBACK = """
+#include <mujoco/mujoco.h>
+double twr_test_error_time = 1e9;
+void twr_test_control(const mjModel* m, mjData* d) {
+  if (d->time >= twr_test_error_time) mju_error("injected error at %g s", d->time);
+}
+"""
+
+
+@pytest.mark.parametrize("error_time", [1.9995, 2.0105], ids=["first step of a call", "mid-call"])
+def test_a_mujoco_error_in_a_c_run_leaves_the_python_loops_data(tmp_path, error_time):
+    # A MuJoCo error in the C loop (here raised by a control callback at a given time)
+    # must raise as in the Python loop and leave the same data, sensor readings
+    # included: the C loop runs the failing step again with the sensor stage on, after
+    # the step before it if that was in the same call (for the acceleration sensors,
+    # which the failing step does not reach). A 5 s run makes 50-step calls; the step
+    # from t = 2.000 s starts one (its clock reads just under 2 after 2000 additions of
+    # 1 ms), the one from 2.011 s is inside one.
+    import ctypes
+    import os
+    import subprocess
+
+    import mujoco
+
+    source = tmp_path / "callback.c"
+    source.write_text(_ERROR_CALLBACK)
+    library = tmp_path / "callback.so"
+    include = os.path.join(os.path.dirname(mujoco.__file__), "include")
+    libmujoco = compiled.mujoco_library_path()
+    folder, name = os.path.split(libmujoco)
+    command = ["cc", "-shared", "-fPIC", f"-I{include}", str(source), "-o", str(library)]
+    command += [f"-L{folder}", f"-l:{name}", f"-Wl,-rpath,{folder}"]
+    subprocess.run(command, check=True)
+    callback = ctypes.CDLL(str(library))
+    when = ctypes.c_double.in_dll(callback, "twr_test_error_time")
+    hook = ctypes.c_void_p.in_dll(ctypes.CDLL(libmujoco), "mjcb_control")
+    control = ctypes.cast(callback.twr_test_control, ctypes.c_void_p).value
+    scenario = sc.BUILTIN["paper-1"][1].replace(duration=5.0)
+    plants = [_compiled_plant(scenario), _compiled_plant(scenario)]
+    for plant, on_update in zip(plants, (None, lambda *_: None), strict=True):
+        hook.value, when.value = control, error_time
+        try:
+            with pytest.raises(mujoco.FatalError, match="injected error"):
+                simulate(scenario, plant=plant, on_update=on_update)
+        finally:
+            hook.value, when.value = None, 1e9
+    a, b = (p.robot.data for p in plants)
+    assert plants[0].robot.model.opt.disableflags == plants[1].robot.model.opt.disableflags
+    for field in ("qpos", "qvel", "qacc", "ctrl", "sensordata", "xpos", "cacc", "cfrc_ext"):
         np.testing.assert_array_equal(getattr(a, field), getattr(b, field), err_msg=field)
     assert a.time == b.time
     assert [w.number for w in a.warning] == [w.number for w in b.warning]

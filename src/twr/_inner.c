@@ -159,6 +159,23 @@ static int has_warning(const mjData* d) {
 }
 
 /*
+ * The integration states before the last two physics steps, for redo_steps(): before
+ * each step its state goes to state[next] and next flips, so state[next ^ 1] is the
+ * state before the last step and state[next] the one before the step before it.
+ */
+typedef struct {
+  mjtNum* state[2];
+  int next;
+  long taken;
+} step_log;
+
+static void log_step(const mjModel* m, const mjData* d, step_log* log) {
+  mj_getState(m, d, log->state[log->next], mjSTATE_INTEGRATION);
+  log->next ^= 1;
+  log->taken++;
+}
+
+/*
  * Runs `steps` physics steps with the outer command (v m/s, w rad/s) held, the inner
  * loop updating every P[P_STEPS_PER_INNER] steps. Returns RUNNING, or why the robot
  * fell (S[S_FALL_PITCH] then holds the pitch that was seen, rad), or MUJOCO_ERROR
@@ -166,7 +183,7 @@ static int has_warning(const mjData* d) {
  * once for different robots (different d and S).
  */
 static int advance(const mjModel* m, mjData* d, const double* P, double* S, double v, double w,
-                   int steps, mjtNum* pre) {
+                   int steps, step_log* pre) {
   int per_inner = (int)P[P_STEPS_PER_INNER];
   int until_inner = (int)S[S_STEPS_UNTIL_INNER];
   int status = RUNNING;
@@ -199,7 +216,7 @@ static int advance(const mjModel* m, mjData* d, const double* P, double* S, doub
     }
     int n = (steps < until_inner) ? steps : until_inner;
     for (int i = 0; i < n; i++) {
-      if (pre) mj_getState(m, d, pre, mjSTATE_INTEGRATION);  /* for redo_last_step */
+      if (pre) log_step(m, d, pre);  /* for redo_steps */
       mj_step(m, d);
     }
     S[S_PHYSICS_STEPS] += n;
@@ -216,10 +233,10 @@ static int advance(const mjModel* m, mjData* d, const double* P, double* S, doub
 
 /*
  * advance() with MuJoCo errors caught: MUJOCO_ERROR, the message in error_message.
- * `pre`, if not NULL, receives the integration state before each physics step.
+ * `pre`, if not NULL, logs the integration state before each physics step.
  */
 static int advance_guarded(const mjModel* m, mjData* d, const double* P, double* S, double v,
-                           double w, int steps, mjtNum* pre) {
+                           double w, int steps, step_log* pre) {
   jmp_buf jump;
   volatile int status = MUJOCO_ERROR;
   error_jump = &jump;
@@ -322,7 +339,7 @@ static void track(const double* L, const double* row, const double a[3], double*
 static int run_closed(const mjModel* m, mjData* d, const double* P, double* S, const double* L,
                       const double* table, int k_first, int k_last, int spu, int total,
                       const int* cols, int width, double* log, int* status, char* message,
-                      mjtNum* pre) {
+                      step_log* pre) {
   for (int k = k_first; k < k_last; k++) {
     int step = (k * spu < total) ? k * spu : total;
     int done = step >= total;
@@ -356,27 +373,40 @@ static int run_closed(const mjModel* m, mjData* d, const double* P, double* S, c
   return -1;
 }
 
-/*
- * Steps once more from `pre`, the state before the last step, with the sensor stage on:
- * the same step to the last bit (MuJoCo is deterministic), now with its sensor readings.
- * The warning counters are kept as they were, not counted twice. Returns 0, or
- * MUJOCO_ERROR.
- */
-static int redo_last_step(const mjModel* m, mjData* d, const mjtNum* pre) {
+/* Steps once from `state` with the sensor stage on, keeping the warning counters. */
+static void redo_step(const mjModel* m, mjData* d, const mjtNum* state) {
   mjWarningStat warnings[mjNWARNING];
   jmp_buf jump;
-  volatile int status = MUJOCO_ERROR;
   memcpy(warnings, d->warning, sizeof(warnings));
   error_jump = &jump;
   if (!setjmp(jump)) {
-    mj_setState(m, d, pre, mjSTATE_INTEGRATION);
+    mj_setState(m, d, state, mjSTATE_INTEGRATION);
     mj_step(m, d);
-    status = 0;
   }
   error_jump = NULL;
   memcpy(d->warning, warnings, sizeof(warnings));
-  return status;
 }
+
+/*
+ * Runs the last step of a call again from the state logged before it, with the sensor
+ * stage on: the same step to the last bit (MuJoCo is deterministic), now with its sensor
+ * readings; the warning counters are kept, not counted twice. A step that raised a
+ * MuJoCo error raises it again at the same point; its acceleration-stage sensors are
+ * then the step's before, which is run again first (a user's mjcb_control is called
+ * once or twice more).
+ */
+static void redo_steps(const mjModel* m, mjData* d, const step_log* log, int failed) {
+  const mjtNum* last = log->state[log->next ^ 1];
+  if (failed && log->taken >= 2) redo_step(m, d, log->state[log->next]);
+  redo_step(m, d, last);
+}
+
+/*
+ * Calls shorter than this keep the sensor stage: the redo costs about a step a call and
+ * skipping saves about 6 % a step (callgrind of simulate(paper-1): 1 s, calls of 10
+ * steps, +3.8 %; 4 s, calls of 40 steps, -3.7 %).
+ */
+enum { SKIP_SENSORS_MIN_STEPS = 32 };
 
 /*
  * run_closed for one robot on the caller's thread (a single run of twr.sim.simulate).
@@ -384,30 +414,36 @@ static int redo_last_step(const mjModel* m, mjData* d, const mjtNum* pre) {
  * Nothing in the loop reads a sensor, so MuJoCo's sensor stage (the IMU accelerometer
  * costs a second Newton-Euler pass) is skipped, as in the batch, but the data is left
  * as the Python loop leaves it: the last physics step of the call is run again from the
- * state saved before it, with the sensors on (redo_last_step). Only the model's
- * disableflags is written, and restored before returning.
+ * state logged before it, with the sensors on (redo_steps). The model's disableflags is
+ * written for the call and restored before returning, so one model must not be stepped
+ * by another thread meanwhile (twr never does).
  */
 int twr_run_closed(const mjModel* m, mjData* d, const double* P, double* S, const double* L,
                    const double* table, int k_first, int k_last, int spu, int total,
                    const int* cols, int width, double* log, int* status) {
   pthread_once(&handler_once, install_handler);
-  mjModel* options = (mjModel*)m;
+  mjModel* writable = (mjModel*)m;  /* opt.disableflags only */
   int flags = m->opt.disableflags;
-  mjtNum* pre = NULL;
+  step_log steps = {{NULL, NULL}, 0, 0};
+  step_log* pre = NULL;
   /* Not with history buffers (delayed sensors), which a skipped stage would leave stale;
    * twr's model has none, and its LQR design (mjd_transitionFD) refuses delays anyway. */
-  if (m->nsensor > 0 && m->nhistory == 0 && !(flags & mjDSBL_SENSOR)) {
-    pre = (mjtNum*)malloc(sizeof(mjtNum) * (size_t)mj_stateSize(m, mjSTATE_INTEGRATION));
+  long planned = (long)(k_last - k_first) * spu;
+  if (m->nsensor > 0 && m->nhistory == 0 && !(flags & mjDSBL_SENSOR) &&
+      planned >= SKIP_SENSORS_MIN_STEPS) {
+    size_t size = (size_t)mj_stateSize(m, mjSTATE_INTEGRATION);
+    steps.state[0] = (mjtNum*)malloc(2 * size * sizeof(mjtNum));
+    if (steps.state[0]) {
+      steps.state[1] = steps.state[0] + size;
+      pre = &steps;
+      writable->opt.disableflags = flags | mjDSBL_SENSOR;
+    }
   }
-  double steps_before = S[S_PHYSICS_STEPS];
-  if (pre) options->opt.disableflags = flags | mjDSBL_SENSOR;
   int end = run_closed(m, d, P, S, L, table, k_first, k_last, spu, total, cols, width, log,
                        status, error_message, pre);
-  options->opt.disableflags = flags;
-  if (pre && S[S_PHYSICS_STEPS] > steps_before && *status != MUJOCO_ERROR) {
-    if (redo_last_step(m, d, pre) == MUJOCO_ERROR) *status = MUJOCO_ERROR;
-  }
-  free(pre);
+  writable->opt.disableflags = flags;
+  if (pre && steps.taken > 0) redo_steps(m, d, &steps, *status == MUJOCO_ERROR);
+  free(steps.state[0]);
   return end;
 }
 
