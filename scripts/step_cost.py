@@ -9,7 +9,7 @@ then replay them, or step the robot at rest with zero control (the bench's a), u
 callgrind, counting only inside ``mj_step``:
 
     valgrind --tool=callgrind --toggle-collect=mj_step \\
-        python scripts/step_cost.py --replay /tmp/replay.npz [--rest] [--no-sensors] [--islands]
+        python scripts/step_cost.py {--replay /tmp/replay.npz | --rest} [--no-sensors] [--islands]
 
 ``--no-sensors`` turns MuJoCo's sensor stage off (as twr's compiled loops do);
 ``--islands`` turns constraint islands back on (``models/twr.xml`` disables them).
@@ -64,8 +64,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     what = parser.add_mutually_exclusive_group(required=True)
     what.add_argument("--record", metavar="NPZ", help="record a paper-1 run's torques")
-    what.add_argument("--replay", metavar="NPZ", help="replay them (or --rest)")
-    parser.add_argument("--rest", action="store_true", help="the robot at rest, zero control")
+    what.add_argument("--replay", metavar="NPZ", help="replay them")
+    what.add_argument("--rest", action="store_true", help="the robot at rest, zero control")
     parser.add_argument("--no-sensors", action="store_true", help="sensor stage off")
     parser.add_argument("--islands", action="store_true", help="constraint islands on")
     parser.add_argument("--steps", type=int, default=5000, help="physics steps (default 5000)")

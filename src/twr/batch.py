@@ -150,7 +150,7 @@ def run_batch(scenarios: Sequence[Scenario], *, nthread: int | None = None) -> l
 
 # --- plant designs, kept per process ----------------------------------------------------------
 # The batches of a sweep share a few batch_keys, and designing a plant (the model loaded,
-# the LQR) took a fresh worker process 50-100 ms, 2-3 % of a 32-robot batch
+# the LQR) took a fresh worker process 50-100 ms, 1-3 % of a 32-robot batch
 # (BENCHMARKS.md). A batch only resets the plant and copies its data, never steps it,
 # so one plant serves every batch of its key. It is taken out while a batch uses it
 # (concurrent batches never share one) and put back after; the last _KEEP are kept.

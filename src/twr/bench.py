@@ -76,7 +76,7 @@ def bare_steps_per_second(
 ) -> float:
     """Returns bare-physics steps/s: one ``mj_step(m, d, nstep=steps)`` with zero control.
 
-    ``sensors=False`` turns MuJoCo's sensor stage off, as the batch engine does.
+    ``sensors=False`` turns MuJoCo's sensor stage off, as twr's compiled loops do.
     """
     import mujoco
 
@@ -388,7 +388,7 @@ def run(
             f">= {_GOALS['ratio']}: {ok(ratio >= _GOALS['ratio'])}",
         ),
         (
-            "a0. bare physics without MuJoCo's sensor stage (as the batch engine steps)",
+            "a0. bare physics without MuJoCo's sensor stage (as twr's compiled loops step)",
             f"{sensorless:,.0f} steps/s = {sensorless_ratio:.2f} a (best of 5 each, alternating)",
             "",
         ),

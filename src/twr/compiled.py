@@ -508,7 +508,7 @@ class BatchLoop:
         # Nothing reads a batch robot's sensors: its MjData is the loop's own, and the
         # loop and its log read the state. So MuJoCo's sensor stage (an IMU
         # accelerometer among them, which costs a second recursive Newton-Euler pass)
-        # is skipped while the batch runs: 6-9 % of a moving robot's step
+        # is skipped while the batch runs: 6 % of a driving step's instructions
         # (BENCHMARKS.md). Sensors feed nothing back, so the physics is the same bit for
         # bit (tests/test_batch.py compares with simulate(), which computes them).
         opt = self._model.opt

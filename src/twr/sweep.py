@@ -342,18 +342,22 @@ def _split(chunk: list, parts: int) -> Iterator[list]:
 
 
 def _batch_parts(runs: Iterator[tuple[int, dict, dict]], size: int, workers: int) -> Iterator:
-    """Yields the pieces of each batch_key chunk for the workers, the chunk's plant
-    designed here first (``twr.batch.prepare``): before the first piece goes to the pool,
-    so that the workers fork with it instead of each designing its own."""
+    """Yields the pieces of each batch_key chunk for the workers. The first chunk's plant
+    is designed here (``twr.batch.prepare``) before its first piece goes to the pool,
+    which starts its workers then: they fork with it instead of each designing its own.
+    Later keys' plants are designed by the workers (they have forked by then)."""
     from twr.batch import prepare
 
+    first = True
     for chunk in _batch_groups(runs, size):
         if len(chunk) == 1 and workers > 1:  # a lone run of its key: the pool's
             continue
-        try:
-            prepare(chunk[0][3])
-        except Exception:  # the worker's own run_batch meets it again and reports it
-            pass
+        if first:
+            first = False
+            try:
+                prepare(chunk[0][3])
+            except Exception:  # the worker's own run_batch meets it again and reports it
+                pass
         yield from _split(chunk, workers)
 
 
