@@ -373,6 +373,21 @@ static int run_closed(const mjModel* m, mjData* d, const double* P, double* S, c
   return -1;
 }
 
+/*
+ * The compiled loops read the state, never a sensor, and sensors feed nothing back: they
+ * turn MuJoCo's sensor stage off while they step (the IMU accelerometer costs a second
+ * Newton-Euler pass, 6 % of a driving step's instructions). Only the model's
+ * disableflags is written, for the call, and restored before returning, so one model
+ * must not be stepped by another caller meanwhile (twr never does).
+ */
+static void set_disableflags(const mjModel* m, int flags) {
+  ((mjModel*)m)->opt.disableflags = flags;
+}
+
+static void sensor_stage_off(const mjModel* m) {
+  set_disableflags(m, m->opt.disableflags | mjDSBL_SENSOR);
+}
+
 /* Steps once from `state` with the sensor stage on, keeping the warning counters. */
 static void redo_step(const mjModel* m, mjData* d, const mjtNum* state) {
   mjWarningStat warnings[mjNWARNING];
@@ -411,21 +426,16 @@ enum { SKIP_SENSORS_MIN_STEPS = 32 };
 /*
  * run_closed for one robot on the caller's thread (a single run of twr.sim.simulate).
  *
- * Nothing in the loop reads a sensor, so MuJoCo's sensor stage (the IMU accelerometer
- * costs a second Newton-Euler pass) is skipped, as in the batch, but the data is left
- * as the Python loop leaves it: the last physics step of the call is run again from the
- * state logged before it, with the sensors on (redo_steps). The model's disableflags is
- * written for the call and restored before returning, so one model must not be stepped
- * by another thread meanwhile (twr never does).
+ * The sensor stage is off (sensor_stage_off), as in the batch, but the data is left as
+ * the Python loop leaves it: the last physics step of the call is run again from the
+ * state logged before it, with the sensors on (redo_steps).
  */
 int twr_run_closed(const mjModel* m, mjData* d, const double* P, double* S, const double* L,
                    const double* table, int k_first, int k_last, int spu, int total,
                    const int* cols, int width, double* log, int* status) {
   pthread_once(&handler_once, install_handler);
-  mjModel* writable = (mjModel*)m;  /* opt.disableflags only */
   int flags = m->opt.disableflags;
   step_log steps = {{NULL, NULL}, 0, 0};
-  step_log* pre = NULL;
   /* Not with history buffers (delayed sensors), which a skipped stage would leave stale;
    * twr's model has none, and its LQR design (mjd_transitionFD) refuses delays anyway. */
   long planned = (long)(k_last - k_first) * spu;
@@ -433,15 +443,13 @@ int twr_run_closed(const mjModel* m, mjData* d, const double* P, double* S, cons
       planned >= SKIP_SENSORS_MIN_STEPS) {
     size_t size = (size_t)mj_stateSize(m, mjSTATE_INTEGRATION);
     steps.state[0] = (mjtNum*)malloc(2 * size * sizeof(mjtNum));
-    if (steps.state[0]) {
-      steps.state[1] = steps.state[0] + size;
-      pre = &steps;
-      writable->opt.disableflags = flags | mjDSBL_SENSOR;
-    }
+    if (steps.state[0]) steps.state[1] = steps.state[0] + size;
   }
+  step_log* pre = steps.state[0] ? &steps : NULL;
+  if (pre) sensor_stage_off(m);
   int end = run_closed(m, d, P, S, L, table, k_first, k_last, spu, total, cols, width, log,
                        status, error_message, pre);
-  writable->opt.disableflags = flags;
+  set_disableflags(m, flags);
   if (pre && steps.taken > 0) redo_steps(m, d, &steps, *status == MUJOCO_ERROR);
   free(steps.state[0]);
   return end;
@@ -490,6 +498,9 @@ int twr_run_batch(const mjModel* m, mjData** d, const double* P, double* S, cons
   pthread_t threads[MAX_THREADS];
   int started = 0, failed = 0;
   pthread_once(&handler_once, install_handler);
+  /* A batch robot's data is the batch's own: its sensors are never read, not even after. */
+  int flags = m->opt.disableflags;
+  sensor_stage_off(m);
   for (int t = 0; t < nthread; t++) {
     int first = (int)((long)n * t / nthread), last = (int)((long)n * (t + 1) / nthread);
     work[t] = (run_work){m, d, P, L, S, tables, n_updates, spu, total, first, last,
@@ -504,5 +515,6 @@ int twr_run_batch(const mjModel* m, mjData** d, const double* P, double* S, cons
   }
   run_closed_block(&work[0]);
   for (int t = 1; t <= started; t++) pthread_join(threads[t], NULL);
+  set_disableflags(m, flags);
   return failed ? -1 : 0;
 }

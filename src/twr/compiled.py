@@ -505,37 +505,27 @@ class BatchLoop:
         cols = column_map(columns)
         log = np.full((self.n, rows, len(columns)), np.nan)
         end = np.full(self.n, -1, dtype=np.intc)
-        # Nothing reads a batch robot's sensors: its MjData is the loop's own, and the
-        # loop and its log read the state. So MuJoCo's sensor stage (an IMU
-        # accelerometer among them, which costs a second recursive Newton-Euler pass)
-        # is skipped while the batch runs: 6 % of a driving step's instructions
-        # (BENCHMARKS.md). Sensors feed nothing back, so the physics is the same bit for
-        # bit (tests/test_batch.py compares with simulate(), which computes them).
-        opt = self._model.opt
-        flags = opt.disableflags
-        opt.disableflags = flags | mujoco.mjtDisableBit.mjDSBL_SENSOR
-        try:
-            done = self._library.twr_run_batch(
-                self._model._address,
-                self._pointers.ctypes.data,
-                self._params.ctypes.data,
-                self.state.ctypes.data,
-                law_array.ctypes.data,
-                pointers.ctypes.data,
-                self.n,
-                int(n_updates),
-                int(steps_per_update),
-                int(total_steps),
-                cols.ctypes.data,
-                len(columns),
-                log.ctypes.data,
-                end.ctypes.data,
-                self.status.ctypes.data,
-                self._messages,
-                self._nthread,
-            )
-        finally:
-            opt.disableflags = flags
+        # _inner.c turns MuJoCo's sensor stage off while the batch steps (nothing reads
+        # a batch robot's sensors) and restores the model's flags.
+        done = self._library.twr_run_batch(
+            self._model._address,
+            self._pointers.ctypes.data,
+            self._params.ctypes.data,
+            self.state.ctypes.data,
+            law_array.ctypes.data,
+            pointers.ctypes.data,
+            self.n,
+            int(n_updates),
+            int(steps_per_update),
+            int(total_steps),
+            cols.ctypes.data,
+            len(columns),
+            log.ctypes.data,
+            end.ctypes.data,
+            self.status.ctypes.data,
+            self._messages,
+            self._nthread,
+        )
         if done != 0:
             raise RuntimeError("compiled batch loop: could not start its threads")
         return log, end
