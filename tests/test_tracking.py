@@ -26,6 +26,38 @@ def test_longitudinal_gain_is_closed_form_sqrt_q_over_r():
         assert k[0, 0] == pytest.approx(-math.sqrt(q / r), rel=1e-9)
 
 
+def test_gain_equals_python_control_lqr():
+    # lqr_gain solves the Riccati equation with scipy as python-control's lqr does when
+    # slycot is absent: on random operating points and weights (Q may be singular) the
+    # gain and eigenvalues agree to rounding. 1e-9 relative, not bitwise: with slycot
+    # installed python-control solves by another algorithm (SLICOT sb02md).
+    import control
+
+    from twr.kinematics import error_jacobians
+
+    rng = np.random.default_rng(7)
+    points = [(1.0, 0.0, trk.PAPER_Q, trk.PAPER_R)]
+    for _ in range(40):
+        q = tuple(rng.uniform(0.0, 1000.0, 3) * (rng.uniform(size=3) > 0.2))
+        points.append((*rng.uniform(-2.0, 2.0, 2), q, tuple(rng.uniform(0.01, 50.0, 2))))
+    refused = 0
+    for v, w, q, r in points:
+        a, b = error_jacobians(np.zeros(3), np.array([v, w]), v)
+        try:
+            k_ref, _, eig_ref = control.lqr(a, b, np.diag(q), np.diag(r))
+        except Exception:  # no stabilizing solution: lqr_gain must refuse it too
+            k_ref = None
+        if k_ref is None or not np.all(np.real(eig_ref) < 0.0):
+            refused += 1
+            with pytest.raises(DesignError):
+                trk.lqr_gain(v, w, q, r)
+            continue
+        k, eig = trk.lqr_gain(v, w, q, r)
+        np.testing.assert_allclose(k, k_ref, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(np.sort_complex(eig), np.sort_complex(eig_ref), rtol=1e-9)
+    assert refused < len(points) // 2, "most points must be compared, not refused"
+
+
 def test_feedforward_zero_error_gives_reference_velocity():
     c = trk.make_controller("feedforward")
     p = np.array([0.3, -1.0, 2.0])

@@ -77,19 +77,26 @@ def lqr_gain(
         If the pair (A, B) is not stabilizable at this point (v_q = w_q = 0) or
         the closed loop is not stable.
     """
-    # Imported here: python-control takes 1.1 s to import (matplotlib, scipy.signal),
-    # which commands that design no tracking law (twr scenarios, bad input) need not pay.
-    import control
+    # scipy's Riccati solver, called as python-control's lqr calls it when slycot is not
+    # installed (control.mateqn.care, method "scipy"): the same K to the last bit
+    # (tests/test_tracking.py compares them). Not control.lqr itself: importing
+    # python-control takes 1.1 s (it imports matplotlib and scipy.signal); a 20 s
+    # `twr run paper-1` took 1.8-2.2 s with it, 0.6-0.9 s without (BENCHMARKS.md).
+    # And with slycot installed, its result would depend on that optional package.
+    import scipy.linalg
 
     a, b = error_jacobians(np.zeros(3), np.array([v_q, w_q]), v_q)
-    if np.linalg.matrix_rank(control.ctrb(a, b)) < 3:
+    if np.linalg.matrix_rank(np.hstack([b, a @ b, a @ a @ b])) < 3:
         raise DesignError(
             f"error dynamics uncontrollable at (v, w) = ({v_q:g} m/s, {w_q:g} rad/s): "
             "the lateral error cannot be corrected without forward or turning motion"
         )
+    r_mat = np.diag(np.asarray(r, dtype=float))
     try:
-        k, _, eig = control.lqr(a, b, np.diag(q), np.diag(r))
-    except Exception as exc:  # python-control raises several types for a bad pair
+        x = scipy.linalg.solve_continuous_are(a, b, np.diag(np.asarray(q, dtype=float)), r_mat)
+        k = np.linalg.solve(r_mat, b.T @ x)
+        eig, _ = np.linalg.eig(a - b @ k)
+    except (ValueError, np.linalg.LinAlgError) as exc:
         raise DesignError(f"LQR failed at ({v_q:g} m/s, {w_q:g} rad/s): {exc}") from exc
     eig = np.asarray(eig)
     if not np.all(eig.real < 0.0):
