@@ -10,6 +10,8 @@ fails with the shipped ffmpeg).
 from __future__ import annotations
 
 import math
+import threading
+import time
 from types import SimpleNamespace
 
 import imageio_ffmpeg
@@ -120,8 +122,51 @@ def test_abort_leaves_no_file(tmp_path, robot):
     path = tmp_path / "aborted.mp4"
     rec = _recorder(path, fps=30.0, size=(160, 120), duration=1.0)
     _drive(rec, robot, 0.3)
+    deadline = time.monotonic() + 30.0  # ffmpeg starts on the feed's thread
+    while not rec.tmp_path.exists() and time.monotonic() < deadline:
+        time.sleep(0.01)
     assert rec.tmp_path.exists()  # frames were being streamed to the temporary file
     rec.abort()
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_encoder_failure_is_raised_and_leaves_no_file(tmp_path, robot, monkeypatch):
+    # ffmpeg's pipe breaks at the third frame, on the feed's thread, with a queue of
+    # two frames: the error reaches the caller (from on_update or finish), the queue
+    # never blocks it, and neither the video nor its partial file is left.
+    monkeypatch.setattr(render, "_QUEUE_BYTES", 1)
+    path = tmp_path / "broken.mp4"
+    rec = _recorder(path, fps=30.0, size=(160, 120), duration=1.0)
+    open_writer = rec._open_writer
+
+    def failing_writer():
+        writer, written = open_writer(), []
+
+        def add_image(frame):
+            time.sleep(0.05)  # slower than the renderer: the queue is full when it breaks
+            if len(written) == 2:
+                raise BrokenPipeError("ffmpeg exited")
+            written.append(frame)
+
+        writer.add_image = add_image
+        return writer
+
+    monkeypatch.setattr(rec, "_open_writer", failing_writer)
+    raised = []
+
+    def run():
+        try:
+            with rec:  # aborts on an exception, as the CLI does
+                _drive(rec, robot, 1.0)
+                rec.finish()
+        except BrokenPipeError as exc:
+            raised.append(exc)
+
+    worker = threading.Thread(target=run, daemon=True)
+    worker.start()
+    worker.join(timeout=60.0)
+    assert not worker.is_alive(), "the recorder blocked after the encoder failed"
+    assert len(raised) == 1
     assert list(tmp_path.iterdir()) == []
 
 

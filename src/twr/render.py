@@ -24,9 +24,11 @@ import copy  # noqa: E402
 import functools  # noqa: E402
 import importlib  # noqa: E402
 import math  # noqa: E402
+import queue  # noqa: E402
 import sys  # noqa: E402
+import threading  # noqa: E402
 import time  # noqa: E402
-from collections.abc import Sequence  # noqa: E402
+from collections.abc import Callable, Sequence  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any, TextIO  # noqa: E402
 
@@ -590,6 +592,76 @@ class _Progress:
                 self.stream.flush()
 
 
+# -- the encoder feed -------------------------------------------------------------------------
+
+_QUEUE_BYTES = 64 * 2**20  # frames waiting for the encoder, at most (64 MiB: 72 at 640x480)
+
+
+class _FrameFeed:
+    """Feeds frames to ffmpeg from a thread of its own, so that rendering goes on meanwhile.
+
+    The thread opens the writer (``open_writer()``; importing mediapy takes 0.4-0.6 s,
+    it imports matplotlib and IPython) while the first frames render, then writes each
+    frame in turn: a write waits whenever ffmpeg's input is full, which in a preview
+    run was 1.4 s of 13 s spent in the render loop (BENCHMARKS.md). At most
+    ``_QUEUE_BYTES`` of frames wait. An error of the thread (no ffmpeg, a broken pipe)
+    is raised by the next :meth:`add` or by :meth:`close`. Frames are not copied: the
+    caller hands over each one and does not touch it again.
+    """
+
+    _END = None
+
+    def __init__(self, open_writer: Callable[[], Any], frame_bytes: int) -> None:
+        self._queue: queue.Queue = queue.Queue(maxsize=max(2, _QUEUE_BYTES // frame_bytes))
+        self._error: BaseException | None = None
+        self._discard = False
+        self._thread = threading.Thread(
+            target=self._run, args=(open_writer,), name="twr-video-feed", daemon=True
+        )
+        self._thread.start()
+
+    def _run(self, open_writer: Callable[[], Any]) -> None:
+        writer = None
+        try:
+            writer = open_writer()
+            while (frame := self._queue.get()) is not self._END:
+                if not self._discard:
+                    writer.add_image(frame)
+            writer.close()  # ffmpeg finishes the file
+            writer = None
+        except BaseException as exc:  # kept for the caller; the queue is drained below
+            self._error = exc
+        finally:
+            if writer is not None:
+                try:
+                    writer.close()
+                except Exception:  # the error that stopped the feed is the one to report
+                    pass
+        if self._error is not None:
+            while self._queue.get() is not self._END:  # never leave add() blocked
+                pass
+
+    def add(self, frame: np.ndarray) -> None:
+        """Queues a frame; raises the feed's error, if it stopped on one."""
+        if self._error is not None:
+            raise self._error
+        self._queue.put(frame)
+
+    def close(self) -> None:
+        """Waits for every queued frame to be encoded and ffmpeg to end; raises the feed's
+        error, if any."""
+        self._queue.put(self._END)
+        self._thread.join()
+        if self._error is not None:
+            raise self._error
+
+    def abort(self) -> None:
+        """Drops the frames still queued and ends ffmpeg; errors are not raised."""
+        self._discard = True
+        self._queue.put(self._END)
+        self._thread.join()
+
+
 # -- the recorder -----------------------------------------------------------------------------
 
 
@@ -696,9 +768,9 @@ class VideoRecorder:
             return
         frame = self._frames.render(t, robot.data, pa, pb, _overlay(t, pa, pb, robot.pitch()))
         if self._writer is None:
-            self._writer = self._open_writer()
+            self._writer = _FrameFeed(self._open_writer, frame.nbytes)
         for _ in range(due):  # an update coarser than the frame rate repeats the frame
-            self._writer.add_image(frame)
+            self._writer.add(frame)
             self.frames_written += 1
             self._progress.update(self.frames_written)
         self._next_frame += due
@@ -770,10 +842,7 @@ class VideoRecorder:
     def abort(self) -> None:
         """Stops recording and deletes the partial video; the target is left untouched."""
         if self._writer is not None:
-            try:
-                self._writer.close()
-            except Exception:  # a broken ffmpeg pipe: the file is deleted anyway
-                pass
+            self._writer.abort()  # a broken ffmpeg pipe too: the file is deleted anyway
             self._writer = None
         self.tmp_path.unlink(missing_ok=True)
         self._release()
