@@ -266,3 +266,37 @@ def test_frame_sized_buffer_renders_the_pixels_of_the_model_sized_one(robot, qua
     finally:
         small.close()
         big.close()
+
+
+def test_preview_floor_renders_the_infinite_floor_within_a_few_levels(robot, monkeypatch):
+    # Preview draws the infinite floor as a finite plane of the extent MuJoCo renders it
+    # at, on 10 x 10 cells instead of 200 x 200 (_coarse_floors). The reference is the
+    # infinite plane itself. Its texture must line up (a misaligned checker moves whole
+    # squares: differences of 100+ levels on most of the floor), and the rest differs
+    # only by the rounding of per-vertex lighting over larger triangles (1-3 levels)
+    # and MuJoCo's horizon haze, which it draws above infinite planes alone (10 levels
+    # at most, measured; faint at these chase-camera distances).
+    def frames() -> np.ndarray:
+        renderer = render.FrameRenderer(robot.model, (320, 240), quality="preview")
+        out = []
+        try:
+            for k in range(40):
+                t = 0.5 * k
+                robot.reset(
+                    x=4 * math.cos(0.3 * t), y=4 * math.sin(0.3 * t), heading=0.3 * t + math.pi / 2
+                )
+                pa = robot.posture()
+                pb = np.array([pa[0] + 0.5, pa[1] + 0.3, pa[2]])
+                renderer.add_trace_points(pa, pb)
+                if k % 4 == 3:  # the chase camera pulls back and turns between frames
+                    out.append(renderer.render(t, robot.data, pa, pb).astype(int))
+        finally:
+            renderer.close()
+        return np.array(out)
+
+    coarse = frames()
+    monkeypatch.setattr(render, "_coarse_floors", lambda model: None)
+    infinite = frames()
+    diff = np.abs(coarse - infinite).max(axis=-1)
+    assert diff.max() <= 12
+    assert np.mean(diff > 3) <= 0.01

@@ -38,8 +38,9 @@ import numpy as np  # noqa: E402
 from twr.errors import ConfigError, TwrError  # noqa: E402
 
 QUALITIES = ("preview", "high")
-"""Render qualities: ``preview`` turns shadows, reflections and multisampling off
-(about 7x faster on llvmpipe); ``high`` keeps the model's visual defaults."""
+"""Render qualities: ``preview`` turns shadows, reflections and multisampling off and
+draws infinite floors on a coarse grid, without the horizon haze (about 10x faster on
+llvmpipe); ``high`` keeps the model's visual defaults."""
 
 _BACKENDS = ("egl", "osmesa")  # headless GL backends tried in this order
 _CRF = {"preview": 28, "high": 22}  # h264 constant rate factor: higher is smaller
@@ -269,6 +270,45 @@ def _shadow_map_size(width: int, height: int) -> int:
     return 1 << math.ceil(math.log2(2 * max(width, height)))
 
 
+_COARSE_FLOOR_CELLS = 10  # grid cells per side of a preview floor (MuJoCo's infinite one: 200)
+
+
+def _coarse_floors(model: mujoco.MjModel) -> None:
+    """Gives each infinite plane of a visual model the finite size MuJoCo renders it at.
+
+    MuJoCo draws an infinite plane as a grid of ``mjMAXPLANEGRID`` x ``mjMAXPLANEGRID``
+    (40,000) quads spanning 2.1 ``zfar`` (render_context.c, ``makePlane``); their
+    vertices are 3.5 ms of the 4.1 ms that a preview frame's draw calls take on
+    llvmpipe (BENCHMARKS.md). A finite plane of the same extent is drawn on a grid of
+    ``size[2]``-sized cells: 10 x 10 here. Its texture lines up with the infinite
+    plane's when the half-size is an odd number of half texture periods, (2 k + 1) /
+    texrepeat m for a uniform texture (found by rendering both from above; misaligned,
+    whole checker squares move). Chase-camera frames then differ from the infinite
+    floor's by at most 4 levels of 255, by more than 3 in 0.2 % of their pixels: the
+    rounding of per-vertex lighting over larger triangles, and MuJoCo's horizon haze,
+    which it draws above infinite planes alone (tests/test_render.py). Planes whose texture is not uniform, or is repeated
+    differently along x and y, are left infinite. Collisions use the physics model,
+    which is not this one.
+    """
+    zfar = float(model.vis.map.zfar * model.stat.extent)
+    for i in np.flatnonzero(model.geom_type == mujoco.mjtGeom.mjGEOM_PLANE):
+        size = model.geom_size[i]
+        if size[0] != 0.0 or size[1] != 0.0:
+            continue
+        matid = int(model.geom_matid[i])
+        textured = matid >= 0 and model.mat_texid[matid, mujoco.mjtTextureRole.mjTEXROLE_RGB] >= 0
+        repeat = model.mat_texrepeat[matid] if matid >= 0 else np.zeros(2)
+        if textured and (not model.mat_texuniform[matid] or repeat[0] != repeat[1]):
+            continue
+        # The half-extent of the infinite grid (makePlane): 1.05 zfar plus one texture
+        # period (2 / texrepeat m), or plus one grid cell without a repeat.
+        period = 2.0 / repeat[0] if repeat[0] > 0 else 2.1 * zfar / (mujoco.mjMAXPLANEGRID - 2)
+        half = 1.05 * zfar + period
+        if textured:  # the next odd number of half-periods
+            half = (2 * math.ceil((half * repeat[0] - 1.0) / 2.0) + 1) / repeat[0]
+        model.geom_size[i] = (half, half, half / _COARSE_FLOOR_CELLS)
+
+
 def _wrap(angle: float) -> float:
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
@@ -360,6 +400,7 @@ class FrameRenderer:
         if self._preview:
             vis_model.vis.quality.shadowsize = 0
             vis_model.vis.quality.offsamples = 0
+            _coarse_floors(vis_model)
         else:
             visual = vis_model.vis.quality
             visual.shadowsize = min(int(visual.shadowsize), _shadow_map_size(width, height))
@@ -678,7 +719,7 @@ class VideoRecorder:
     size : (int, int)
         Frame (width, height), pixels, positive and even.
     quality : str
-        ``"preview"`` (fast: no shadows, reflections or multisampling; crf 28) or
+        ``"preview"`` (fast: no shadows, reflections, multisampling or haze; crf 28) or
         ``"high"`` (the model's visual defaults; crf 22).
     duration : float, optional
         Simulated duration of the run, s: frames ``k`` with ``k / fps < duration``
