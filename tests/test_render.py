@@ -15,6 +15,7 @@ import time
 from types import SimpleNamespace
 
 import imageio_ffmpeg
+import mujoco
 import numpy as np
 import pytest
 
@@ -300,3 +301,43 @@ def test_preview_floor_renders_the_infinite_floor_within_a_few_levels(robot, mon
     diff = np.abs(coarse - infinite).max(axis=-1)
     assert diff.max() <= 12
     assert np.mean(diff > 3) <= 0.01
+
+
+def test_coarse_floors_leave_planes_they_cannot_line_up_infinite():
+    # Only an infinite plane with no texture, or a uniform 2D texture repeated alike
+    # along x and y, is made finite; its half-size covers MuJoCo's grid (1.05 zfar plus
+    # a texture period, 2 / texrepeat m) and, textured, is an odd number of half-periods.
+    xml = """
+    <mujoco>
+      <statistic extent="1"/>
+      <visual><map zfar="50"/></visual>
+      <asset>
+        <texture name="c" type="2d" builtin="checker" width="8" height="8"/>
+        <material name="uniform2" texture="c" texuniform="true" texrepeat="2 2"/>
+        <material name="stretched" texture="c" texuniform="false"/>
+        <material name="uneven" texture="c" texuniform="true" texrepeat="1 2"/>
+        <material name="plain" rgba="1 0 0 1"/>
+      </asset>
+      <worldbody>
+        <geom name="uniform2" type="plane" size="0 0 1" material="uniform2"/>
+        <geom name="stretched" type="plane" size="0 0 1" material="stretched"/>
+        <geom name="uneven" type="plane" size="0 0 1" material="uneven"/>
+        <geom name="plain" type="plane" size="0 0 1" material="plain"/>
+        <geom name="bare" type="plane" size="0 0 1"/>
+        <geom name="finite" type="plane" size="3 4 1" material="uniform2"/>
+      </worldbody>
+    </mujoco>"""
+    model = mujoco.MjModel.from_xml_string(xml)
+    render._coarse_floors(model)
+
+    def size(name):
+        return model.geom_size[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, name)]
+
+    # 52.5 + 1 = 53.5 m, already 107 half-periods of 0.5 m: an odd number.
+    np.testing.assert_allclose(size("uniform2"), [53.5, 53.5, 5.35])
+    for name in ("stretched", "uneven"):
+        np.testing.assert_array_equal(size(name), [0.0, 0.0, 1.0])
+    np.testing.assert_array_equal(size("finite"), [3.0, 4.0, 1.0])
+    # Untextured: no alignment needed, just MuJoCo's extent (plain's texrepeat is 1 1).
+    np.testing.assert_allclose(size("plain")[:2], [54.5, 54.5])
+    np.testing.assert_allclose(size("bare")[:2], [52.5 + 2.1 * 50 / 198] * 2)

@@ -286,9 +286,10 @@ def _coarse_floors(model: mujoco.MjModel) -> None:
     whole checker squares move). Chase-camera frames then differ from the infinite
     floor's by at most 4 levels of 255, by more than 3 in 0.2 % of their pixels: the
     rounding of per-vertex lighting over larger triangles, and MuJoCo's horizon haze,
-    which it draws above infinite planes alone (tests/test_render.py). Planes whose texture is not uniform, or is repeated
-    differently along x and y, are left infinite. Collisions use the physics model,
-    which is not this one.
+    which it draws above infinite planes alone (tests/test_render.py). Planes with a
+    texture other than a uniform 2D one repeated alike along x and y (texrepeat > 0)
+    stay infinite, and so do planes finite along either side. Collisions use the
+    physics model, which is not this one.
     """
     zfar = float(model.vis.map.zfar * model.stat.extent)
     for i in np.flatnonzero(model.geom_type == mujoco.mjtGeom.mjGEOM_PLANE):
@@ -296,10 +297,16 @@ def _coarse_floors(model: mujoco.MjModel) -> None:
         if size[0] != 0.0 or size[1] != 0.0:
             continue
         matid = int(model.geom_matid[i])
-        textured = matid >= 0 and model.mat_texid[matid, mujoco.mjtTextureRole.mjTEXROLE_RGB] >= 0
+        rgb = mujoco.mjtTextureRole.mjTEXROLE_RGB
+        texid = int(model.mat_texid[matid, rgb]) if matid >= 0 else -1
         repeat = model.mat_texrepeat[matid] if matid >= 0 else np.zeros(2)
-        if textured and (not model.mat_texuniform[matid] or repeat[0] != repeat[1]):
-            continue
+        textured = texid >= 0
+        if textured and not (
+            model.tex_type[texid] == mujoco.mjtTexture.mjTEXTURE_2D
+            and model.mat_texuniform[matid]
+            and repeat[0] == repeat[1] > 0
+        ):
+            continue  # only a uniform 2D texture repeated alike along x and y is lined up
         # The half-extent of the infinite grid (makePlane): 1.05 zfar plus one texture
         # period (2 / texrepeat m), or plus one grid cell without a repeat.
         period = 2.0 / repeat[0] if repeat[0] > 0 else 2.1 * zfar / (mujoco.mjMAXPLANEGRID - 2)
