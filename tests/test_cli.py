@@ -167,3 +167,15 @@ def test_bench_and_sweep_refuse_bad_options_at_once(tmp_path):
     _one_line_exit_2(twr("bench", "--append", str(blocker / "x.md")), "--append")
     proc = twr("sweep", "paper-1", "--n", "2", "--out", str(blocker))
     _one_line_exit_2(proc, "--out")
+
+
+def test_short_video_run_writes_every_output(tmp_path):
+    # A 0.1 s run ends before mediapy (which imports matplotlib.pyplot) could finish
+    # importing on a second thread; the plot then used matplotlib while it was half
+    # imported and the run failed. Each output must come out whole, and nothing else.
+    video, plot = tmp_path / "v.mp4", tmp_path / "p.png"
+    proc = twr("run", "paper-1", "--duration", "0.1", "--video", str(video), "--plot", str(plot))
+    assert proc.returncode == 0, proc.stderr
+    assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert video.read_bytes()[4:8] == b"ftyp"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["p.png", "v.mp4"]

@@ -9,9 +9,11 @@ fails with the shipped ffmpeg).
 
 from __future__ import annotations
 
+import gc
 import math
 import threading
 import time
+import weakref
 from types import SimpleNamespace
 
 import imageio_ffmpeg
@@ -168,6 +170,59 @@ def test_encoder_failure_is_raised_and_leaves_no_file(tmp_path, robot, monkeypat
     worker.join(timeout=60.0)
     assert not worker.is_alive(), "the recorder blocked after the encoder failed"
     assert len(raised) == 1
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_encoder_failing_as_it_ends_is_raised_and_leaves_no_file(tmp_path, robot, monkeypatch):
+    # ffmpeg can fail as it finishes the file (a full disk, a Ctrl-C that reached it):
+    # finish() must raise that error, not wait for ever, and leave no file behind.
+    path = tmp_path / "unfinished.mp4"
+    rec = _recorder(path, fps=30.0, size=(160, 120), duration=0.5)
+    open_writer = rec._open_writer
+
+    def writer_failing_at_close():
+        writer = open_writer()
+        close = writer.close
+
+        def failing_close():
+            close()
+            raise RuntimeError("ffmpeg exited with status 1")
+
+        writer.close = failing_close
+        return writer
+
+    monkeypatch.setattr(rec, "_open_writer", writer_failing_at_close)
+    raised = []
+
+    def run():
+        try:
+            _drive(rec, robot, 0.5)
+            rec.finish()
+        except RuntimeError as exc:
+            raised.append(exc)
+
+    worker = threading.Thread(target=run, daemon=True)
+    worker.start()
+    worker.join(timeout=60.0)
+    assert not worker.is_alive(), "finish() waited for ever on a failed encoder"
+    assert [str(e) for e in raised] == ["ffmpeg exited with status 1"]
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_dropped_recorder_is_collected_and_deletes_its_partial_file(tmp_path, robot):
+    # A recorder that is neither finished nor aborted (an error between the run and
+    # finish()) must still be collected: its __del__ ends the feed's thread and ffmpeg
+    # and deletes the partial file. The feed's thread must not keep the recorder alive.
+    rec = _recorder(tmp_path / "dropped.mp4", fps=30.0, size=(160, 120), duration=1.0)
+    _drive(rec, robot, 0.3)
+    feed_thread = rec._writer._thread
+    collected = []
+    weakref.finalize(rec, collected.append, True)
+    del rec
+    gc.collect()
+    assert collected == [True]
+    feed_thread.join(timeout=30.0)
+    assert not feed_thread.is_alive()
     assert list(tmp_path.iterdir()) == []
 
 
@@ -341,3 +396,10 @@ def test_coarse_floors_leave_planes_they_cannot_line_up_infinite():
     # Untextured: no alignment needed, just MuJoCo's extent (plain's texrepeat is 1 1).
     np.testing.assert_allclose(size("plain")[:2], [54.5, 54.5])
     np.testing.assert_allclose(size("bare")[:2], [52.5 + 2.1 * 50 / 198] * 2)
+    # A spotlight's pool is lit per vertex: its floor needs MuJoCo's fine grid.
+    spot = mujoco.MjModel.from_xml_string(
+        xml.replace("<worldbody>", '<worldbody><light type="spot" pos="0 0 3"/>')
+    )
+    sizes = spot.geom_size.copy()
+    render._coarse_floors(spot)
+    np.testing.assert_array_equal(spot.geom_size, sizes)

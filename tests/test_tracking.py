@@ -110,3 +110,11 @@ def test_bad_weights_and_kind_raise_config_errors():
         trk.make_controller("paper", Q=(1.0, math.nan, 1.0))
     with pytest.raises(ConfigError, match="controller.kind"):
         trk.make_controller("pid")
+
+
+def test_lqr_gain_refuses_weights_it_cannot_use():
+    # Callers of the public function get a DesignError, not a numpy error, for weights
+    # that are not two numbers for R (the controllers check theirs before, as ConfigError).
+    for r in ((1.0,), ("a", 1.0), None):
+        with pytest.raises(DesignError, match="LQR failed"):
+            trk.lqr_gain(1.0, 0.0, trk.PAPER_Q, r)

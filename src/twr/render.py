@@ -278,19 +278,26 @@ def _coarse_floors(model: mujoco.MjModel) -> None:
 
     MuJoCo draws an infinite plane as a grid of ``mjMAXPLANEGRID`` x ``mjMAXPLANEGRID``
     (40,000) quads spanning 2.1 ``zfar`` (render_context.c, ``makePlane``); their
-    vertices are 3.5 ms of the 4.1 ms that a preview frame's draw calls take on
-    llvmpipe (BENCHMARKS.md). A finite plane of the same extent is drawn on a grid of
-    ``size[2]``-sized cells: 10 x 10 here. Its texture lines up with the infinite
-    plane's when the half-size is an odd number of half texture periods, (2 k + 1) /
-    texrepeat m for a uniform texture (found by rendering both from above; misaligned,
-    whole checker squares move). Chase-camera frames then differ from the infinite
-    floor's by at most 4 levels of 255, by more than 3 in 0.2 % of their pixels: the
-    rounding of per-vertex lighting over larger triangles, and MuJoCo's horizon haze,
-    which it draws above infinite planes alone (tests/test_render.py). Planes with a
-    texture other than a uniform 2D one repeated alike along x and y (texrepeat > 0)
-    stay infinite, and so do planes finite along either side. Collisions use the
-    physics model, which is not this one.
+    vertices are 3.5 ms of the 4.1 ms that a preview frame's draw calls take on llvmpipe
+    (BENCHMARKS.md). A finite plane of the same extent is drawn on a grid of
+    ``size[2]``-sized cells: 10 x 10 here (MuJoCo pads them to 12 x 12 with zero-width
+    cells). Its texture lines up with the infinite plane's when the half-size is an odd
+    number of half texture periods, (2 k + 1) / texrepeat m for a uniform texture (found
+    by rendering both from above; misaligned, whole checker squares move). Chase-camera
+    frames then differ from the infinite floor's by at most 4 levels of 255 at 320x240
+    and 11 at 640x480, by more than 3 in 0.2-0.6 % of their pixels: the rounding of
+    per-vertex lighting over larger triangles, and MuJoCo's horizon haze, which it draws
+    above infinite planes alone (tests/test_render.py).
+
+    That holds for directional lights (the headlight is one). The fixed-function
+    pipeline lights per vertex, and a spot's or a point light's pool on the floor needs
+    the fine grid, so a model with any other light keeps its infinite planes. So do
+    planes with a texture other than a uniform 2D one repeated alike along x and y
+    (texrepeat > 0), and planes finite along either side. Collisions use the physics
+    model, not this one.
     """
+    if np.any(model.light_type != mujoco.mjtLightType.mjLIGHT_DIRECTIONAL):
+        return  # lit per vertex, a spot's or a point light's pool needs the fine grid
     zfar = float(model.vis.map.zfar * model.stat.extent)
     for i in np.flatnonzero(model.geom_type == mujoco.mjtGeom.mjGEOM_PLANE):
         size = model.geom_size[i]
@@ -648,13 +655,18 @@ _QUEUE_BYTES = 64 * 2**20  # frames waiting for the encoder, at most (64 MiB: 72
 class _FrameFeed:
     """Feeds frames to ffmpeg from a thread of its own, so that rendering goes on meanwhile.
 
-    The thread opens the writer (``open_writer()``; importing mediapy takes 0.4-0.6 s,
-    it imports matplotlib and IPython) while the first frames render, then writes each
-    frame in turn: a write waits whenever ffmpeg's input is full, which in a preview
-    run was 1.4 s of 13 s spent in the render loop (BENCHMARKS.md). At most
-    ``_QUEUE_BYTES`` of frames wait. An error of the thread (no ffmpeg, a broken pipe)
-    is raised by the next :meth:`add` or by :meth:`close`. Frames are not copied: the
-    caller hands over each one and does not touch it again.
+    The thread opens the writer (``open_writer()``: ffmpeg starts) and writes each frame
+    in turn: a write waits whenever ffmpeg's input is full, which in a preview run was
+    1.4 s of 13 s spent in the render loop (BENCHMARKS.md). At most ``_QUEUE_BYTES`` of
+    frames wait. An error of the thread (no ffmpeg, a broken pipe, ffmpeg failing as
+    it ends) is raised by the next :meth:`add` or by :meth:`close`; the thread takes
+    frames until the end marker whatever happens, so neither :meth:`add` nor
+    :meth:`close` nor :meth:`abort` is left waiting on a full queue. Frames are not
+    copied: the caller hands each one over and does not touch it again.
+
+    The thread keeps no reference to ``open_writer`` once it has called it, so that a
+    :class:`VideoRecorder` dropped without ``finish`` or ``abort`` is still collected
+    (and its ``__del__`` ends this thread and deletes its partial file).
     """
 
     _END = None
@@ -663,30 +675,34 @@ class _FrameFeed:
         self._queue: queue.Queue = queue.Queue(maxsize=max(2, _QUEUE_BYTES // frame_bytes))
         self._error: BaseException | None = None
         self._discard = False
-        self._thread = threading.Thread(
-            target=self._run, args=(open_writer,), name="twr-video-feed", daemon=True
-        )
+        self._opener = [open_writer]  # taken by the thread
+        self._thread = threading.Thread(target=self._run, name="twr-video-feed", daemon=True)
         self._thread.start()
 
-    def _run(self, open_writer: Callable[[], Any]) -> None:
+    def _run(self) -> None:
         writer = None
+        ended = False
         try:
-            writer = open_writer()
-            while (frame := self._queue.get()) is not self._END:
+            writer = self._opener.pop()()
+            while True:
+                frame = self._queue.get()
+                if frame is self._END:
+                    ended = True
+                    break
                 if not self._discard:
                     writer.add_image(frame)
-            writer.close()  # ffmpeg finishes the file
-            writer = None
-        except BaseException as exc:  # kept for the caller; the queue is drained below
+            finishing, writer = writer, None
+            finishing.close()  # ffmpeg finishes the file; it may fail here too
+        except BaseException as exc:  # kept for the caller
             self._error = exc
         finally:
-            if writer is not None:
+            if writer is not None:  # stopped by an error: end ffmpeg, report the first error
                 try:
                     writer.close()
-                except Exception:  # the error that stopped the feed is the one to report
+                except Exception:
                     pass
-        if self._error is not None:
-            while self._queue.get() is not self._END:  # never leave add() blocked
+        if not ended:  # never leave add(), close() or abort() waiting on a full queue
+            while self._queue.get() is not self._END:
                 pass
 
     def add(self, frame: np.ndarray) -> None:
@@ -706,8 +722,9 @@ class _FrameFeed:
     def abort(self) -> None:
         """Drops the frames still queued and ends ffmpeg; errors are not raised."""
         self._discard = True
-        self._queue.put(self._END)
-        self._thread.join()
+        if self._thread.is_alive():
+            self._queue.put(self._END)
+            self._thread.join()
 
 
 # -- the recorder -----------------------------------------------------------------------------
@@ -816,6 +833,12 @@ class VideoRecorder:
             return
         frame = self._frames.render(t, robot.data, pa, pb, _overlay(t, pa, pb, robot.pitch()))
         if self._writer is None:
+            # Imported here, not on the feed's thread: mediapy imports matplotlib.pyplot,
+            # and a matplotlib half imported there breaks the caller's own use of it
+            # (twr.plots after a short run; 0.4-0.6 s that could otherwise overlap).
+            import imageio_ffmpeg  # noqa: F401
+            import mediapy  # noqa: F401
+
             self._writer = _FrameFeed(self._open_writer, frame.nbytes)
         for _ in range(due):  # an update coarser than the frame rate repeats the frame
             self._writer.add(frame)

@@ -78,25 +78,26 @@ def lqr_gain(
         the closed loop is not stable.
     """
     # scipy's Riccati solver, called as python-control's lqr calls it when slycot is not
-    # installed (control.mateqn.care, method "scipy"): the same K to the last bit
-    # (tests/test_tracking.py compares them). Not control.lqr itself: importing
-    # python-control takes 1.1 s (it imports matplotlib and scipy.signal); a 20 s
-    # `twr run paper-1` took 1.8-2.2 s with it, 0.6-0.9 s without (BENCHMARKS.md).
-    # And with slycot installed, its result would depend on that optional package.
+    # installed (control.mateqn.care, method "scipy"): the same K to the last bit on 301
+    # random points (BENCHMARKS.md; tests/test_tracking.py compares them to 1e-9). Not
+    # control.lqr itself: importing python-control takes 1.1 s (it imports matplotlib
+    # and scipy.signal); a 20 s `twr run paper-1` took 1.8-2.2 s with it, 0.6-0.9 s
+    # without (BENCHMARKS.md). And with slycot installed, its result would depend on
+    # that optional package.
     import scipy.linalg
 
     a, b = error_jacobians(np.zeros(3), np.array([v_q, w_q]), v_q)
-    if np.linalg.matrix_rank(np.hstack([b, a @ b, a @ a @ b])) < 3:
+    if np.linalg.matrix_rank(np.hstack([b, a @ b, a @ (a @ b)])) < 3:  # as control.ctrb
         raise DesignError(
             f"error dynamics uncontrollable at (v, w) = ({v_q:g} m/s, {w_q:g} rad/s): "
             "the lateral error cannot be corrected without forward or turning motion"
         )
-    r_mat = np.diag(np.asarray(r, dtype=float))
     try:
-        x = scipy.linalg.solve_continuous_are(a, b, np.diag(np.asarray(q, dtype=float)), r_mat)
+        q_mat, r_mat = (np.diag(np.asarray(w, dtype=float)) for w in (q, r))
+        x = scipy.linalg.solve_continuous_are(a, b, q_mat, r_mat)
         k = np.linalg.solve(r_mat, b.T @ x)
         eig, _ = np.linalg.eig(a - b @ k)
-    except (ValueError, np.linalg.LinAlgError) as exc:
+    except (TypeError, ValueError, np.linalg.LinAlgError) as exc:  # bad weights, no solution
         raise DesignError(f"LQR failed at ({v_q:g} m/s, {w_q:g} rad/s): {exc}") from exc
     eig = np.asarray(eig)
     if not np.all(eig.real < 0.0):
