@@ -140,10 +140,10 @@ def test_encoder_failure_is_raised_and_leaves_no_file(tmp_path, robot, monkeypat
     monkeypatch.setattr(render, "_QUEUE_BYTES", 1)
     path = tmp_path / "broken.mp4"
     rec = _recorder(path, fps=30.0, size=(160, 120), duration=1.0)
-    open_writer = rec._open_writer
+    open_writer = render._open_video_writer
 
-    def failing_writer():
-        writer, written = open_writer(), []
+    def failing_writer(*args):
+        writer, written = open_writer(*args), []
 
         def add_image(frame):
             time.sleep(0.05)  # slower than the renderer: the queue is full when it breaks
@@ -154,7 +154,7 @@ def test_encoder_failure_is_raised_and_leaves_no_file(tmp_path, robot, monkeypat
         writer.add_image = add_image
         return writer
 
-    monkeypatch.setattr(rec, "_open_writer", failing_writer)
+    monkeypatch.setattr(render, "_open_video_writer", failing_writer)
     raised = []
 
     def run():
@@ -178,10 +178,10 @@ def test_encoder_failing_as_it_ends_is_raised_and_leaves_no_file(tmp_path, robot
     # finish() must raise that error, not wait for ever, and leave no file behind.
     path = tmp_path / "unfinished.mp4"
     rec = _recorder(path, fps=30.0, size=(160, 120), duration=0.5)
-    open_writer = rec._open_writer
+    open_writer = render._open_video_writer
 
-    def writer_failing_at_close():
-        writer = open_writer()
+    def writer_failing_at_close(*args):
+        writer = open_writer(*args)
         close = writer.close
 
         def failing_close():
@@ -191,7 +191,7 @@ def test_encoder_failing_as_it_ends_is_raised_and_leaves_no_file(tmp_path, robot
         writer.close = failing_close
         return writer
 
-    monkeypatch.setattr(rec, "_open_writer", writer_failing_at_close)
+    monkeypatch.setattr(render, "_open_video_writer", writer_failing_at_close)
     raised = []
 
     def run():
@@ -403,3 +403,138 @@ def test_coarse_floors_leave_planes_they_cannot_line_up_infinite():
     sizes = spot.geom_size.copy()
     render._coarse_floors(spot)
     np.testing.assert_array_equal(spot.geom_size, sizes)
+
+
+class _FakeWriter:
+    """A writer for _FrameFeed without ffmpeg: counts frames, fails as told."""
+
+    def __init__(self, fail_at=None, close_error=None, on_frame=None):
+        self.frames, self.closed = 0, False
+        self.fail_at, self.close_error, self.on_frame = fail_at, close_error, on_frame
+
+    def add_image(self, frame):
+        if self.on_frame is not None:
+            self.on_frame()
+        if self.frames == self.fail_at:
+            raise BrokenPipeError("ffmpeg exited")
+        self.frames += 1
+
+    def close(self):
+        self.closed = True
+        if self.close_error is not None:
+            raise self.close_error
+
+
+def _within(seconds, job):
+    """Runs job() on a thread; returns what it raised (or None); fails if it blocks."""
+    raised = []
+
+    def run():
+        try:
+            job()
+        except BaseException as exc:  # noqa: BLE001 - what the job raised is the result
+            raised.append(type(exc))
+
+    worker = threading.Thread(target=run, daemon=True)
+    worker.start()
+    worker.join(timeout=seconds)
+    assert not worker.is_alive(), "blocked"
+    return raised[0] if raised else None
+
+
+@pytest.mark.parametrize("close_error", [RuntimeError("ffmpeg status 1"), SystemExit(1)])
+def test_feed_never_blocks_its_caller_after_an_error(close_error):
+    # The writer breaks at the second frame and then fails as it closes, even with an
+    # exception that is not an Exception: with a queue of two frames, the caller's next
+    # frames, close() and abort() must all return, the first error raised to it.
+    frame = np.zeros((4, 4, 3), np.uint8)
+    # Slower than the caller: the queue is full, the caller waiting on it, when it breaks.
+    writer = _FakeWriter(fail_at=1, close_error=close_error, on_frame=lambda: time.sleep(0.05))
+    feed = render._FrameFeed(lambda: writer, frame_bytes=2**30)
+
+    def feed_frames():
+        for _ in range(20):
+            feed.add(frame)
+
+    assert _within(30.0, feed_frames) is BrokenPipeError
+    assert _within(30.0, feed.close) is BrokenPipeError
+    assert _within(30.0, feed.abort) is None
+    assert writer.closed and not feed._thread.is_alive()
+
+
+def test_recorder_dropped_after_an_encoder_error_is_collected(tmp_path, robot, monkeypatch):
+    # After the feed fails, the caller catches the error and drops the recorder (as a
+    # program that gives up on its video): the recorder must still be collected, and its
+    # __del__ end the feed's thread and delete the partial file. The error the caller
+    # got must not tie the recorder to the thread that holds the original.
+    open_writer = render._open_video_writer
+
+    def breaking_writer(*args):
+        writer = open_writer(*args)
+        writer.add_image = lambda frame: (_ for _ in ()).throw(BrokenPipeError("ffmpeg exited"))
+        return writer
+
+    monkeypatch.setattr(render, "_open_video_writer", breaking_writer)
+    rec = _recorder(tmp_path / "broken.mp4", fps=30.0, size=(160, 120), duration=1.0)
+    with pytest.raises(BrokenPipeError):
+        _drive(rec, robot, 1.0)
+    feed_thread = rec._writer._thread
+    collected = []
+    weakref.finalize(rec, collected.append, True)
+    del rec
+    gc.collect()
+    assert collected == [True]
+    feed_thread.join(timeout=30.0)
+    assert not feed_thread.is_alive()
+    assert list(tmp_path.iterdir()) == []
+
+
+# mujoco's Renderer, finalized in the same gc pass on the feed's thread, reports that its
+# GL context (current on this thread) cannot be made current there: expected, ignored.
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
+def test_recorder_collected_on_the_feeds_own_thread_ends_it(tmp_path, robot, monkeypatch):
+    # A recorder in a reference cycle is freed by whichever thread runs the collector,
+    # possibly the feed's own: its __del__ then cannot join that thread. It must still
+    # end it and delete the partial file.
+    open_writer = render._open_video_writer
+    armed = threading.Event()
+
+    def collecting_writer(*args):
+        writer = open_writer(*args)
+        add_image = writer.add_image
+
+        def add_and_collect(frame):
+            add_image(frame)
+            if armed.is_set():
+                armed.clear()
+                gc.collect()  # on the feed's thread
+
+        writer.add_image = add_and_collect
+        return writer
+
+    monkeypatch.setattr(render, "_open_video_writer", collecting_writer)
+    rec = _recorder(tmp_path / "cycle.mp4", fps=30.0, size=(160, 120), duration=2.0)
+    rec.cycle = rec
+    plant = SimpleNamespace(robot=robot)
+    for k in range(31):  # 0.3 s: several frames, none of them the last
+        t = round(k * _UPDATE_DT, 9)
+        robot.reset(x=0.5 * t, y=0.0, heading=0.0, speed=0.5)
+        rec.on_update(t, plant, np.array([0.5 * t + _B_OFFSET[0], _B_OFFSET[1], 0.2]))
+    feed, ran_on = rec._writer, []
+    original_del = render.VideoRecorder.__del__
+    monkeypatch.setattr(
+        render.VideoRecorder,
+        "__del__",
+        lambda self: (ran_on.append(threading.current_thread().name), original_del(self)),
+    )
+    gc.disable()  # only the feed's thread collects the cycle
+    try:
+        del rec
+        armed.set()
+        feed.add(np.zeros((120, 160, 3), np.uint8))  # its next frame collects
+        feed._thread.join(timeout=30.0)
+    finally:
+        gc.enable()
+    assert ran_on == ["twr-video-feed"]
+    assert not feed._thread.is_alive()
+    assert list(tmp_path.iterdir()) == []

@@ -296,7 +296,8 @@ def _coarse_floors(model: mujoco.MjModel) -> None:
     (texrepeat > 0), and planes finite along either side. Collisions use the physics
     model, not this one.
     """
-    if np.any(model.light_type != mujoco.mjtLightType.mjLIGHT_DIRECTIONAL):
+    lit = model.light_active.astype(bool)
+    if np.any(model.light_type[lit] != mujoco.mjtLightType.mjLIGHT_DIRECTIONAL):
         return  # lit per vertex, a spot's or a point light's pool needs the fine grid
     zfar = float(model.vis.map.zfar * model.stat.extent)
     for i in np.flatnonzero(model.geom_type == mujoco.mjtGeom.mjGEOM_PLANE):
@@ -647,6 +648,31 @@ class _Progress:
                 self.stream.flush()
 
 
+def _open_video_writer(path: Path, size: tuple[int, int], fps: float, quality: str) -> Any:
+    """Starts ffmpeg writing h264 (yuv420p) to ``path``; returns the open mediapy writer."""
+    import imageio_ffmpeg
+    import mediapy
+
+    mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
+    width, height = size
+    writer = mediapy.VideoWriter(
+        path,
+        (height, width),
+        codec="h264",
+        fps=fps,
+        crf=_CRF[quality],
+        encoded_format="yuv420p",
+        # One encoder thread: x264's default (1.5 per core) competes with llvmpipe,
+        # which renders on every core; 0.5 s of a 12 s preview run (BENCHMARKS.md).
+        ffmpeg_args=[
+            *("-preset", _PRESET[quality], "-threads", "1"),
+            *("-movflags", "+faststart"),
+        ],
+    )
+    writer.__enter__()
+    return writer
+
+
 # -- the encoder feed -------------------------------------------------------------------------
 
 _QUEUE_BYTES = 64 * 2**20  # frames waiting for the encoder, at most (64 MiB: 72 at 640x480)
@@ -664,9 +690,11 @@ class _FrameFeed:
     :meth:`close` nor :meth:`abort` is left waiting on a full queue. Frames are not
     copied: the caller hands each one over and does not touch it again.
 
-    The thread keeps no reference to ``open_writer`` once it has called it, so that a
-    :class:`VideoRecorder` dropped without ``finish`` or ``abort`` is still collected
-    (and its ``__del__`` ends this thread and deletes its partial file).
+    Nothing the thread holds leads back to the :class:`VideoRecorder`: it opens the writer
+    from plain values, drops ``open_writer`` once called, and the caller gets a copy of
+    its error (the original's traceback would take the caller's frames). So a recorder
+    dropped without ``finish`` or ``abort`` is still collected, and its ``__del__`` ends
+    this thread and deletes its partial file, after an error too.
     """
 
     _END = None
@@ -675,6 +703,7 @@ class _FrameFeed:
         self._queue: queue.Queue = queue.Queue(maxsize=max(2, _QUEUE_BYTES // frame_bytes))
         self._error: BaseException | None = None
         self._discard = False
+        self._stop = False  # set by abort() on this thread itself: nobody waits on it then
         self._opener = [open_writer]  # taken by the thread
         self._thread = threading.Thread(target=self._run, name="twr-video-feed", daemon=True)
         self._thread.start()
@@ -685,6 +714,9 @@ class _FrameFeed:
         try:
             writer = self._opener.pop()()
             while True:
+                if self._stop:
+                    ended = True
+                    break
                 frame = self._queue.get()
                 if frame is self._END:
                     ended = True
@@ -699,16 +731,29 @@ class _FrameFeed:
             if writer is not None:  # stopped by an error: end ffmpeg, report the first error
                 try:
                     writer.close()
-                except Exception:
+                except BaseException:  # anything: the drain below must run
                     pass
         if not ended:  # never leave add(), close() or abort() waiting on a full queue
             while self._queue.get() is not self._END:
                 pass
 
+    def _raise_error(self) -> None:
+        """Raises a copy of the thread's error, caused by it. The error itself is never
+        raised here: raising it would hang the caller's frames (and so the recorder) on
+        its traceback, which the thread holds while it drains."""
+        error = self._error
+        try:
+            fresh = copy.copy(error)
+        except Exception:
+            fresh = None
+        if type(fresh) is not type(error):
+            fresh = RuntimeError(f"video encoder failed: {error!r}")
+        raise fresh.with_traceback(None) from error
+
     def add(self, frame: np.ndarray) -> None:
         """Queues a frame; raises the feed's error, if it stopped on one."""
         if self._error is not None:
-            raise self._error
+            self._raise_error()
         self._queue.put(frame)
 
     def close(self) -> None:
@@ -717,12 +762,14 @@ class _FrameFeed:
         self._queue.put(self._END)
         self._thread.join()
         if self._error is not None:
-            raise self._error
+            self._raise_error()
 
     def abort(self) -> None:
         """Drops the frames still queued and ends ffmpeg; errors are not raised."""
         self._discard = True
-        if self._thread.is_alive():
+        if threading.current_thread() is self._thread:  # a recorder collected here
+            self._stop = True  # the thread ends at its next frame; it cannot join itself
+        elif self._thread.is_alive():
             self._queue.put(self._END)
             self._thread.join()
 
@@ -808,6 +855,7 @@ class VideoRecorder:
         self.frames_written = 0
         self._next_frame = 0
         self._frames: FrameRenderer | None = None
+        self._gl_thread = threading.get_ident()  # the thread its GL context is current on
         self._writer: Any = None
         self._shadow_robot: Any = None
         self._closed = False
@@ -825,6 +873,7 @@ class VideoRecorder:
         pb = np.asarray(posture_b, dtype=float)
         if self._frames is None:
             self._frames = FrameRenderer(robot.model, self.size, **self._options)
+            self._gl_thread = threading.get_ident()
         self._frames.add_trace_points(pa, pb)
         due = 0
         while self._due(self._next_frame + due, t):
@@ -839,7 +888,12 @@ class VideoRecorder:
             import imageio_ffmpeg  # noqa: F401
             import mediapy  # noqa: F401
 
-            self._writer = _FrameFeed(self._open_writer, frame.nbytes)
+            # The feed gets plain values, never this recorder: a thread of its own must
+            # not keep it alive (nor drop it last, running __del__ there).
+            opener = functools.partial(
+                _open_video_writer, self.tmp_path, self.size, self.fps, self.quality
+            )
+            self._writer = _FrameFeed(opener, frame.nbytes)
         for _ in range(due):  # an update coarser than the frame rate repeats the frame
             self._writer.add(frame)
             self.frames_written += 1
@@ -862,29 +916,6 @@ class VideoRecorder:
         x, y, heading = (float(v) for v in np.asarray(plant.posture())[:3])
         self._shadow_robot.reset(x=x, y=y, heading=heading)
         return self._shadow_robot
-
-    def _open_writer(self) -> Any:
-        import imageio_ffmpeg
-        import mediapy
-
-        mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
-        width, height = self.size
-        writer = mediapy.VideoWriter(
-            self.tmp_path,
-            (height, width),
-            codec="h264",
-            fps=self.fps,
-            crf=_CRF[self.quality],
-            encoded_format="yuv420p",
-            # One encoder thread: x264's default (1.5 per core) competes with llvmpipe,
-            # which renders on every core; 0.5 s of a 12 s preview run (BENCHMARKS.md).
-            ffmpeg_args=[
-                *("-preset", _PRESET[self.quality], "-threads", "1"),
-                *("-movflags", "+faststart"),
-            ],
-        )
-        writer.__enter__()
-        return writer
 
     # -- ending -------------------------------------------------------------------------------
 
@@ -921,7 +952,10 @@ class VideoRecorder:
     def _release(self) -> None:
         self._closed = True
         if self._frames is not None:
-            self._frames.close()
+            # Collected by a gc pass on another thread, the GL context cannot be made
+            # current there; mujoco's Renderer says so as it is finalized (ignored).
+            if threading.get_ident() == self._gl_thread:
+                self._frames.close()
             self._frames = None
 
     def __enter__(self) -> VideoRecorder:
