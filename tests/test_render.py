@@ -155,21 +155,13 @@ def test_encoder_failure_is_raised_and_leaves_no_file(tmp_path, robot, monkeypat
         return writer
 
     monkeypatch.setattr(render, "_open_video_writer", failing_writer)
-    raised = []
 
     def run():
-        try:
-            with rec:  # aborts on an exception, as the CLI does
-                _drive(rec, robot, 1.0)
-                rec.finish()
-        except BrokenPipeError as exc:
-            raised.append(exc)
+        with rec:  # aborts on an exception, as the CLI does
+            _drive(rec, robot, 1.0)
+            rec.finish()
 
-    worker = threading.Thread(target=run, daemon=True)
-    worker.start()
-    worker.join(timeout=60.0)
-    assert not worker.is_alive(), "the recorder blocked after the encoder failed"
-    assert len(raised) == 1
+    assert isinstance(_within(60.0, run), BrokenPipeError)  # and the recorder did not block
     assert list(tmp_path.iterdir()) == []
 
 
@@ -192,21 +184,32 @@ def test_encoder_failing_as_it_ends_is_raised_and_leaves_no_file(tmp_path, robot
         return writer
 
     monkeypatch.setattr(render, "_open_video_writer", writer_failing_at_close)
-    raised = []
 
     def run():
-        try:
-            _drive(rec, robot, 0.5)
-            rec.finish()
-        except RuntimeError as exc:
-            raised.append(exc)
+        _drive(rec, robot, 0.5)
+        rec.finish()
 
-    worker = threading.Thread(target=run, daemon=True)
-    worker.start()
-    worker.join(timeout=60.0)
-    assert not worker.is_alive(), "finish() waited for ever on a failed encoder"
-    assert [str(e) for e in raised] == ["ffmpeg exited with status 1"]
+    error = _within(60.0, run)  # and finish() did not wait for ever
+    assert isinstance(error, RuntimeError) and str(error) == "ffmpeg exited with status 1"
     assert list(tmp_path.iterdir()) == []
+
+
+def _watch(rec: VideoRecorder) -> tuple[threading.Thread, list]:
+    """Returns (its feed's thread, a list that gets True when ``rec`` is collected)."""
+    collected: list = []
+    weakref.finalize(rec, collected.append, True)
+    return rec._writer._thread, collected
+
+
+def _assert_collected(watch: tuple[threading.Thread, list], directory) -> None:
+    """Checks that the watched recorder was collected, its feed's thread ended and
+    ``directory`` was left empty."""
+    feed_thread, collected = watch
+    gc.collect()
+    assert collected == [True]
+    feed_thread.join(timeout=30.0)
+    assert not feed_thread.is_alive()
+    assert list(directory.iterdir()) == []
 
 
 def test_dropped_recorder_is_collected_and_deletes_its_partial_file(tmp_path, robot):
@@ -215,15 +218,9 @@ def test_dropped_recorder_is_collected_and_deletes_its_partial_file(tmp_path, ro
     # and deletes the partial file. The feed's thread must not keep the recorder alive.
     rec = _recorder(tmp_path / "dropped.mp4", fps=30.0, size=(160, 120), duration=1.0)
     _drive(rec, robot, 0.3)
-    feed_thread = rec._writer._thread
-    collected = []
-    weakref.finalize(rec, collected.append, True)
-    del rec
-    gc.collect()
-    assert collected == [True]
-    feed_thread.join(timeout=30.0)
-    assert not feed_thread.is_alive()
-    assert list(tmp_path.iterdir()) == []
+    watch = _watch(rec)
+    del rec  # the last reference
+    _assert_collected(watch, tmp_path)
 
 
 def test_no_backend_raises_render_error_naming_the_backends(monkeypatch):
@@ -426,14 +423,15 @@ class _FakeWriter:
 
 
 def _within(seconds, job):
-    """Runs job() on a thread; returns what it raised (or None); fails if it blocks."""
+    """Runs job() on a thread; returns the exception it raised (or None); fails if it
+    blocks."""
     raised = []
 
     def run():
         try:
             job()
         except BaseException as exc:  # noqa: BLE001 - what the job raised is the result
-            raised.append(type(exc))
+            raised.append(exc)
 
     worker = threading.Thread(target=run, daemon=True)
     worker.start()
@@ -456,8 +454,8 @@ def test_feed_never_blocks_its_caller_after_an_error(close_error):
         for _ in range(20):
             feed.add(frame)
 
-    assert _within(30.0, feed_frames) is BrokenPipeError
-    assert _within(30.0, feed.close) is BrokenPipeError
+    assert isinstance(_within(30.0, feed_frames), BrokenPipeError)
+    assert isinstance(_within(30.0, feed.close), BrokenPipeError)
     assert _within(30.0, feed.abort) is None
     assert writer.closed and not feed._thread.is_alive()
 
@@ -478,15 +476,9 @@ def test_recorder_dropped_after_an_encoder_error_is_collected(tmp_path, robot, m
     rec = _recorder(tmp_path / "broken.mp4", fps=30.0, size=(160, 120), duration=1.0)
     with pytest.raises(BrokenPipeError):
         _drive(rec, robot, 1.0)
-    feed_thread = rec._writer._thread
-    collected = []
-    weakref.finalize(rec, collected.append, True)
-    del rec
-    gc.collect()
-    assert collected == [True]
-    feed_thread.join(timeout=30.0)
-    assert not feed_thread.is_alive()
-    assert list(tmp_path.iterdir()) == []
+    watch = _watch(rec)
+    del rec  # the last reference
+    _assert_collected(watch, tmp_path)
 
 
 # mujoco's Renderer, finalized in the same gc pass on the feed's thread, reports that its
