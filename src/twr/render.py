@@ -39,8 +39,8 @@ from twr.errors import ConfigError, TwrError  # noqa: E402
 
 QUALITIES = ("preview", "high")
 """Render qualities: ``preview`` turns shadows, reflections and multisampling off and
-draws infinite floors on a coarse grid, without the horizon haze (about 10x faster on
-llvmpipe); ``high`` keeps the model's visual defaults."""
+draws infinite floors on a coarse grid, without the horizon haze (8-13x the frame rate
+of ``high`` on llvmpipe, BENCHMARKS.md); ``high`` keeps the model's visual defaults."""
 
 _BACKENDS = ("egl", "osmesa")  # headless GL backends tried in this order
 _CRF = {"preview": 28, "high": 22}  # h264 constant rate factor: higher is smaller
