@@ -855,7 +855,7 @@ class VideoRecorder:
         self.frames_written = 0
         self._next_frame = 0
         self._frames: FrameRenderer | None = None
-        self._gl_thread = threading.get_ident()  # the thread its GL context is current on
+        self._gl_thread: int | None = None  # the thread _frames' GL context is current on
         self._writer: Any = None
         self._shadow_robot: Any = None
         self._closed = False

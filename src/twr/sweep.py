@@ -496,11 +496,9 @@ def run_sweep(
             progress(len(rows) / n)
 
     wall0 = time.perf_counter()
-    # Imported (and built) before the pools fork their workers, which inherit them
-    # (when python-control designed the tracking LQR, importing it took each worker
-    # 1.1 s: a 64-run sweep took 4.5 s with it imported here, 5.9 s without).
-    import scipy.linalg  # noqa: F401  (the tracking and balance LQR designs)
-
+    # Imported (and built) before the pools fork their workers, which inherit them (a
+    # module each worker imported itself cost it that much: python-control, when it
+    # designed the tracking LQR, took 1.1 s, a 64-run sweep 5.9 s instead of 4.5 s).
     if plant == "mujoco":
         from twr import balancing_plant, compiled  # noqa: F401
 

@@ -31,6 +31,7 @@ from collections.abc import Sequence
 from functools import lru_cache
 
 import numpy as np
+import scipy.linalg
 from numpy.typing import ArrayLike
 
 from twr.errors import ConfigError, DesignError
@@ -84,8 +85,6 @@ def lqr_gain(
     # and scipy.signal); a 20 s `twr run paper-1` took 1.8-2.2 s with it, 0.6-0.9 s
     # without (BENCHMARKS.md). And with slycot installed, its result would depend on
     # that optional package.
-    import scipy.linalg
-
     a, b = error_jacobians(np.zeros(3), np.array([v_q, w_q]), v_q)
     if np.linalg.matrix_rank(np.hstack([b, a @ b, a @ (a @ b)])) < 3:  # as control.ctrb
         raise DesignError(
@@ -99,10 +98,9 @@ def lqr_gain(
         eig, _ = np.linalg.eig(a - b @ k)
     except (TypeError, ValueError, np.linalg.LinAlgError) as exc:  # bad weights, no solution
         raise DesignError(f"LQR failed at ({v_q:g} m/s, {w_q:g} rad/s): {exc}") from exc
-    eig = np.asarray(eig)
     if not np.all(eig.real < 0.0):
         raise DesignError(f"closed loop not stable at ({v_q:g}, {w_q:g}): eigenvalues {eig}")
-    return np.asarray(k, dtype=float), eig
+    return k, eig
 
 
 def _check_weights(q: Sequence[float], r: Sequence[float]) -> tuple[tuple, tuple]:
