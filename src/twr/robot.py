@@ -22,10 +22,11 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from twr._models import model_path
 from twr.errors import ModelError
 from twr.kinematics import wrap_angle_float
 
-DEFAULT_SCENE = Path(__file__).resolve().parents[2] / "models" / "scene.xml"
+DEFAULT_SCENE = model_path("scene.xml")
 """The scene the package ships: robot, floor, light and the ``track`` camera."""
 
 _default_timer: int | None = None  # the bindings' mjcb_time, kept to restore it

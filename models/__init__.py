@@ -1,0 +1,1 @@
+"""The robot models (MJCF) shipped as package data of ``twr.models``; see README.md here."""
