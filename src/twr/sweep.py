@@ -10,27 +10,13 @@ Each run is the base scenario with
 - its own ``seed`` (for sensor noise).
 
 Everything a run needs is drawn in the parent from ``numpy.random.default_rng(seed)``
-before any run starts, so the sweep does not depend on the number of workers.
+before the run starts, so the rows do not depend on the number of workers.
 
-Two engines run them, with rows of one form (``engine``, ``--engine``):
-
-- *batch* (on the mujoco plant): the ideal runs (:func:`twr.batch.ideal_reason`),
-  grouped by :func:`twr.batch.batch_key` in chunks of up to 128, each split in
-  ``workers`` parts that go through :func:`twr.batch.run_batch` in ``workers``
-  processes (one thread each: on these machines two processes step about 1.73x
-  as fast as one, two threads of one process only 1.28x, BENCHMARKS.md).
-  A chunk's logs live only while it runs; a MuJoCo error in one robot is that
-  run's error. A chunk that ``run_batch`` refuses, or whose worker dies, goes to
-  the pool.
-- *pool*: every other run goes to a process pool in chunks; workers return
-  metrics dictionaries, never logs. A worker that dies marks its chunk's runs as
-  errors and the pool is rebuilt.
-
-``auto`` (the default) batches what it can and pools the rest; ``batch`` is the
-same but refuses a base scenario, or a ``--vary`` bound, that is not ideal;
-``pool`` pools everything.
-Either way the parent holds one small row per run, and a run that falls, or
-raises, is a row with its reason.
+Each run is one call of :func:`run_row` on the run's scenario document, which
+returns its row; a run that falls, or raises, is a row with its reason. The runs go
+in chunks to a pool of worker processes (``--workers``; 1 runs them in this process),
+which return rows, never logs. A worker that dies marks its chunk's runs as errors
+and the pool is rebuilt.
 
 Outputs in ``--out DIR``: ``sweep.csv`` (one row per run: start posture, varied
 values, seed, success, error and every metrics key), ``summary.json``,
@@ -42,7 +28,6 @@ from __future__ import annotations
 
 import argparse
 import copy
-import csv
 import functools
 import math
 import multiprocessing as mp
@@ -61,30 +46,16 @@ import numpy as np
 
 from twr import scenario as sc
 from twr.errors import ConfigError
-from twr.metrics import METRIC_KEYS, SETTLING_POSITION_M
+from twr.metrics import METRIC_KEYS
+from twr.sweep_report import format_summary, is_success, summarize, write_outputs
 
-SUCCESS_POSITION_M = SETTLING_POSITION_M
-"""A run succeeds if it neither falls nor raises and ends within this position error, m."""
-
-_PERCENTILES = (50, 90, 95, 99)
-_SUMMARY_METRICS = (
-    "rms_position_error_m",
-    "max_position_error_m",
-    "final_position_error_m",
-    "final_heading_error_deg",
-    "max_pitch_deg",
-)
-_WORST = 10
 _FIELD = re.compile(
     r"^(?:(?P<list>push)\[(?P<index>\d+)\]\.|(?P<table>[a-z_]+)\.)?(?P<key>[A-Za-z_]+)$"
 )
 _NOT_VARIABLE = {"name", "seed"}  # the sweep sets these itself
-ENGINES = ("auto", "batch", "pool")
-# Workers forked from the parent inherit its imports and the compiled loop (and start
-# in milliseconds); where fork is not offered, the platform's default start method.
+# Workers forked from the parent inherit its imports and what its warm-up built (they
+# start in milliseconds); where fork is not offered, the platform's default.
 _FORK = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
-_BATCH_CHUNK = 128  # runs per batch chunk, split over the workers; logs ~0.13 MB per 20 s run
-_BATCH_BUFFER = 4  # at most this many chunks of drawn runs wait for their batch_key group
 
 
 @dataclass(frozen=True)
@@ -129,7 +100,7 @@ def parse_vary(text: str) -> Vary:
     return Vary(name.strip(), low, high)
 
 
-def _leaf(doc: dict[str, Any], dotted: str, *, create: bool = False) -> tuple[dict, str]:
+def _leaf(doc: dict[str, Any], dotted: str) -> tuple[dict, str]:
     """Returns (container, key) of a dotted field in a scenario document."""
     m = _FIELD.match(dotted)
     if m is None:
@@ -159,7 +130,7 @@ def _check_vary(doc: dict[str, Any], vary: Vary) -> None:
     if key not in where or vary.field in _NOT_VARIABLE:
         known = ", ".join(_variable_fields(doc))
         raise ConfigError(f"--vary {vary.field}", f"unknown field; numeric fields: {known}")
-    if isinstance(value, bool) or not isinstance(value, int | float):
+    if not _is_number(value):
         raise ConfigError(f"--vary {vary.field}", f"is not a number ({value!r}); cannot be varied")
     if not (math.isfinite(vary.low) and math.isfinite(vary.high) and vary.low <= vary.high):
         raise ConfigError(
@@ -204,7 +175,24 @@ def _check_box(box: Sequence[float] | None) -> tuple[float, float] | None:
     return x, y
 
 
-# --- drawing the runs -------------------------------------------------------------------------
+def _check_out_dir(out: Path) -> None:
+    """Raises ConfigError unless ``out`` is, or can be made as, a writable directory.
+
+    Checked before any run: a sweep must not be lost to its output folder.
+    """
+    if out.exists() and not out.is_dir():
+        raise ConfigError("--out", f"exists and is not a directory: {out}")
+    parent = out if out.exists() else out.parent
+    if not parent.is_dir():
+        raise ConfigError("--out", f"parent directory does not exist: {parent}")
+    if not os.access(parent, os.W_OK):
+        raise ConfigError("--out", f"directory is not writable: {parent}")
+
+
+# --- the runs ---------------------------------------------------------------------------------
+
+Run = tuple[int, dict[str, Any], dict[str, Any]]
+"""(index, scenario document, drawn values) of one run."""
 
 
 def _draw_runs(
@@ -213,16 +201,16 @@ def _draw_runs(
     seed: int,
     box: tuple[float, float] | None,
     vary: list[Vary],
-    ref_start_deg: list[float],
-) -> Iterator[tuple[int, dict[str, Any], dict[str, Any]]]:
-    """Yields (index, scenario document, drawn values) for each run, in order."""
+) -> Iterator[Run]:
+    """Yields each run, in order, all drawn from one generator seeded with ``seed``."""
     rng = np.random.default_rng(seed)
+    ref_x, ref_y = base_doc["reference"]["start"][:2]
     for i in range(n):
         doc = copy.deepcopy(base_doc)
         drawn: dict[str, Any] = {}
         if box is not None:
-            x = ref_start_deg[0] + float(rng.uniform(-0.5, 0.5)) * box[0]
-            y = ref_start_deg[1] + float(rng.uniform(-0.5, 0.5)) * box[1]
+            x = ref_x + float(rng.uniform(-0.5, 0.5)) * box[0]
+            y = ref_y + float(rng.uniform(-0.5, 0.5)) * box[1]
             heading = float(rng.uniform(-180.0, 180.0))
             doc["robot"]["start"] = [x, y, heading]
         for v in vary:
@@ -240,7 +228,6 @@ def _row(
     doc: dict[str, Any],
     drawn: dict[str, Any],
     metrics: dict[str, Any] | None,
-    fall_reason: str = "",
     error: str = "",
 ) -> dict[str, Any]:
     """Returns the row of one run from its metrics, or from its error (metrics None)."""
@@ -248,41 +235,40 @@ def _row(
     row: dict[str, Any] = {"run": index, "seed": doc["seed"], "x0_m": x0, "y0_m": y0}
     row["heading0_deg"] = h0
     row.update(drawn)
-    if metrics is None or error:
-        row["error"] = error
-        row.update({k: None for k in METRIC_KEYS})
-    else:
-        fell = metrics["fell"]
-        row["error"] = (f"fell: {fall_reason}" if fall_reason else "fell") if fell else ""
-        row.update(metrics)
-    row["success"] = bool(
-        not row["error"]
-        and row.get("fell") is False
-        and row["final_position_error_m"] is not None
-        and row["final_position_error_m"] <= SUCCESS_POSITION_M
-    )
+    row["error"] = error
+    row.update(metrics if metrics is not None else {k: None for k in METRIC_KEYS})
+    row["success"] = is_success(row)
     return row
 
 
-def _run_one(index: int, doc: dict[str, Any], drawn: dict[str, Any], plant: str) -> dict[str, Any]:
-    """Returns the row of one run; never raises (an exception is the row's error)."""
-    from twr.sim import make_plant, simulate
+def run_row(
+    doc: dict[str, Any], plant: str, index: int = 0, drawn: dict[str, Any] | None = None
+) -> dict[str, Any]:
+    """Runs one scenario document on ``plant`` and returns its row; never raises.
 
+    The row is flat: ``run`` (``index``), ``seed``, the start posture, the ``drawn``
+    values, ``error`` ("" or why the run failed: ``fell: REASON`` or the exception),
+    every key of :data:`twr.metrics.METRIC_KEYS` (None if the run raised) and
+    ``success``.
+    """
+    from twr import sim  # at call time: the command line starts without the simulator
+
+    drawn = drawn or {}
     try:
-        scenario = sc.from_dict(doc)
-        plant_obj = make_plant(plant, scenario)
-        m = simulate(scenario, plant=plant_obj).metrics
-        reason = getattr(plant_obj, "fall_reason", "")
+        result = sim.simulate(sc.from_dict(doc), plant=plant)
     except Exception as exc:  # a failed run is a result of the sweep, not its end
-        return _row(index, doc, drawn, None, error=f"{type(exc).__name__}: {exc}")
-    return _row(index, doc, drawn, m, reason)
+        return _row(index, doc, drawn, None, f"{type(exc).__name__}: {exc}")
+    m = result.metrics
+    reason = result.extras.get("fall_reason", "")
+    error = (f"fell: {reason}" if reason else "fell") if m["fell"] else ""
+    return _row(index, doc, drawn, m, error)
 
 
-def _run_chunk(chunk: list[tuple[int, dict, dict]], plant: str) -> list[dict[str, Any]]:
-    return [_run_one(i, doc, drawn, plant) for i, doc, drawn in chunk]
+def _run_chunk(chunk: list[Run], plant: str) -> list[dict[str, Any]]:
+    return [run_row(doc, plant, i, drawn) for i, doc, drawn in chunk]
 
 
-def _chunks(items: Iterator, size: int) -> Iterator[list]:
+def _chunks(items: Iterator[Run], size: int) -> Iterator[list[Run]]:
     chunk = []
     for item in items:
         chunk.append(item)
@@ -293,103 +279,67 @@ def _chunks(items: Iterator, size: int) -> Iterator[list]:
         yield chunk
 
 
-def _error_rows(chunk: list[tuple[int, dict, dict]], message: str) -> list[dict[str, Any]]:
-    return [_row(i, doc, drawn, None, error=message) for i, doc, drawn in chunk]
-
-
-# --- the batch engine -------------------------------------------------------------------------
-
-
-def _batch_groups(runs: Iterator[tuple[int, dict, dict]], size: int) -> Iterator[list[tuple]]:
-    """Yields chunks of (index, document, drawn, scenario) of ideal runs with one batch_key.
-
-    Runs whose document does not parse, or that are not ideal, are not yielded (the
-    pool reports them). At most ``_BATCH_BUFFER`` chunks' worth of runs wait for
-    their group to fill: beyond, the largest group goes as it is (flat memory even
-    when every run has its own key).
-    """
-    from twr.batch import batch_key, ideal_reason
-
-    groups: dict[Any, list[tuple]] = {}
-    waiting = 0
-    for i, doc, drawn in runs:
-        try:
-            scenario = sc.from_dict(doc)
-        except Exception:
-            continue
-        if ideal_reason(scenario):
-            continue
-        group = groups.setdefault(batch_key(scenario), [])
-        group.append((i, doc, drawn, scenario))
-        waiting += 1
-        if len(group) == size:
-            waiting -= len(group)
-            yield groups.pop(batch_key(scenario))
-        elif waiting >= _BATCH_BUFFER * size:
-            key = max(groups, key=lambda k: len(groups[k]))
-            waiting -= len(groups[key])
-            yield groups.pop(key)
-    yield from groups.values()
-
-
-def _split(chunk: list, parts: int) -> Iterator[list]:
-    """Yields ``chunk`` in up to ``parts`` contiguous pieces of near-equal size."""
-    parts = max(1, min(parts, len(chunk)))
-    for k in range(parts):
-        piece = chunk[len(chunk) * k // parts : len(chunk) * (k + 1) // parts]
-        if piece:
-            yield piece
-
-
-def _batch_parts(runs: Iterator[tuple[int, dict, dict]], size: int, workers: int) -> Iterator:
-    """Yields the pieces of each batch_key chunk for the workers. The first chunk's plant
-    is designed here (``twr.batch.prepare``) before its first piece goes to the pool,
-    which starts its workers then: they fork with it instead of each designing its own.
-    Later keys' plants are designed by the workers (they have forked by then)."""
-    from twr.batch import prepare
-
-    first = True
-    for chunk in _batch_groups(runs, size):
-        if len(chunk) == 1 and workers > 1:  # a lone run of its key: the pool's
-            continue
-        if first:
-            first = False
-            try:
-                prepare(chunk[0][3])
-            except Exception:  # the worker's own run_batch meets it again and reports it
-                pass
-        yield from _split(chunk, workers)
-
-
-def _batch_chunk(chunk: list[tuple]) -> list[dict[str, Any]] | None:
-    """Returns the rows of one batch_key chunk, or None if run_batch refused it."""
-    from twr.batch import run_batch
+def _warm_up(base: sc.Scenario, plant: str) -> None:
+    """Builds the base's plant here, so that the forked workers inherit the modules and
+    compiled code a plant needs instead of each loading them again."""
+    from twr import sim
 
     try:
-        runs = run_batch([s for *_, s in chunk], nthread=1)
-    except Exception:  # ValueError: not batchable after all; anything else: the pool knows
-        return None
-    return [
-        _row(i, doc, drawn, run.metrics, run.fall_reason, run.error)
-        for (i, doc, drawn, _), run in zip(chunk, runs, strict=True)
-    ]
+        sim.make_plant(plant, base)
+    except Exception:  # the runs meet it again and report it
+        pass
+
+
+def _pool_map(
+    chunks: Iterator[list[Run]],
+    plant: str,
+    workers: int,
+    collect: Callable[[list[dict[str, Any]], list[Run]], None],
+) -> None:
+    """Runs each chunk on a process pool, at most 2 chunks per worker in flight, and
+    passes its rows to ``collect``; a chunk whose worker could not return is error rows."""
+
+    def failed(chunk: list[Run], message: str) -> None:
+        collect([_row(i, doc, drawn, None, message) for i, doc, drawn in chunk], chunk)
+
+    job = functools.partial(_run_chunk, plant=plant)
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=_FORK)
+    pending: dict = {}
+    try:
+        exhausted = False
+        while True:
+            while not exhausted and len(pending) < 2 * workers:
+                chunk = next(chunks, None)
+                if chunk is None:
+                    exhausted = True
+                    break
+                pending[pool.submit(job, chunk)] = chunk
+            if not pending:
+                break
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            broken = False
+            for fut in done:
+                chunk = pending.pop(fut)
+                try:
+                    rows = fut.result()
+                except BrokenProcessPool:
+                    broken = True
+                    failed(chunk, "worker process died")
+                except Exception as exc:  # e.g. a result that could not be pickled
+                    failed(chunk, f"{type(exc).__name__}: {exc}")
+                else:
+                    collect(rows, chunk)
+            if broken:  # the pool is unusable: its other chunks are lost too; start again
+                for chunk in list(pending.values()):
+                    failed(chunk, "worker process died")
+                pending.clear()
+                pool.shutdown(wait=False, cancel_futures=True)
+                pool = ProcessPoolExecutor(max_workers=workers, mp_context=_FORK)
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 # --- the sweep --------------------------------------------------------------------------------
-
-
-def _check_out_dir(out: Path) -> None:
-    """Raises ConfigError unless ``out`` is, or can be made as, a writable directory.
-
-    Checked before any run: a sweep must not be lost to its output folder.
-    """
-    if out.exists() and not out.is_dir():
-        raise ConfigError("--out", f"exists and is not a directory: {out}")
-    parent = out if out.exists() else out.parent
-    if not parent.is_dir():
-        raise ConfigError("--out", f"parent directory does not exist: {parent}")
-    if not os.access(parent, os.W_OK):
-        raise ConfigError("--out", f"directory is not writable: {parent}")
 
 
 def run_sweep(
@@ -403,7 +353,6 @@ def run_sweep(
     progress: Callable[[float], None] | None = None,
     *,
     plant: str = "mujoco",
-    engine: str = "auto",
 ) -> SweepResult:
     """Runs the Monte Carlo sweep (module docstring) and returns its rows and summary.
 
@@ -423,15 +372,11 @@ def run_sweep(
     out
         Directory for the CSV, summary, plot and failure TOMLs; None writes nothing.
     workers
-        Processes of the pool and of the batch engine; default all cores; 1 runs
-        everything in this process.
+        Worker processes; default all cores; 1 runs everything in this process.
     progress
         Called with the fraction of runs done.
     plant
         ``"mujoco"`` or ``"kinematic"``.
-    engine
-        ``"auto"``, ``"batch"`` or ``"pool"`` (module docstring); ``"batch"`` needs
-        the mujoco plant, an ideal base scenario and ideal ``vary`` bounds.
     """
     base = sc.resolve(scenario) if isinstance(scenario, str) else scenario
     if isinstance(n, bool) or not isinstance(n, int) or n <= 0:
@@ -455,39 +400,15 @@ def run_sweep(
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ConfigError("--workers", f"must be an integer >= 1, got {workers!r}")
     workers = min(workers, n)
-    if engine not in ENGINES:
-        raise ConfigError("--engine", f"unknown {engine!r}; allowed: {', '.join(ENGINES)}")
-    if out is not None:
-        _check_out_dir(Path(out))
-    if engine == "batch":
-        from twr.batch import ideal_reason
-
-        if plant != "mujoco":
-            raise ConfigError("--engine", "batch runs only on the mujoco plant")
-        reason = ideal_reason(base)
-        if reason:
-            raise ConfigError(
-                "--engine", f"batch needs an ideal scenario; {base.name} has {reason}"
-            )
-        for v in varies:  # the bounds of a varied field must keep the runs ideal too
-            for bound in (v.low, v.high):
-                trial = copy.deepcopy(base_doc)
-                where, key = _leaf(trial, v.field)
-                where[key] = round(bound) if isinstance(where[key], int) else bound
-                reason = ideal_reason(sc.from_dict(trial))
-                if reason:
-                    raise ConfigError(
-                        "--engine",
-                        f"batch needs ideal runs; --vary {v.field} at {bound:g}: {reason}",
-                    )
     out_dir = Path(out) if out is not None else None
+    if out_dir is not None:
+        _check_out_dir(out_dir)
 
-    ref_start = list(base_doc["reference"]["start"])
-    runs = _draw_runs(base_doc, n, seed, box_m, varies, ref_start)
+    runs = _draw_runs(base_doc, n, seed, box_m, varies)
     docs: dict[int, dict] = {}  # only the failures' documents are kept, for their TOMLs
     rows: list[dict[str, Any]] = []
 
-    def collect(chunk_rows: list[dict[str, Any]], chunk: list) -> None:
+    def collect(chunk_rows: list[dict[str, Any]], chunk: list[Run]) -> None:
         for row, (i, doc, _) in zip(chunk_rows, chunk, strict=True):
             rows.append(row)
             if not row["success"]:
@@ -496,302 +417,32 @@ def run_sweep(
             progress(len(rows) / n)
 
     wall0 = time.perf_counter()
-    # Imported (and built) before the pools fork their workers, which inherit them (a
-    # module each worker imported itself cost it that much: python-control, when it
-    # designed the tracking LQR, took 1.1 s, a 64-run sweep 5.9 s instead of 4.5 s).
-    if plant == "mujoco":
-        from twr import balancing_plant, compiled  # noqa: F401
-
-        compiled.load()
-    batched: set[int] = set()  # runs the batch engine did; the pool does the others
-
-    def collect_batch(chunk_rows: list[dict[str, Any]] | None, chunk: list) -> None:
-        if chunk_rows is not None:  # None: refused, the pool runs them
-            batched.update(i for i, *_ in chunk)
-            collect(chunk_rows, [c[:3] for c in chunk])
-
-    if engine != "pool" and plant == "mujoco":
-        size = math.ceil(n / math.ceil(n / _BATCH_CHUNK))  # even chunks, none a remnant
-        parts = _batch_parts(runs, size, workers)
-        if workers == 1:
-            for part in parts:
-                collect_batch(_batch_chunk(part), part)
-        else:  # a worker that dies leaves its runs to the pool
-            _pool_map(parts, _batch_chunk, workers, collect_batch, failed=lambda c, m: None)
-        # The pool's share, drawn again (the draws are deterministic; none were kept).
-        again = _draw_runs(base_doc, n, seed, box_m, varies, ref_start)
-        runs = (r for r in again if r[0] not in batched)
-    n_pool = n - len(batched)
-    pool_workers = min(workers, n_pool)
-    if n_pool == 0:
-        pass
-    elif pool_workers == 1:
+    if workers == 1:
         for chunk in _chunks(runs, 1):
             collect(_run_chunk(chunk, plant), chunk)
     else:
-        size = max(1, min(8, math.ceil(n_pool / (4 * pool_workers))))
-        job = functools.partial(_run_chunk, plant=plant)
-        _pool_map(_chunks(runs, size), job, pool_workers, collect)
+        _warm_up(base, plant)
+        # Small chunks balance the workers; up to 8 runs a chunk keep the pool's
+        # round trips few next to runs of a second or more.
+        size = max(1, min(8, math.ceil(n / (4 * workers))))
+        _pool_map(_chunks(runs, size), plant, workers, collect)
     wall = time.perf_counter() - wall0
     rows.sort(key=lambda r: r["run"])
 
-    summary = summarize(rows, base=base, plant=plant, seed=seed, box=box_m, vary=varies)
+    summary = summarize(
+        rows,
+        base=base,
+        plant=plant,
+        seed=seed,
+        box=box_m,
+        vary={v.field: [v.low, v.high] for v in varies},
+    )
     summary["wall_time_s"] = wall
     summary["workers"] = workers
-    summary["engine"] = {"requested": engine, "batch_runs": len(batched), "pool_runs": n_pool}
     result = SweepResult(rows=rows, summary=summary, out=out_dir)
     if out_dir is not None:
-        _write_outputs(result, docs, [v.field for v in varies])
+        write_outputs(result, docs, [v.field for v in varies])
     return result
-
-
-def _pool_map(
-    chunks: Iterator[list],
-    job: Callable[[list], Any],
-    workers: int,
-    collect: Callable[[Any, list], None],
-    failed: Callable[[list, str], None] | None = None,
-) -> None:
-    """Runs ``job(chunk)`` on a process pool, at most 2 chunks per worker in flight.
-
-    ``collect(result, chunk)`` takes each result; a chunk whose worker could not
-    return goes to ``failed(chunk, message)`` (default: error rows, collected).
-    """
-    if failed is None:
-
-        def failed(chunk: list, message: str) -> None:
-            collect(_error_rows(chunk, message), chunk)
-
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=_FORK)
-    pending: dict = {}
-    try:
-        exhausted = False
-        while True:
-            while not exhausted and len(pending) < 2 * workers:
-                chunk = next(chunks, None)
-                if chunk is None:
-                    exhausted = True
-                    break
-                pending[pool.submit(job, chunk)] = chunk
-            if not pending:
-                break
-            done, _ = wait(pending, return_when=FIRST_COMPLETED)
-            broken = False
-            for fut in done:
-                chunk = pending.pop(fut)
-                try:
-                    result = fut.result()
-                except BrokenProcessPool:
-                    broken = True
-                    failed(chunk, "worker process died")
-                except Exception as exc:  # e.g. a result that could not be pickled
-                    failed(chunk, f"{type(exc).__name__}: {exc}")
-                else:
-                    collect(result, chunk)
-            if broken:  # the pool is unusable: its other chunks are lost too; start again
-                for chunk in list(pending.values()):
-                    failed(chunk, "worker process died")
-                pending.clear()
-                pool.shutdown(wait=False, cancel_futures=True)
-                pool = ProcessPoolExecutor(max_workers=workers, mp_context=_FORK)
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
-
-
-# --- summary and outputs ----------------------------------------------------------------------
-
-
-def reproduce_command(out: Path | str, index: int) -> str:
-    """Returns the ``twr run`` command that reproduces run ``index`` of a sweep in ``out``."""
-    return f"twr run {Path(out) / 'failures' / f'run-{index:04d}.toml'} --plant mujoco"
-
-
-def _percentiles(values: list[float]) -> dict[str, float] | None:
-    if not values:
-        return None
-    a = np.asarray(values, dtype=float)
-    out = {f"p{p}": float(np.percentile(a, p)) for p in _PERCENTILES}
-    out["max"] = float(a.max())
-    return out
-
-
-def summarize(
-    rows: list[dict[str, Any]],
-    *,
-    base: sc.Scenario,
-    plant: str,
-    seed: int,
-    box: tuple[float, float] | None,
-    vary: list[Vary],
-) -> dict[str, Any]:
-    """Returns the summary of a sweep's rows (success rate, percentiles, worst runs)."""
-    n = len(rows)
-    ok = [r for r in rows if r["error"] == "" or r.get("fell") is not None]
-    n_success = sum(r["success"] for r in rows)
-    settled = [r["settling_time_s"] for r in ok if r.get("settling_time_s") is not None]
-    pct = {k: _percentiles([r[k] for r in ok if r.get(k) is not None]) for k in _SUMMARY_METRICS}
-    pct["settling_time_s"] = _percentiles(settled)
-
-    def badness(r: dict[str, Any]) -> tuple:
-        final = r.get("final_position_error_m")
-        return (r["success"], -(final if final is not None else math.inf))
-
-    worst = sorted(rows, key=badness)[:_WORST]
-    keys = ("run", "success", "error", "final_position_error_m", "x0_m", "y0_m", "heading0_deg")
-    return {
-        "scenario": base.name,
-        "plant": plant,
-        "controller": base.controller.kind,
-        "duration_s": base.duration,
-        "n": n,
-        "seed": seed,
-        "box_m": list(box) if box is not None else None,
-        "vary": {v.field: [v.low, v.high] for v in vary},
-        "success_criterion": f"no fall, no error, final_position_error_m <= {SUCCESS_POSITION_M}",
-        "n_success": n_success,
-        "success_rate": n_success / n if n else 0.0,
-        "n_fell": sum(bool(r.get("fell")) for r in rows),
-        "n_error": sum(r.get("fell") is None for r in rows),
-        "n_never_settled": sum(r.get("settling_time_s") is None for r in rows),
-        "percentiles": pct,
-        "worst_runs": [{k: r.get(k) for k in keys} for r in worst],
-        "failures": [
-            {
-                "run": r["run"],
-                "error": r["error"],
-                "final_position_error_m": r.get("final_position_error_m"),
-            }
-            for r in rows
-            if not r["success"]
-        ],
-    }
-
-
-def format_summary(result: SweepResult) -> str:
-    """Returns the summary as text, with one reproduction command per failed run."""
-    s = result.summary
-    lines = [
-        f"sweep of {s['scenario']} ({s['controller']} on {s['plant']}, {s['duration_s']:g} s): "
-        f"{s['n']} runs, seed {s['seed']}, box {s['box_m']}, vary {s['vary'] or 'nothing'}",
-        f"  success {s['n_success']}/{s['n']} = {100 * s['success_rate']:.1f} % "
-        f"({s['success_criterion']}); fell {s['n_fell']}, errors {s['n_error']}, "
-        f"never settled {s['n_never_settled']}",
-    ]
-    for key, p in s["percentiles"].items():
-        if p is not None:
-            lines.append(
-                f"  {key:<24} p50 {p['p50']:.4g}  p90 {p['p90']:.4g}  p95 {p['p95']:.4g}  "
-                f"p99 {p['p99']:.4g}  max {p['max']:.4g}"
-            )
-    eng = s.get("engine") or {}
-    how = f" (batch {eng['batch_runs']} runs, pool {eng['pool_runs']})" if eng else ""
-    lines.append(f"  wall {s['wall_time_s']:.1f} s on {s['workers']} worker(s){how}")
-    for f in s["failures"]:
-        where = f"  -> {reproduce_command(result.out, f['run'])}" if result.out else ""
-        err = f["error"] or f"final error {f['final_position_error_m']:.3f} m"
-        lines.append(f"  FAILED run {f['run']:04d}: {err}{where}")
-    return "\n".join(lines)
-
-
-def _write_outputs(result: SweepResult, docs: dict[int, dict], varied: list[str]) -> None:
-    from twr.io import atomic_write, write_json
-
-    out = result.out
-    assert out is not None
-    out.mkdir(parents=True, exist_ok=True)
-    columns = ["run", "seed", "x0_m", "y0_m", "heading0_deg", *varied, "success", "error"]
-    columns += list(METRIC_KEYS)
-
-    def write_csv(f) -> None:
-        w = csv.DictWriter(f, fieldnames=columns, extrasaction="ignore", lineterminator="\n")
-        w.writeheader()
-        w.writerows(result.rows)
-
-    csv_path = out / "sweep.csv"
-    atomic_write(csv_path, write_csv, binary=False)
-    failures = out / "failures"
-    if failures.exists():
-        for old in failures.glob("run-*.toml"):  # a previous sweep's failures are not ours
-            old.unlink()
-    for f in result.summary["failures"]:
-        path = failures / f"run-{f['run']:04d}.toml"
-        text = sc.to_toml(docs[f["run"]])
-        atomic_write(path, lambda fh, text=text: fh.write(text), binary=False)
-        f["toml"] = str(path)
-        f["command"] = reproduce_command(out, f["run"])
-    summary_path = out / "summary.json"
-    write_json(summary_path, _jsonable(result.summary))
-    plot_path = out / "sweep.png"
-    plot_sweep(result, plot_path, varied)
-    result.files = [csv_path, summary_path, plot_path]
-
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {k: _jsonable(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
-
-
-def plot_sweep(result: SweepResult, path: Path, varied: list[str]) -> None:
-    """Writes a PNG: start postures coloured by outcome, and the final-error distribution."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    rows = result.rows
-    ncols = 3 if varied else 2
-    fig, axes = plt.subplots(1, ncols, figsize=(5.2 * ncols, 4.6))
-    ax = axes[0]
-    for success, colour, label in ((True, "tab:green", "success"), (False, "tab:red", "failed")):
-        sel = [r for r in rows if r["success"] == success]
-        if sel:
-            x = np.array([r["x0_m"] for r in sel])
-            y = np.array([r["y0_m"] for r in sel])
-            h = np.radians([r["heading0_deg"] for r in sel])
-            ax.quiver(x, y, np.cos(h), np.sin(h), color=colour, scale=25, width=0.004, label=label)
-    ref = result.summary
-    ax.set_title(f"start postures ({ref['n_success']}/{ref['n']} succeed)")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.legend(loc="best", fontsize=8)
-    finals = np.array(
-        [r["final_position_error_m"] for r in rows if r["final_position_error_m"] is not None]
-    )
-    ax = axes[1]
-    if finals.size:
-        ax.hist(np.log10(np.maximum(finals, 1e-6)), bins=30, color="tab:blue")
-    ax.axvline(math.log10(SUCCESS_POSITION_M), color="k", ls="--", label="success bound")
-    ax.set_xlabel("log10 final position error (m)")
-    ax.set_ylabel("runs")
-    ax.legend(loc="best", fontsize=8)
-    if varied:
-        ax = axes[2]
-        key = varied[0]
-        xs = [r[key] for r in rows if r["final_position_error_m"] is not None]
-        ax.scatter(
-            xs,
-            np.maximum(finals, 1e-6),
-            c=[
-                "tab:green" if r["success"] else "tab:red"
-                for r in rows
-                if r["final_position_error_m"] is not None
-            ],
-            s=10,
-        )
-        ax.set_yscale("log")
-        ax.set_xlabel(key)
-        ax.set_ylabel("final position error (m)")
-    for a in axes:
-        a.grid(True, alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 # --- command line -----------------------------------------------------------------------------
@@ -818,14 +469,11 @@ def _progress_bar() -> Callable[[float], None]:
     return show
 
 
-def _int_arg(name: str) -> Callable[[str], int]:
-    def parse(text: str) -> int:
-        try:
-            return int(text)
-        except ValueError:
-            raise ConfigError(name, f"must be an integer, got {text!r}") from None
-
-    return parse
+def _int_arg(name: str, text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise ConfigError(name, f"must be an integer, got {text!r}") from None
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -838,48 +486,58 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         description=__doc__.split("\n\n")[0] if __doc__ else None,
     )
     p.add_argument("scenario", help="built-in scenario or FILE.toml (the base of every run)")
-    p.add_argument("--n", default="100", metavar="N", help="number of runs (default 100)")
-    p.add_argument("--seed", default="0", metavar="S", help="seed of every draw (default 0)")
+    p.add_argument("--n", default="100", metavar="N", help="number of runs, > 0 (default 100)")
     p.add_argument(
-        "--box", nargs=2, metavar=("X", "Y"), help="start box around TWR-B's start, m (any heading)"
-    )
+        "--seed", default="0", metavar="S",
+        help="seed of every draw (start postures, varied values, noise seeds), >= 0 (default 0)",
+    )  # fmt: skip
+    p.add_argument(
+        "--box", nargs=2, metavar=("X", "Y"),
+        help="start TWR-A uniformly in an X m by Y m box centred on TWR-B's start, heading "
+        "uniform in [-180, 180) deg (default: the scenario's start)",
+    )  # fmt: skip
     p.add_argument(
         "--vary", action="append", default=[], metavar="FIELD=LOW:HIGH",
-        help="dotted scenario field drawn uniformly per run (repeatable)",
+        help="dotted scenario field drawn uniformly in [LOW, HIGH] per run, in the field's "
+        "own unit (e.g. push[0].force_n=0:200, in N); repeatable",
     )  # fmt: skip
     p.add_argument(
-        "--out", default="sweep", metavar="DIR", help="output directory (default sweep/)"
-    )
-    p.add_argument(
-        "--workers", default=None, metavar="W", help="worker processes (default all cores)"
-    )
-    p.add_argument(
-        "--engine", choices=ENGINES, default="auto",
-        help="auto: batches of ideal runs (compiled loops, worker processes), process pool "
-        "for the rest (default); "
-        "batch: the same, refusing a non-ideal scenario; pool: process pool only",
+        "--out", default="sweep", metavar="DIR",
+        help="output directory: sweep.csv, summary.json, sweep.png, failures/ (default sweep/)",
     )  # fmt: skip
-    p.add_argument("--plant", choices=sc.PLANTS, default="mujoco")
-    p.add_argument("--controller", choices=KINDS, help="override the scenario's controller.kind")
-    p.add_argument("--duration", default=None, metavar="S", help="override the duration, s")
+    p.add_argument(
+        "--workers", default=None, metavar="W",
+        help="worker processes, >= 1 (default: all cores; 1 runs in this process)",
+    )  # fmt: skip
+    p.add_argument(
+        "--plant", choices=sc.PLANTS, default="mujoco",
+        help="mujoco: the balancing robot in MuJoCo; kinematic: ideal unicycle (default mujoco)",
+    )  # fmt: skip
+    p.add_argument(
+        "--controller", choices=KINDS, help="tracking law of every run (default: the scenario's)"
+    )
+    p.add_argument(
+        "--duration", default=None, metavar="S",
+        help="duration of every run, s, > 0 (default: the scenario's)",
+    )  # fmt: skip
     p.set_defaults(func=run)
     return p
 
 
 def run(args: argparse.Namespace) -> int:
     """Runs the sweep from parsed arguments, prints the summary; returns 0."""
-    n = _int_arg("--n")(args.n)
-    seed = _int_arg("--seed")(args.seed)
-    workers = None if args.workers is None else _int_arg("--workers")(args.workers)
+    n = _int_arg("--n", args.n)
+    seed = _int_arg("--seed", args.seed)
+    workers = None if args.workers is None else _int_arg("--workers", args.workers)
     box = None
     if args.box is not None:
         try:
             box = [float(b) for b in args.box]
         except ValueError:
             raise ConfigError("--box", f"needs two numbers X Y in m, got {args.box}") from None
-    base = sc.resolve(args.scenario)
+    doc = sc.to_dict(sc.resolve(args.scenario))
     if args.controller is not None:
-        base = base.with_controller(kind=args.controller)
+        doc["controller"]["kind"] = args.controller
     if args.duration is not None:
         try:
             duration = float(args.duration)
@@ -887,18 +545,10 @@ def run(args: argparse.Namespace) -> int:
             raise ConfigError("--duration", f"must be a number, got {args.duration!r}") from None
         if not (math.isfinite(duration) and duration > 0):
             raise ConfigError("--duration", f"must be a finite number > 0 s, got {args.duration}")
-        base = base.replace(duration=duration)
+        doc["duration"] = duration
+    base = sc.from_dict(doc)
     result = run_sweep(
-        base,
-        n,
-        seed,
-        box,
-        args.vary,
-        args.out,
-        workers,
-        _progress_bar(),
-        plant=args.plant,
-        engine=getattr(args, "engine", "auto"),
+        base, n, seed, box, args.vary, args.out, workers, _progress_bar(), plant=args.plant
     )
     print(format_summary(result))
     for path in result.files:
