@@ -1,4 +1,4 @@
-"""Largest 0.1 s push survived while tracking paper-1 (feedforward) (BENCHMARKS.md, issue 5).
+"""Largest 0.1 s push survived while tracking paper-1 (feedforward) (BENCHMARKS.md).
 
 Usage: .venv/bin/python scripts/bench_push.py [DIRECTION_DEG ...]
 

@@ -1,4 +1,4 @@
-"""Model mismatch and 5 deg slope runs of paper-1 (feedforward) (BENCHMARKS.md, issue 5).
+"""Model mismatch and 5 deg slope runs of paper-1 (feedforward) (BENCHMARKS.md).
 
 Usage: .venv/bin/python scripts/bench_robustness.py
 """

@@ -1,4 +1,4 @@
-"""Peak memory of `twr sweep` against the number of runs (BENCHMARKS.md, issue 5).
+"""Peak memory of `twr sweep` against the number of runs (BENCHMARKS.md).
 
 Usage: .venv/bin/python scripts/bench_sweep_memory.py N [OUT_DIR]
 

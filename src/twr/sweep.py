@@ -27,8 +27,10 @@ values, seed, success, error and every metrics key), ``summary.json``,
 from __future__ import annotations
 
 import argparse
+import contextlib
 import copy
 import functools
+import itertools
 import math
 import multiprocessing as mp
 import os
@@ -268,15 +270,8 @@ def _run_chunk(chunk: list[Run], plant: str) -> list[dict[str, Any]]:
     return [run_row(doc, plant, i, drawn) for i, doc, drawn in chunk]
 
 
-def _chunks(items: Iterator[Run], size: int) -> Iterator[list[Run]]:
-    chunk = []
-    for item in items:
-        chunk.append(item)
-        if len(chunk) == size:
-            yield chunk
-            chunk = []
-    if chunk:
-        yield chunk
+def _chunks(runs: Iterator[Run], size: int) -> Iterator[list[Run]]:
+    return iter(lambda: list(itertools.islice(runs, size)), [])
 
 
 def _warm_up(base: sc.Scenario, plant: str) -> None:
@@ -284,10 +279,8 @@ def _warm_up(base: sc.Scenario, plant: str) -> None:
     compiled code a plant needs instead of each loading them again."""
     from twr import sim
 
-    try:
+    with contextlib.suppress(Exception):  # the runs meet it again and report it
         sim.make_plant(plant, base)
-    except Exception:  # the runs meet it again and report it
-        pass
 
 
 def _pool_map(
