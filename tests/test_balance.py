@@ -203,18 +203,17 @@ def test_rate_must_divide_the_timestep(robot):
         balance_controller_for(robot, 300.0)
 
 
-def test_batch_step_equals_single_steps(controller):
-    """Same code for one robot and a batch: rows of the batch equal single calls."""
+def test_step_is_the_clipped_state_feedback(controller):
+    """tau = clip(-K (s - s_ref)), written here as a numpy matrix product (rounding only)."""
     rng = np.random.default_rng(7)
-    s = rng.normal(scale=[0.2, 1.0, 1.0, 1.0], size=(16, 4))
-    v = rng.normal(size=16)
-    w = rng.normal(size=16)
-    batch = controller.step(s, v, w)
-    sat = controller.saturated.copy()
-    assert batch.shape == (16, 2) and sat.shape == (16,)
-    for i in range(16):
-        np.testing.assert_allclose(controller.step(s[i], v[i], w[i]), batch[i])
-        assert controller.saturated == sat[i]
+    limit = controller.torque_limit
+    for s, v, w in zip(rng.normal(scale=[0.2, 1.0, 1.0, 1.0], size=(16, 4)),
+                       *rng.normal(size=(2, 16)), strict=True):  # fmt: skip
+        raw = -controller.K @ (s - [0.0, 0.0, v, w])
+        np.testing.assert_allclose(
+            controller.step(s, v, w), np.clip(raw, -limit, limit), atol=1e-12
+        )
+        assert controller.saturated == bool(np.any(np.abs(raw) >= limit))
 
 
 def test_reference_is_an_equilibrium(controller):
@@ -248,11 +247,11 @@ def _args(**kw):
 @pytest.mark.parametrize(
     ("option", "value", "field"),
     [
-        ("duration", -1.0, "duration"),
-        ("rate", 0.0, "rate"),
-        ("tilt", "nan", "tilt"),
-        ("rate", 300.0, "rate"),
-        ("w_step", "inf", "w_step"),
+        ("duration", -1.0, "--duration"),
+        ("rate", 0.0, "--rate"),
+        ("tilt", "nan", "--tilt"),
+        ("rate", 300.0, "--rate"),
+        ("w_step", "inf", "--w-step"),
     ],
 )
 def test_balance_command_rejects_bad_options(option, value, field):
@@ -316,27 +315,31 @@ def test_integral_stays_at_zero_without_disturbance(lqi):
     assert s[FORWARD] == pytest.approx(1.0, abs=1e-3)
 
 
-def test_integral_batch_equals_single_steps(lqi):
-    """Batch rows equal single-robot runs over 50 steps, integrator, reference model and
-    anti-windup included (1e-12: matrix products round differently from float sums)."""
+def test_integral_law_follows_its_equations(lqi):
+    """50 steps against the LQI's equations (docstring of lqi_torques) written here with
+    numpy: the reference model, the integrator and the anti-windup (1e-12: rounding)."""
     rng = np.random.default_rng(3)
-    n = 8
-    s = rng.normal(scale=[0.2, 1.0, 1.0, 1.0], size=(50, n, 4))
-    v, w = rng.normal(size=(50, n)), rng.normal(size=(50, n))
+    a, b, k_ref = lqi.reference_model
+    limit, dt = lqi.torque_limit, lqi.dt
     lqi.reset()
-    batch = np.array([lqi.step(s[k], v[k], w[k]) for k in range(50)])
-    integral = lqi.integral.copy()
-    assert np.any(np.abs(batch) == lqi.torque_limit)  # the anti-windup branch ran
-    for i in range(n):
-        lqi.reset()
-        single = np.array([lqi.step(s[k, i], float(v[k, i]), float(w[k, i])) for k in range(50)])
-        np.testing.assert_allclose(single, batch[:, i], rtol=0, atol=1e-12)
-        assert lqi.integral == pytest.approx(integral[i], abs=1e-12)
-    lqi.reset()
-    lqi.step(s[0], v[0], w[0])
-    with pytest.raises(ValueError, match="reset"):
-        lqi.step(s[0, :3], v[0, :3], w[0, :3])  # batch size changed without reset
-    lqi.reset()
+    x_d, xi = None, 0.0
+    clipped = 0
+    for s, v, w in zip(rng.normal(scale=[0.2, 1.0, 1.0, 1.0], size=(50, 4)),
+                       *rng.normal(size=(2, 50)), strict=True):  # fmt: skip
+        s_ref = np.array([0.0, 0.0, v, w])
+        x_d = s.copy() if x_d is None else x_d
+        u_d = np.clip(-k_ref @ (x_d - s_ref), -limit, limit)
+        e = s - x_d
+        raw = u_d - lqi.K @ e - lqi.K_i * xi
+        push = -lqi.K_i * dt * e[2]
+        if not np.any(((raw >= limit) & (push > 0)) | ((raw <= -limit) & (push < 0))):
+            xi += dt * e[2]
+        x_d = a @ x_d + b @ u_d
+        clipped += bool(np.any(np.abs(raw) >= limit))
+        np.testing.assert_allclose(lqi.step(s, v, w), np.clip(raw, -limit, limit), atol=1e-12)
+        assert lqi.integral == pytest.approx(xi, abs=1e-12)
+        np.testing.assert_allclose(lqi.model_state, x_d, atol=1e-12)
+    assert clipped > 0  # the anti-windup branch ran
 
 
 def test_zero_integral_weight_is_the_proportional_law_bit_for_bit(robot, controller):

@@ -5,13 +5,8 @@ import math
 import pytest
 
 from twr import scenario as sc
-from twr.balancing_plant import (
-    BalancingPlant,
-    CommandLimits,
-    CommandShaper,
-    along_track_damping,
-    unstable_pole,
-)
+from twr.balancing_plant import BalancingPlant
+from twr.shaping import CommandLimits, CommandShaper, along_track_damping, unstable_pole
 from twr.tracking import lqr_gain
 
 

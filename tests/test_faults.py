@@ -1,6 +1,5 @@
 """Disturbances and model mismatch (issue 5): pushes, a different robot, a slope."""
 
-import dataclasses
 import math
 
 import numpy as np
@@ -111,15 +110,12 @@ def test_slope_is_held_by_the_integral_action(direction_deg):
         assert plain["final_position_error_m"] > 0.05  # why the integral is there
 
 
-def test_ideal_scenario_keeps_the_plain_loop():
+def test_ideal_scenario_simulates_the_nominal_robot_with_true_state():
+    from twr import jit
     from twr.balancing_plant import BalancingPlant
 
     plant = BalancingPlant(_paper1())
-    # The plain loop (compiled where a C compiler is, else the class's own), no robustness.
-    assert not plant.robust
-    assert vars(plant).get("advance", plant.advance).__name__ in ("advance", "_advance_compiled")
-    assert plant.robot is plant.nominal
-    s = dataclasses.replace(_paper1(), pushes=(sc.PushConfig(force_n=1.0),))
-    robust = BalancingPlant(s)
-    assert robust.robust and robust.inner_loop == "python"
-    assert vars(robust)["advance"].__name__ == "_advance_robust"
+    assert plant.robot is plant.nominal and plant.estimator is None
+    assert plant.engine == jit.ENGINE
+    pushed = BalancingPlant(_paper1(push=[{"force_n": 1.0}]))
+    assert pushed.engine == plant.engine  # one loop whatever the faults

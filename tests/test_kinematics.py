@@ -35,16 +35,15 @@ def test_body_error_at_90_degrees_is_eq_13():
     np.testing.assert_allclose(z, [-0.6, -0.3, 0.2], atol=1e-12)
 
 
-def test_body_error_equals_rotation_matrix_product_and_batches():
+def test_body_error_equals_rotation_matrix_product():
+    # Eq. (11) written as the matrix product R_AI (xi_b - xi_a); rounding only (1e-12).
     rng = np.random.default_rng(0)
-    pa = rng.uniform(-5, 5, (50, 3))
-    pb = rng.uniform(-5, 5, (50, 3))
-    z = kin.body_error(pa, pb)
-    expected = np.einsum("nij,nj->ni", kin.rotation_ai(pa[:, 2]), kin.posture_error(pa, pb))
-    np.testing.assert_allclose(z, expected, atol=1e-12)
-    # One posture at a time gives the same as the batch.
-    np.testing.assert_allclose(kin.body_error(pa[7], pb[7]), z[7], atol=1e-15)
-    assert np.all(np.abs(z[:, 2]) <= np.pi)
+    for pa, pb in zip(rng.uniform(-5, 5, (50, 3)), rng.uniform(-5, 5, (50, 3)), strict=True):
+        z = kin.body_error(pa.tolist(), pb.tolist())
+        diff = pb - pa
+        diff[2] = kin.wrap_angle(diff[2])
+        np.testing.assert_allclose(z, kin.rotation_ai(pa[2]) @ diff, atol=1e-12)
+        assert abs(z[2]) <= np.pi
 
 
 def test_error_dynamics_match_finite_difference_along_motion():
@@ -63,7 +62,7 @@ def test_error_dynamics_match_finite_difference_along_motion():
         z_minus = kin.body_error(
             kin.unicycle_advance(pa, va, wa, -h), kin.unicycle_advance(pb, vb, wb, -h)
         )
-        numeric = (z_plus - z_minus) / (2 * h)
+        numeric = (np.array(z_plus) - np.array(z_minus)) / (2 * h)
         z = kin.body_error(pa, pb)
         np.testing.assert_allclose(kin.error_dynamics(z, [va, wa], vb, wb), numeric, atol=1e-7)
 

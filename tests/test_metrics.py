@@ -19,7 +19,7 @@ def _log(t, e_x, e_y=None, e_psi=None, pitch=None):
 
 
 def _compute(log, **kw):
-    args = dict(scenario="s", plant="p", controller="c", fell=False, fall_time_s=None,
+    args = dict(scenario="s", plant="p", controller="c", engine="e", fell=False, fall_time_s=None,
                 saturation_fraction=0.0, wall_time_s=1.0)  # fmt: skip
     args.update(kw)
     return met.compute(log, **args)
@@ -56,21 +56,23 @@ def test_final_values_skip_a_non_finite_last_state():
     assert math.isfinite(m["rms_position_error_m"])
 
 
-def test_peaks_include_what_the_inner_loop_saw():
+def test_peaks_include_what_the_inner_loop_saw(monkeypatch):
     # The log is at the outer rate (100 Hz), the torques change at 500 Hz: the reported
     # peak torque must be the largest one the plant commanded, not the largest logged.
-    # Spied on the Python inner loop; test_compiled holds the compiled one equal to it.
+    # Seen independently of the plant: the motor controls at every physics call.
+    import mujoco
+
     scenario = sc.BUILTIN["paper-2"][1].with_controller(kind="feedforward")
-    plant = BalancingPlant(scenario, inner_loop="python")
-    assert plant.inner_loop == "python"
+    plant = BalancingPlant(scenario)
+    (left, gear_left), (right, gear_right) = plant.robot.motor_controls
     seen = []
-    drive = plant._drive
+    step = mujoco.mj_step
 
-    def spy(s, v, w):
-        drive(s, v, w)
-        seen.append(max(abs(x) for x in plant._torques))
+    def spy(model, data, n=1):
+        seen.append(max(abs(data.ctrl[left] * gear_left), abs(data.ctrl[right] * gear_right)))
+        step(model, data, n)
 
-    plant._drive = spy
+    monkeypatch.setattr(mujoco, "mj_step", spy)
     result = simulate(scenario, plant=plant)
     logged = np.max(np.abs([result.log["torque_left"], result.log["torque_right"]]))
     assert result.metrics["max_wheel_torque_nm"] == pytest.approx(max(seen), rel=1e-12)

@@ -10,7 +10,7 @@ import pytest
 
 from twr.balance import balance_controller_for
 from twr.errors import ModelError
-from twr.kinematics import wrap_angle_float as wrap_angle
+from twr.kinematics import wrap_angle
 from twr.robot import BALANCE_STATE, DEFAULT_SCENE, Robot
 
 RATE_HZ = 500.0
@@ -287,12 +287,12 @@ def test_the_environment_turns_the_timers_off_at_the_first_robot(setting, clocke
 def test_an_unreachable_mujoco_library_leaves_the_timers_on(monkeypatch):
     # Where the bindings' libmujoco cannot be found (another platform's file name), the
     # setting must not stop the robot from being built: the timers simply stay on.
-    from twr import compiled, robot
+    from twr import robot
 
     def missing() -> str:
         raise OSError("no libmujoco.so")
 
-    monkeypatch.setattr(compiled, "mujoco_library_path", missing)
+    monkeypatch.setattr(robot, "mujoco_library_path", missing)
     monkeypatch.setattr(robot, "_timer_setting_read", False)
     monkeypatch.setenv("TWR_MUJOCO_TIMERS", "0")
     Robot()  # must not raise

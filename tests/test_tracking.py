@@ -1,4 +1,4 @@
-"""Tracking controllers: the paper's published gain, closed forms, limits and batches."""
+"""Tracking controllers: the paper's published gain, closed forms and limits."""
 
 import math
 
@@ -70,16 +70,31 @@ def test_paper_law_ignores_reference_velocity():
     np.testing.assert_allclose(c.command(p, p, 0.7, -0.4), [1.0, 0.0], atol=1e-15)
 
 
-@pytest.mark.parametrize("kind", trk.KINDS)
-def test_batch_equals_single(kind):
+@pytest.mark.parametrize("kind", ["paper", "feedforward", "scheduled"])
+def test_linear_laws_are_eq_32_as_a_matrix_product(kind):
+    # u = u_q - K z, eq. (32), with z = R_AI (xi_b - xi_a) and K from the law's own design
+    # point, computed here by numpy matrix products: only rounding differs (1e-12).
     c = trk.make_controller(kind)
     rng = np.random.default_rng(3)
-    pa, pb = rng.uniform(-3, 3, (2, 16, 3))
-    vb, wb = rng.uniform(-1.5, 1.5, (2, 16))
-    batch = c.command(pa, pb, vb, wb)
-    assert batch.shape == (16, 2)
-    for i in range(16):
-        np.testing.assert_allclose(c.command(pa[i], pb[i], vb[i], wb[i]), batch[i], atol=1e-12)
+    pas, pbs = rng.uniform(-3, 3, (2, 16, 3))
+    for pa, pb, (vb, wb) in zip(pas, pbs, rng.uniform(0.2, 1.5, (16, 2)), strict=True):
+        diff = pb - pa
+        diff[2] = np.angle(np.exp(1j * diff[2]))
+        z = np.array([[np.cos(pa[2]), np.sin(pa[2]), 0], [-np.sin(pa[2]), np.cos(pa[2]), 0],
+                      [0, 0, 1]]) @ diff  # fmt: skip
+        u_q = (1.0, 0.0) if kind == "paper" else (vb, wb)
+        k = trk.lqr_gain(*(trk.PAPER_DESIGN_POINT if kind != "scheduled" else (vb, wb)))[0]
+        np.testing.assert_allclose(c.command(pa, pb, vb, wb), u_q - k @ z, atol=1e-12)
+
+
+def test_braking_bound_is_the_stopping_speed():
+    # Far behind on the path (z_1 = 4 m), the along-track correction is the speed from
+    # which the robot stops within z_1 at accel_max: sqrt(2 a z_1), a closed form.
+    a = 0.69
+    c = trk.make_controller("feedforward", accel_max=a)
+    v, w = c.command([0.0, 0.0, 0.0], [4.0, 0.0, 0.0], 0.5, 0.0)
+    assert v == pytest.approx(0.5 + np.sqrt(2 * a * 4.0), rel=1e-12)
+    assert w == pytest.approx(0.0, abs=1e-12)
 
 
 def test_limits_clip():

@@ -3,6 +3,17 @@
 Reproduces Uddin, Harno and Caesarendra, "Vector-Based Modeling and Trajectory
 Tracking Control of Autonomous Two-Wheeled Robot" (IAENG 2021) on an ideal
 unicycle and on a balancing robot simulated in MuJoCo.
+
+Use from Python::
+
+    import twr
+
+    scenario = twr.load_scenario("paper-1")       # a built-in name or a TOML path
+    result = twr.simulate(scenario, plant="mujoco")
+    result.metrics["max_position_error_m"], result.log["e_x"]
+
+``simulate(..., controller=obj)`` runs any object with
+``command(posture_a, posture_b, v_b, w_b) -> (v, w)`` as the tracking law.
 """
 
 import os as _os
@@ -12,3 +23,41 @@ import os as _os
 _os.environ.setdefault("MUJOCO_GL", "egl")
 
 __version__ = "0.1.0"
+
+__all__ = ["RunResult", "Scenario", "__version__", "load_scenario", "simulate"]
+
+
+def load_scenario(name_or_path: str):
+    """Returns the scenario of a built-in name (``twr scenarios``) or a TOML file's path.
+
+    Raises :class:`twr.errors.ConfigError` naming the field of a bad file.
+    """
+    from twr.scenario import resolve
+
+    return resolve(str(name_or_path))
+
+
+def simulate(scenario, plant="mujoco", controller=None, **kwargs):
+    """Runs ``scenario`` on ``plant`` (``"mujoco"`` or ``"kinematic"``) and returns a RunResult.
+
+    ``controller`` is None for the scenario's own tracking law, or any object with
+    ``command(posture_a, posture_b, v_b, w_b) -> (v, w)`` and optionally ``reset()``:
+    postures ``(x m, y m, psi rad)``, velocities in m/s and rad/s. The result has
+    ``.metrics`` (the metrics JSON keys) and ``.log`` (columns of the run log).
+    Further keywords (``progress``, ``on_update``) go to :func:`twr.sim.simulate`.
+    """
+    from twr.sim import simulate as _simulate
+
+    return _simulate(scenario, plant=plant, controller=controller, **kwargs)
+
+
+def __getattr__(name: str):
+    if name in ("RunResult", "Scenario"):
+        from twr import scenario, sim
+
+        return {"RunResult": sim.RunResult, "Scenario": scenario.Scenario}[name]
+    raise AttributeError(f"module 'twr' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(__all__)

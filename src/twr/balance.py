@@ -43,6 +43,7 @@ import numpy as np
 import scipy.linalg
 
 from twr.errors import ConfigError, DesignError
+from twr.jit import njit
 
 N_STATE = 4  # (pitch, pitch_rate, forward_velocity, yaw_rate), twr.robot.BALANCE_STATE
 N_INPUT = 2  # (left, right) wheel torques, N m
@@ -60,8 +61,6 @@ N_AUGMENTED = N_STATE + 1
 """Design state with integral action: ``BALANCE_STATE`` then the integral of the speed
 error, m (x_i, positive when the robot has run ahead of its speed reference)."""
 _VELOCITY = 2  # index of forward_velocity in BALANCE_STATE
-
-_SCALARS = (float, int)  # one command (numpy float64 and bool are subclasses), not a batch
 
 
 def _weight(value: Any, n: int, name: str, *, definite: bool) -> np.ndarray:
@@ -186,12 +185,16 @@ class BalanceController:
         reference_model: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
         integral_limit: float = math.inf,
     ):
+        # The compiled law's inputs (lqi_torques): gains [K | K_i], the reference model
+        # [[A | B], [K_ref | 0]], the scalars and the state. The properties below write
+        # through to them, so a changed gain or limit takes effect at the next step.
+        self._gains = np.zeros((N_INPUT, N_AUGMENTED))
+        self._model_matrix = np.zeros((N_STATE + N_INPUT, N_STATE + N_INPUT))
+        self._params = np.zeros(5)
+        self._state = np.zeros(_N_LQI_STATE)
         self.K = K
         self.K_i = K_i
-        self.integral_limit = float(integral_limit)
-        if not self.integral_limit > 0.0:
-            raise ConfigError("integral_limit", f"must be > 0 m, got {integral_limit!r}")
-        self._model_rows: tuple[tuple[float, ...], ...] | None = None
+        self.integral_limit = integral_limit
         self._model: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         if reference_model is not None:
             if K_i is None:
@@ -202,24 +205,18 @@ class BalanceController:
             if km.shape != (N_INPUT, N_STATE):
                 raise ConfigError("reference_model", f"K_ref must be 2x4, got {km.shape}")
             self._model = (am, bm, km)
-            # Rows of [A | B] and of K_ref as floats, for the single-state path.
-            self._model_rows = tuple(tuple(r) for r in np.hstack([am, bm]).tolist()) + tuple(
-                tuple(r) for r in km.tolist()
-            )
+            self._model_matrix[:N_STATE] = np.hstack([am, bm])
+            self._model_matrix[N_STATE:, :N_STATE] = km
         self.rate_hz = _positive(rate_hz, "rate_hz")
-        self.torque_limit = _positive(torque_limit, "torque_limit")
-        self._dt = 1.0 / self.rate_hz
+        self.torque_limit = torque_limit
+        self._params[_DT] = 1.0 / self.rate_hz
+        self._params[_HAS_MODEL] = float(self._model is not None)
         self.A: np.ndarray | None = None
         self.B: np.ndarray | None = None
         self.Q: np.ndarray | None = None
         self.R: np.ndarray | None = None
         self.P: np.ndarray | None = None
         self.integral_weight = 0.0
-        self.saturated: bool | np.ndarray = False
-        self.integral: float | np.ndarray = 0.0
-        """Integral of the speed error x_i, m: a float, or (N,) after batch steps."""
-        self.model_state: list[float] | np.ndarray | None = None
-        """State of the reference model, ``BALANCE_STATE`` order (None until the first step)."""
 
     @classmethod
     def design(
@@ -318,10 +315,10 @@ class BalanceController:
         gain = np.array(value, dtype=float)
         if gain.shape != (N_INPUT, N_STATE) or not np.all(np.isfinite(gain)):
             raise ConfigError("K", f"must be a finite {N_INPUT}x{N_STATE} array, got {gain.shape}")
-        # Read-only, so the float copy that the single-state path uses cannot go stale.
+        # Read-only, so the compiled law's copy cannot go stale.
         gain.setflags(write=False)
         self._K = gain
-        self._k_rows = tuple(tuple(row) for row in gain.tolist())
+        self._gains[:, :N_STATE] = gain
 
     @property
     def command_gain(self) -> np.ndarray:
@@ -346,19 +343,43 @@ class BalanceController:
     @K_i.setter
     def K_i(self, value: np.ndarray | None) -> None:
         if value is None:
-            self._K_i, self._ki_pair = None, None
+            self._K_i = None
+            self._gains[:, N_STATE] = 0.0
+            self._params[_HAS_INTEGRAL] = 0.0
             return
         gain = np.array(value, dtype=float)
         if gain.shape != (N_INPUT,) or not np.all(np.isfinite(gain)):
             raise ConfigError("K_i", f"must be a finite array of {N_INPUT}, got {gain.shape}")
         gain.setflags(write=False)
         self._K_i = gain
-        self._ki_pair = tuple(gain.tolist())
+        self._gains[:, N_STATE] = gain
+        self._params[_HAS_INTEGRAL] = 1.0
+
+    @property
+    def torque_limit(self) -> float:
+        """Returns the per-wheel torque limit, N m."""
+        return float(self._params[_TORQUE_LIMIT])
+
+    @torque_limit.setter
+    def torque_limit(self, value: float) -> None:
+        self._params[_TORQUE_LIMIT] = _positive(value, "torque_limit")
+
+    @property
+    def integral_limit(self) -> float:
+        """Returns the clamp of the integrator state, m (+-)."""
+        return float(self._params[_INTEGRAL_LIMIT])
+
+    @integral_limit.setter
+    def integral_limit(self, value: float) -> None:
+        limit = float(value)
+        if not limit > 0.0:
+            raise ConfigError("integral_limit", f"must be > 0 m, got {value!r}")
+        self._params[_INTEGRAL_LIMIT] = limit
 
     @property
     def dt(self) -> float:
         """Returns the update period, s."""
-        return 1.0 / self.rate_hz
+        return float(self._params[_DT])
 
     def closed_loop_poles(self) -> np.ndarray:
         """Returns the discrete closed-loop eigenvalues (needs a designed controller).
@@ -369,14 +390,34 @@ class BalanceController:
             raise DesignError("controller was built from a gain, not designed from (A, B)")
         if self._K_i is None:
             return np.linalg.eigvals(self.A - self.B @ self.K)
-        a, b = augment_integral(self.A, self.B, self._dt)
+        a, b = augment_integral(self.A, self.B, self.dt)
         return np.linalg.eigvals(a - b @ np.column_stack([self.K, self._K_i]))
 
     def reset(self) -> None:
         """Forgets the saturation flag, zeroes the integrator and restarts the reference model."""
-        self.saturated = False
-        self.integral = 0.0
-        self.model_state = None
+        self._state[:] = 0.0
+
+    @property
+    def integral(self) -> float:
+        """Returns the integral of the speed error x_i, m."""
+        return float(self._state[_INTEGRAL])
+
+    @property
+    def saturated(self) -> bool:
+        """Returns whether a wheel hit the torque limit at the last step."""
+        return bool(self._state[_SATURATED])
+
+    @property
+    def model_state(self) -> list[float] | None:
+        """Returns the reference model's state (``BALANCE_STATE`` order), None before a step."""
+        if not self._state[_STARTED]:
+            return None
+        return self._state[_MODEL : _MODEL + N_STATE].tolist()
+
+    @property
+    def kernel_inputs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Returns the arrays :func:`lqi_torques` takes: gains, model, scalars and state."""
+        return self._gains, self._model_matrix, self._params, self._state
 
     @staticmethod
     def reference(v_ref: float | np.ndarray, w_ref: float | np.ndarray) -> np.ndarray:
@@ -387,137 +428,85 @@ class BalanceController:
         zero = np.zeros_like(v)
         return np.stack([zero, zero, v, w], axis=-1)
 
-    def step(
-        self, s: np.ndarray, v_ref: float | np.ndarray, w_ref: float | np.ndarray
-    ) -> np.ndarray:
-        """Returns the (left, right) wheel torques, N m, for state(s) ``s``.
+    def step(self, s: Sequence[float], v_ref: float, w_ref: float) -> np.ndarray:
+        """Returns the (left, right) wheel torques, N m, for the reduced state ``s``.
 
-        Without integrator, :math:`\\tau = -K (s - s_\\mathrm{ref})`. With one, the
-        law is the two-degree-of-freedom form :math:`\\tau = u_d - K (s - x_d) - k_i x_i`
-        about a desired trajectory ``(x_d, u_d)``, and the integrator advances by
-        :math:`\\Delta t\\,(v - v_d)`, ``v_d`` the forward velocity of ``x_d``:
-
-        - with a reference model (what :meth:`design` builds), ``(x_d, u_d)`` is the
-          response of the proportional loop to the same commands,
-          :math:`x_{d,k+1} = A x_{d,k} + B u_{d,k}`,
-          :math:`u_{d,k} = \\operatorname{clip}(-K_\\mathrm{ref}(x_{d,k} - s_\\mathrm{ref}))`,
-          started at the state of the first step. On the nominal model the robot
-          follows it exactly and the integrator stays at zero: only a disturbance
-          or a model error winds it, never the (non-minimum-phase) lag of the speed
-          response, which the outer loop's position feedback already corrects;
-        - without, :math:`x_d = s_\\mathrm{ref}`, :math:`u_d = 0` (textbook LQI).
-
-        Anti-windup: the integrator does not advance when that would drive a
-        saturated wheel further into its limit (conditional integration), and it
-        is clamped to +-:attr:`integral_limit` (infinite unless ``integral_torque`` is given).
-
-        Parameters
-        ----------
-        s : array (4,) or (N, 4)
-            Reduced state(s) in ``BALANCE_STATE`` order.
-        v_ref, w_ref : float or array (N,)
-            Commanded forward velocity, m/s, and yaw rate, rad/s.
-
-        Returns
-        -------
-        array (2,) or (N, 2)
-            Torques clipped to +-``torque_limit``; :attr:`saturated` is a bool
-            (or an (N,) bool array) telling whether a wheel hit the limit.
-
-        Raises
-        ------
-        ValueError
-            With an integrator, the batch size changed without :meth:`reset`.
+        The law is :func:`lqi_torques`; ``s`` is in ``BALANCE_STATE`` order, ``v_ref``
+        in m/s and ``w_ref`` in rad/s. :attr:`saturated` then tells whether a wheel
+        hit the limit.
         """
-        if (
-            type(s) is np.ndarray
-            and s.shape == (N_STATE,)
-            and isinstance(v_ref, _SCALARS)
-            and isinstance(w_ref, _SCALARS)
-            and type(self.integral) is float
-        ):
-            return np.array(self.step_one(s.tolist(), float(v_ref), float(w_ref)))
-        state = np.asarray(s, dtype=float)
-        s_ref = self.reference(v_ref, w_ref)
-        limit = self.torque_limit
-        if self._K_i is None:
-            error = state - s_ref
-            raw = -error @ self.K.T  # tau = -K (s - s_ref)
-            sat = np.any(np.abs(raw) >= limit, axis=-1)
-            self.saturated = bool(sat) if sat.ndim == 0 else sat
-            return np.clip(raw, -limit, limit)
-        batch = np.broadcast_shapes(state.shape, s_ref.shape)[:-1]
-        xi = np.asarray(self.integral, dtype=float)
-        if xi.shape not in ((), batch):
-            raise ValueError(
-                f"integrator holds {xi.shape} states, step got {batch}; "
-                "call reset() before changing the batch"
-            )
-        if self._model is None:
-            x_d, u_d = s_ref, 0.0
+        s0, s1, s2, s3 = (float(x) for x in s)
+        left, right = lqi_torques(*self.kernel_inputs, s0, s1, s2, s3, float(v_ref), float(w_ref))
+        return np.array([left, right])
+
+
+# Layout of the LQI's scalar and state arrays (the compiled function's inputs).
+_DT, _TORQUE_LIMIT, _INTEGRAL_LIMIT, _HAS_INTEGRAL, _HAS_MODEL = range(5)
+_INTEGRAL, _STARTED, _MODEL, _SATURATED = 0, 1, 2, 6
+_N_LQI_STATE = 7
+LQI_SATURATED = _SATURATED
+"""Index of the saturation flag (1.0 when a wheel hit its limit) in the LQI's state array."""
+
+
+@njit
+def lqi_torques(gains, model, params, state, s0, s1, s2, s3, v_ref, w_ref):
+    """Returns the (left, right) wheel torques, N m, of the inner LQR; advances ``state``.
+
+    Without integrator, :math:`\tau = -K (s - s_\\mathrm{ref})`. With one, the
+    law is the two-degree-of-freedom form :math:`\tau = u_d - K (s - x_d) - k_i x_i`
+    about a desired trajectory ``(x_d, u_d)``, and the integrator advances by
+    :math:`\\Delta t\\,(v - v_d)`, ``v_d`` the forward velocity of ``x_d``:
+
+    - with a reference model (what :meth:`BalanceController.design` builds),
+      ``(x_d, u_d)`` is the response of the proportional loop to the same commands,
+      :math:`x_{d,k+1} = A x_{d,k} + B u_{d,k}`,
+      :math:`u_{d,k} = \\operatorname{clip}(-K_\\mathrm{ref}(x_{d,k} - s_\\mathrm{ref}))`,
+      started at the state of the first step. On the nominal model the robot
+      follows it exactly and the integrator stays at zero: only a disturbance or a
+      model error winds it, never the (non-minimum-phase) lag of the speed response,
+      which the outer loop's position feedback already corrects;
+    - without, :math:`x_d = s_\\mathrm{ref}`, :math:`u_d = 0` (textbook LQI).
+
+    Anti-windup: the integrator does not advance when that would drive a saturated
+    wheel further into its limit (conditional integration), and it is clamped to
+    +- the integral limit. Outputs are clipped to +- the torque limit.
+
+    Inputs are :attr:`BalanceController.kernel_inputs`, the state ``s`` in
+    ``BALANCE_STATE`` order and the references (m/s, rad/s).
+    """
+    limit = params[_TORQUE_LIMIT]
+    if params[_HAS_MODEL] != 0.0:
+        if state[_STARTED] == 0.0:
+            state[_STARTED] = 1.0
+            d0, d1, d2, d3 = s0, s1, s2, s3
         else:
-            am, bm, km = self._model
-            x_d = np.broadcast_to(
-                state if self.model_state is None else self.model_state, batch + (N_STATE,)
+            d0, d1 = state[_MODEL], state[_MODEL + 1]
+            d2, d3 = state[_MODEL + 2], state[_MODEL + 3]
+        m0, m1, m2, m3 = d0, d1, d2 - v_ref, d3 - w_ref  # x_d - s_ref
+        k = model[N_STATE]
+        ul = -(k[0] * m0 + k[1] * m1 + k[2] * m2 + k[3] * m3)
+        k = model[N_STATE + 1]
+        ur = -(k[0] * m0 + k[1] * m1 + k[2] * m2 + k[3] * m3)
+        ul = min(max(ul, -limit), limit)
+        ur = min(max(ur, -limit), limit)
+        for i in range(N_STATE):
+            a = model[i]
+            state[_MODEL + i] = (
+                a[0] * d0 + a[1] * d1 + a[2] * d2 + a[3] * d3 + a[4] * ul + a[5] * ur
             )
-            u_d = np.clip(-(x_d - s_ref) @ km.T, -limit, limit)
-            self.model_state = x_d @ am.T + u_d @ bm.T
-        error = state - x_d
-        raw = u_d - error @ self.K.T - xi[..., None] * self._K_i
-        d = self._dt * error[..., _VELOCITY]
-        push = -d[..., None] * self._K_i  # torque change the increment would bring
-        windup = np.any(((raw >= limit) & (push > 0)) | ((raw <= -limit) & (push < 0)), axis=-1)
-        lim = self.integral_limit
-        new = np.where(windup, xi, np.clip(xi + d, -lim, lim))
-        self.integral = float(new) if new.ndim == 0 else new
-        sat = np.any(np.abs(raw) >= limit, axis=-1)
-        self.saturated = bool(sat) if sat.ndim == 0 else sat
-        return np.clip(raw, -limit, limit)
-
-    def step_one(self, s: Sequence[float], v_ref: float, w_ref: float) -> tuple[float, float]:
-        """Returns :meth:`step` for one state as (left, right) floats, in float arithmetic.
-
-        The inner loop calls this 500 times per simulated second; numpy's
-        per-call overhead on (4,) arrays cost more than the physics (issue 6).
-        """
-        if self._ki_pair is not None:
-            return self._step_one_integral(s, v_ref, w_ref)
-        e = (s[0], s[1], s[2] - v_ref, s[3] - w_ref)  # s - s_ref, s_ref = (0, 0, v, w)
-        (k0, k1, k2, k3), (j0, j1, j2, j3) = self._k_rows
-        left = -(k0 * e[0] + k1 * e[1] + k2 * e[2] + k3 * e[3])
-        right = -(j0 * e[0] + j1 * e[1] + j2 * e[2] + j3 * e[3])
-        limit = self.torque_limit
-        self.saturated = abs(left) >= limit or abs(right) >= limit
-        return min(max(left, -limit), limit), min(max(right, -limit), limit)
-
-    def _step_one_integral(
-        self, s: Sequence[float], v_ref: float, w_ref: float
-    ) -> tuple[float, float]:
-        """Returns :meth:`step` for one state with the integrator, in float arithmetic."""
-        limit = self.torque_limit
-        rows = self._model_rows
-        if rows is None:
-            x_d, ul, ur = (0.0, 0.0, v_ref, w_ref), 0.0, 0.0
-        else:
-            x_d = s if self.model_state is None else self.model_state
-            m = (x_d[0], x_d[1], x_d[2] - v_ref, x_d[3] - w_ref)  # x_d - s_ref
-            (k0, k1, k2, k3), (j0, j1, j2, j3) = rows[4], rows[5]
-            ul = -(k0 * m[0] + k1 * m[1] + k2 * m[2] + k3 * m[3])
-            ur = -(j0 * m[0] + j1 * m[1] + j2 * m[2] + j3 * m[3])
-            ul = min(max(ul, -limit), limit)
-            ur = min(max(ur, -limit), limit)
-            self.model_state = [
-                a0 * x_d[0] + a1 * x_d[1] + a2 * x_d[2] + a3 * x_d[3] + b0 * ul + b1 * ur
-                for a0, a1, a2, a3, b0, b1 in rows[:4]
-            ]
-        e = (s[0] - x_d[0], s[1] - x_d[1], s[2] - x_d[2], s[3] - x_d[3])
-        (k0, k1, k2, k3), (j0, j1, j2, j3) = self._k_rows
-        i0, i1 = self._ki_pair
-        xi = self.integral
-        left = ul - (k0 * e[0] + k1 * e[1] + k2 * e[2] + k3 * e[3]) - i0 * xi
-        right = ur - (j0 * e[0] + j1 * e[1] + j2 * e[2] + j3 * e[3]) - i1 * xi
+    else:
+        d0, d1, d2, d3, ul, ur = 0.0, 0.0, v_ref, w_ref, 0.0, 0.0
+    e0, e1, e2, e3 = s0 - d0, s1 - d1, s2 - d2, s3 - d3
+    k, j = gains[0], gains[1]
+    xi = state[_INTEGRAL]
+    left = ul - (k[0] * e0 + k[1] * e1 + k[2] * e2 + k[3] * e3)
+    right = ur - (j[0] * e0 + j[1] * e1 + j[2] * e2 + j[3] * e3)
+    if params[_HAS_INTEGRAL] != 0.0:
+        i0, i1 = k[N_STATE], j[N_STATE]
+        left -= i0 * xi
+        right -= i1 * xi
         # Anti-windup: no integration that would push a saturated wheel further.
-        d = self._dt * e[2]
+        d = params[_DT] * e2
         pl, pr = -i0 * d, -i1 * d
         if not (
             (left >= limit and pl > 0.0)
@@ -525,10 +514,11 @@ class BalanceController:
             or (right >= limit and pr > 0.0)
             or (right <= -limit and pr < 0.0)
         ):
-            lim = self.integral_limit
-            self.integral = min(max(xi + d, -lim), lim)
-        self.saturated = abs(left) >= limit or abs(right) >= limit
-        return min(max(left, -limit), limit), min(max(right, -limit), limit)
+            lim = params[_INTEGRAL_LIMIT]
+            state[_INTEGRAL] = min(max(xi + d, -lim), lim)
+    saturated = abs(left) >= limit or abs(right) >= limit
+    state[_SATURATED] = 1.0 if saturated else 0.0
+    return min(max(left, -limit), limit), min(max(right, -limit), limit)
 
 
 class _Linearizable(Protocol):

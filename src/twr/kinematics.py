@@ -2,27 +2,24 @@
 
 A *posture* is ``(x, y, psi)``: position in metres in the inertial frame and
 heading in radians, counter-clockwise from the inertial x axis, eq. (1).
-Every function accepts one posture of shape ``(3,)`` or a batch of shape
-``(N, 3)`` (velocities then of shape ``()`` or ``(N,)``) and broadcasts with
-the same code, so the tracking controllers run on many robots at once.
-
 Errors are TWR-B minus TWR-A, as in eqs. (6)-(7).
 
-The simulation loop works on one robot, thousands of times per run, where
-numpy's per-call overhead on ``(3,)`` arrays dominates. So the functions it
-calls take a float fast path for one posture, and the ``..._floats`` functions
-are the same formulas on plain floats; the results agree with the array code
-to the last bit or so (issue 6).
+The posture functions work on one robot, given as any sequence of three floats,
+and return tuples of floats: the loop calls them at every outer update. The
+error dynamics and their Jacobians, used to design the tracking LQR, work on
+arrays and broadcast over a batch.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 Array = NDArray[np.float64]
+Posture = tuple[float, float, float]
 
 X, Y, PSI = 0, 1, 2
 """Indices of a posture ``(x, y, psi)``: metres, metres, radians (eq. 1)."""
@@ -31,24 +28,10 @@ V, W = 0, 1
 """Indices of a velocity command ``(v, w)``: m/s forward, rad/s yaw rate (eq. 18)."""
 
 
-def wrap_angle(angle: ArrayLike) -> Array:
-    """Returns ``angle`` wrapped to the interval (-pi, pi], in radians."""
-    angle = np.asarray(angle, dtype=float)
-    wrapped = np.pi - np.mod(np.pi - angle, 2.0 * np.pi)
-    return wrapped
-
-
-def wrap_angle_float(angle: float) -> float:
-    """Returns ``angle`` wrapped to (-pi, pi], rad: :func:`wrap_angle` for one float."""
+def wrap_angle(angle):
+    """Returns ``angle`` (a float or an array, rad) wrapped to the interval (-pi, pi]."""
+    # Operators only, so one expression serves floats and numpy arrays alike.
     return math.pi - (math.pi - angle) % (2.0 * math.pi)
-
-
-def single_posture(posture: ArrayLike) -> tuple[float, float, float] | None:
-    """Returns ``posture`` as three floats if it is one posture array of shape (3,), else None."""
-    if type(posture) is np.ndarray and posture.shape == (3,):
-        x, y, psi = posture.tolist()
-        return x, y, psi
-    return None
 
 
 def unicycle_rates(posture: ArrayLike, v: ArrayLike, w: ArrayLike) -> Array:
@@ -62,7 +45,7 @@ def unicycle_rates(posture: ArrayLike, v: ArrayLike, w: ArrayLike) -> Array:
     return np.stack(np.broadcast_arrays(v * np.cos(psi), v * np.sin(psi), w), axis=-1)
 
 
-def unicycle_advance(posture: ArrayLike, v: ArrayLike, w: ArrayLike, dt: float) -> Array:
+def unicycle_advance(posture: Sequence[float], v: float, w: float, dt: float) -> Posture:
     """Returns the posture after ``dt`` seconds at constant ``(v, w)``, integrated exactly.
 
     The path is a circular arc of radius ``v / w`` (a straight line when ``w = 0``):
@@ -70,95 +53,35 @@ def unicycle_advance(posture: ArrayLike, v: ArrayLike, w: ArrayLike, dt: float) 
     .. math::
         x_1 = x_0 + v\\,\\mathrm{sinc}(w\\,dt/2)\\,dt\\,\\cos(\\psi_0 + w\\,dt/2)
 
-    and the same with ``sin`` for ``y``; ``psi_1 = psi_0 + w dt``. The ``sinc``
-    form has no division by ``w`` and so no special case at ``w = 0``.
+    and the same with ``sin`` for ``y``; ``psi_1 = psi_0 + w dt`` (not wrapped).
     """
-    one = single_posture(posture)
-    if one is not None and isinstance(v, float | int) and isinstance(w, float | int):
-        return np.array(unicycle_advance_floats(*one, float(v), float(w), float(dt)))
-    posture = np.asarray(posture, dtype=float)
-    v = np.asarray(v, dtype=float)
-    w = np.asarray(w, dtype=float)
+    x, y, psi = posture
     half = 0.5 * w * dt
-    chord = v * dt * np.sinc(half / np.pi)  # numpy's sinc is sin(pi x) / (pi x)
-    mid = posture[..., PSI] + half
-    return np.stack(
-        np.broadcast_arrays(
-            posture[..., X] + chord * np.cos(mid),
-            posture[..., Y] + chord * np.sin(mid),
-            posture[..., PSI] + w * dt,
-        ),
-        axis=-1,
-    )
-
-
-def unicycle_advance_floats(
-    x: float, y: float, psi: float, v: float, w: float, dt: float
-) -> tuple[float, float, float]:
-    """Returns :func:`unicycle_advance` of one posture ``(x m, y m, psi rad)``, as floats."""
-    half = 0.5 * w * dt
-    # numpy's sinc(u) = sin(pi u) / (pi u), with u = 0 replaced by 1e-20: the same here.
-    u = half / math.pi
-    arg = math.pi * (u if u != 0.0 else 1.0e-20)
-    chord = v * dt * (math.sin(arg) / arg)
+    chord = v * dt * (math.sin(half) / half if half != 0.0 else 1.0)
     mid = psi + half
     return x + chord * math.cos(mid), y + chord * math.sin(mid), psi + w * dt
 
 
-def posture_error(posture_a: ArrayLike, posture_b: ArrayLike) -> Array:
+def posture_error(posture_a: Sequence[float], posture_b: Sequence[float]) -> Posture:
     """Returns the inertial posture error B - A, eqs. (6)-(8), heading error wrapped."""
-    diff = np.asarray(posture_b, dtype=float) - np.asarray(posture_a, dtype=float)
-    diff[..., PSI] = wrap_angle(diff[..., PSI])
-    return diff
-
-
-def posture_error_floats(
-    a: tuple[float, float, float], b: tuple[float, float, float]
-) -> tuple[float, float, float]:
-    """Returns :func:`posture_error` B - A of one pair of postures, as floats."""
-    return b[0] - a[0], b[1] - a[1], wrap_angle_float(b[2] - a[2])
-
-
-def rotation_ai(psi_a: ArrayLike) -> Array:
-    """Returns R_AI, the rotation from the inertial frame to TWR-A's body frame, eq. (10)."""
-    psi_a = np.asarray(psi_a, dtype=float)
-    c, s = np.cos(psi_a), np.sin(psi_a)
-    zero, one = np.zeros_like(c), np.ones_like(c)
-    return np.stack(
-        [
-            np.stack([c, s, zero], axis=-1),
-            np.stack([-s, c, zero], axis=-1),
-            np.stack([zero, zero, one], axis=-1),
-        ],
-        axis=-2,
+    return (
+        posture_b[0] - posture_a[0],
+        posture_b[1] - posture_a[1],
+        wrap_angle(posture_b[2] - posture_a[2]),
     )
 
 
-def body_error(posture_a: ArrayLike, posture_b: ArrayLike) -> Array:
-    """Returns the posture error in TWR-A's body frame, z = R_AI (xi_b - xi_a), eqs. (9)-(11).
-
-    Written out rather than as a matrix product so that it costs nothing per step.
-    """
-    posture_a = np.asarray(posture_a, dtype=float)
-    err = posture_error(posture_a, posture_b)
-    c, s = np.cos(posture_a[..., PSI]), np.sin(posture_a[..., PSI])
-    return np.stack(
-        [
-            c * err[..., X] + s * err[..., Y],
-            -s * err[..., X] + c * err[..., Y],
-            err[..., PSI],
-        ],
-        axis=-1,
-    )
-
-
-def body_error_floats(
-    a: tuple[float, float, float], b: tuple[float, float, float]
-) -> tuple[float, float, float]:
-    """Returns :func:`body_error` z = R_AI (xi_b - xi_a) of one pair of postures, as floats."""
-    ex, ey, epsi = posture_error_floats(a, b)
-    c, s = math.cos(a[2]), math.sin(a[2])
+def body_error(posture_a: Sequence[float], posture_b: Sequence[float]) -> Posture:
+    """Returns the posture error in TWR-A's body frame, z = R_AI (xi_b - xi_a), eqs. (9)-(11)."""
+    ex, ey, epsi = posture_error(posture_a, posture_b)
+    c, s = math.cos(posture_a[2]), math.sin(posture_a[2])
     return c * ex + s * ey, -s * ex + c * ey, epsi
+
+
+def rotation_ai(psi_a: float) -> Array:
+    """Returns R_AI, the rotation from the inertial frame to TWR-A's body frame, eq. (10)."""
+    c, s = math.cos(psi_a), math.sin(psi_a)
+    return np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 def error_dynamics(z: ArrayLike, u: ArrayLike, v_b: ArrayLike, w_b: ArrayLike) -> Array:

@@ -1,4 +1,4 @@
-"""Run metrics: the JSON keys and units of DESIGN.md, computed from a run's log."""
+"""Run metrics: the keys of the metrics JSON (``docs/cli.md``), computed from a run's log."""
 
 from __future__ import annotations
 
@@ -19,6 +19,7 @@ METRIC_KEYS = (
     "scenario",
     "plant",
     "controller",
+    "engine",
     "duration_s",
     "fell",
     "fall_time_s",
@@ -38,7 +39,7 @@ METRIC_KEYS = (
     "wall_time_s",
     "realtime_factor",
 )
-"""Keys of the metrics JSON, always all present (DESIGN.md)."""
+"""Keys of the metrics JSON, always all present, in this order."""
 
 
 def settling_time(t: Array, position_error: Array, heading_error_deg: Array) -> float | None:
@@ -66,6 +67,7 @@ def compute(
     scenario: str,
     plant: str,
     controller: str,
+    engine: str,
     fell: bool,
     fall_time_s: float | None,
     saturation_fraction: float,
@@ -75,8 +77,9 @@ def compute(
 ) -> dict[str, Any]:
     """Returns the metrics dictionary of a run from its log (see :data:`METRIC_KEYS`).
 
-    ``log`` needs the columns ``t``, ``e_x``, ``e_y`` (m), ``e_psi`` (rad), ``pitch`` (rad),
-    ``torque_left``, ``torque_right`` (N m), ``v_cmd`` (m/s) and ``w_cmd`` (rad/s).
+    ``engine`` names what ran the inner loop (``"jit"``, ``"python"``, or ``"none"``
+    on a plant without one). ``log`` needs the columns ``t``, ``e_x``, ``e_y`` (m),
+    ``e_psi`` (rad), ``pitch`` (rad), ``torque_left``, ``torque_right`` (N m), ``v_cmd`` (m/s) and ``w_cmd`` (rad/s).
     The log is sampled at the outer rate; a plant with a faster inner loop passes the
     peaks it saw there (``peak_pitch_rad``, ``peak_torque_nm``), which the maxima include.
     Final values are those of the last sample with a finite posture (after a physics
@@ -100,6 +103,7 @@ def compute(
         "scenario": scenario,
         "plant": plant,
         "controller": controller,
+        "engine": engine,
         "duration_s": duration,
         "fell": bool(fell),
         "fall_time_s": None if fall_time_s is None else float(fall_time_s),

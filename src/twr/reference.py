@@ -15,13 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from twr.kinematics import (
-    Array,
-    unicycle_advance,
-    unicycle_advance_floats,
-    wrap_angle,
-    wrap_angle_float,
-)
+from twr.kinematics import Array, unicycle_advance, wrap_angle
 
 
 @dataclass(frozen=True)
@@ -81,21 +75,18 @@ class Reference:
         self.start = np.asarray(start, dtype=float)
         self.segments = tuple(segments)
         self.periodic = periodic
-        durations = np.array([s.duration for s in self.segments])
-        self.period = float(durations.sum())
-        self._t0 = np.concatenate([[0.0], np.cumsum(durations)[:-1]])
-        self._v = np.array([s.v for s in self.segments])
-        self._w = np.array([s.w for s in self.segments])
-        postures = [self.start]
+        durations = [s.duration for s in self.segments]
+        self.period = float(sum(durations))
+        self._t0 = [0.0]
+        for d in durations[:-1]:
+            self._t0.append(self._t0[-1] + d)
+        self._vw = [(s.v, s.w) for s in self.segments]
+        postures = [tuple(float(p) for p in start)]
         for seg in self.segments:
             postures.append(unicycle_advance(postures[-1], seg.v, seg.w, seg.duration))
         self._p0 = np.array(postures[:-1])
         # Posture change over one period, applied as a rigid motion for periodic references.
-        self._period_end = postures[-1]
-        # Plain-float copies for the per-step lookups (a bisect on a list and float
-        # arithmetic cost a fraction of numpy's searchsorted on a tiny array).
-        self._t0_list = self._t0.tolist()
-        self._vw_list = list(zip(self._v.tolist(), self._w.tolist(), strict=True))
+        self._period_end = np.array(postures[-1])
         self._cycle_starts: tuple[int, list] = (0, self._p0.tolist())
 
     def _starts(self, cycles: int) -> list:
@@ -110,24 +101,20 @@ class Reference:
         cycles = 0
         if self.periodic and t >= self.period:
             cycles, t = divmod(t, self.period)
-        i = max(0, bisect.bisect_right(self._t0_list, t) - 1)
-        return i, t - self._t0_list[i], self._starts(int(cycles))[i]
+        i = max(0, bisect.bisect_right(self._t0, t) - 1)
+        return i, t - self._t0[i], self._starts(int(cycles))[i]
 
     def velocity(self, t: float) -> tuple[float, float]:
         """Returns ``(v_b, w_b)`` at time ``t`` s."""
         i, _, _ = self._locate(t)
-        return self._vw_list[i]
+        return self._vw[i]
 
     def posture(self, t: float) -> Array:
         """Returns TWR-B's posture ``(x, y, psi)`` at time ``t`` s, heading wrapped."""
-        i, tau, (x0, y0, psi0) = self._locate(t)
-        v, w = self._vw_list[i]
-        if isinstance(tau, float | int):
-            x, y, psi = unicycle_advance_floats(x0, y0, psi0, v, w, float(tau))
-            return np.array([x, y, wrap_angle_float(psi)])
-        p = unicycle_advance(np.array([x0, y0, psi0]), v, w, tau)
-        p[2] = wrap_angle(p[2])
-        return p
+        i, tau, start = self._locate(t)
+        v, w = self._vw[i]
+        x, y, psi = unicycle_advance(start, v, w, tau)
+        return np.array([x, y, wrap_angle(psi)])
 
 
 def _repeat_start(start: Array, end: Array, cycles: int, p0: Array) -> Array:

@@ -15,6 +15,7 @@ a positive wheel velocity rolls that wheel forward relative to the chassis.
 from __future__ import annotations
 
 import ctypes
+import glob
 import math
 import os
 from pathlib import Path
@@ -24,7 +25,8 @@ import numpy as np
 
 from twr._models import model_path
 from twr.errors import ModelError
-from twr.kinematics import wrap_angle_float
+from twr.jit import njit
+from twr.kinematics import wrap_angle
 
 DEFAULT_SCENE = model_path("scene.xml")
 """The scene the package ships: robot, floor, light and the ``track`` camera."""
@@ -38,8 +40,8 @@ def mujoco_timers(enabled: bool) -> None:
 
     MuJoCo's C library times nothing by default; its Python bindings install a clock
     callback (``mjcb_time``) at import, so that ``data.timer`` fills. On this small
-    model the clock calls cost 13-17 % of every physics step (BENCHMARKS.md), and twr
-    reads no timer. The physics is the same either way (``tests/test_robot.py``);
+    model the clock calls cost a noticeable share of every physics step, and twr reads
+    no timer. The physics is the same either way (``tests/test_robot.py``);
     off, ``data.timer`` stays 0. ``enabled=True`` puts the bindings' callback back.
 
     The first :class:`Robot` of a process turns them off if the environment has
@@ -54,12 +56,19 @@ def mujoco_timers(enabled: bool) -> None:
         The ``libmujoco`` shared library of the bindings was not found.
     """
     global _default_timer
-    from twr.compiled import mujoco_library_path
-
     callback = ctypes.c_void_p.in_dll(ctypes.CDLL(mujoco_library_path()), "mjcb_time")
     if _default_timer is None:
         _default_timer = callback.value or 0
     callback.value = (_default_timer or None) if enabled else None
+
+
+def mujoco_library_path() -> str:
+    """Returns the path of the ``libmujoco`` that the ``mujoco`` wheel loads."""
+    here = os.path.dirname(mujoco.__file__)
+    found = sorted(glob.glob(os.path.join(here, "libmujoco.so*")))
+    if not found:
+        raise OSError(f"no libmujoco.so in {here}")
+    return found[0]
 
 
 def _read_timer_setting() -> None:
@@ -225,9 +234,7 @@ class Robot:
 
     def _bind_views(self) -> None:
         # The loop reads the state and writes the torques thousands of times per
-        # simulated second: views into MjData (which never reallocates its buffers)
-        # and plain-float constants make each access one call instead of several
-        # index computations and temporary arrays (issue 6).
+        # simulated second: views into MjData, which never reallocates its buffers.
         d = self._data
         a, b = self._root_qadr, self._root_dadr
         self._root_qpos = d.qpos[a : a + 7]  # x, y, z, quaternion (w, x, y, z)
@@ -405,13 +412,7 @@ class Robot:
 
     def _euler(self) -> tuple[float, float, float]:
         """Returns (roll, pitch, heading) of the chassis, ZYX Euler angles, rad."""
-        r00, _, _, r10, _, _, r20, r21, r22 = self._chassis_xmat.tolist()
-        heading = math.atan2(r10, r00)
-        # sqrt of the sum, not math.hypot: the compiled loop computes it so in C, and
-        # CPython's hypot differs from libm's in the last bit for some inputs.
-        pitch = math.atan2(-r20, math.sqrt(r21 * r21 + r22 * r22))
-        roll = math.atan2(r21, r22)
-        return roll, pitch, heading
+        return chassis_euler(self._chassis_xmat)
 
     def _body_rate(self) -> np.ndarray:
         """Returns the chassis angular velocity in the chassis frame, rad/s."""
@@ -424,7 +425,7 @@ class Robot:
     def posture(self) -> np.ndarray:
         """Returns (x m, y m, heading rad) of the axle midpoint, heading in (-pi, pi]."""
         x, y = self._root_qpos[:2].tolist()
-        return np.array([x, y, wrap_angle_float(self._euler()[2])])
+        return np.array([x, y, wrap_angle(self._euler()[2])])
 
     def pitch(self) -> float:
         """Returns the chassis pitch, rad, positive leaning forward."""
@@ -443,21 +444,13 @@ class Robot:
         return self.balance_floats()[2]
 
     def balance_floats(self) -> tuple[float, float, float, float]:
-        """Returns :data:`BALANCE_STATE` as floats, from one read of the chassis pose and rates.
+        """Returns :data:`BALANCE_STATE` as floats (:func:`balance_state_of`)."""
+        return balance_state_of(self._chassis_xmat, self._root_qvel)
 
-        Euler rates of ZYX angles from the chassis-frame angular velocity w:
-        pitch' = cos(roll) w_y - sin(roll) w_z and
-        heading' = (sin(roll) w_y + cos(roll) w_z) / cos(pitch).
-        """
-        roll, pitch, heading = self._euler()
-        vx, vy, _, _, wy, wz = self._root_qvel.tolist()
-        c, s = math.cos(roll), math.sin(roll)
-        return (
-            pitch,
-            c * wy - s * wz,
-            math.cos(heading) * vx + math.sin(heading) * vy,
-            (s * wy + c * wz) / math.cos(pitch),
-        )
+    @property
+    def state_views(self) -> tuple[np.ndarray, np.ndarray]:
+        """Returns the views :func:`balance_state_of` reads: chassis xmat (9,), root qvel (6,)."""
+        return self._chassis_xmat, self._root_qvel
 
     def balance_state(self) -> np.ndarray:
         """Returns the reduced state of the inner loop, order :data:`BALANCE_STATE`."""
@@ -499,7 +492,7 @@ class Robot:
     def has_warning(self) -> bool:
         """Returns True if any MuJoCo warning counter is non-zero."""
         # One vectorized read of the counters: iterating data.warning builds a
-        # Python wrapper per warning, which cost more than the physics (issue 6).
+        # Python wrapper per warning.
         return any(self._warning_counts.tolist())
 
     def warnings(self) -> dict[str, int]:
@@ -589,3 +582,33 @@ class Robot:
         """
         an, bn, p, lift = self.tangent_model(dt, speed)
         return p @ an @ lift, p @ bn
+
+
+@njit
+def chassis_euler(xmat: np.ndarray) -> tuple[float, float, float]:
+    """Returns (roll, pitch, heading), rad, ZYX Euler angles of a row-major rotation (9,)."""
+    heading = math.atan2(xmat[3], xmat[0])
+    pitch = math.atan2(-xmat[6], math.sqrt(xmat[7] * xmat[7] + xmat[8] * xmat[8]))
+    roll = math.atan2(xmat[7], xmat[8])
+    return roll, pitch, heading
+
+
+@njit
+def balance_state_of(xmat: np.ndarray, qvel: np.ndarray) -> tuple[float, float, float, float]:
+    """Returns :data:`BALANCE_STATE` from the chassis rotation and the free joint's velocity.
+
+    ``xmat`` is the chassis rotation, row-major (9,); ``qvel`` the free joint's six
+    velocities (world linear, chassis-frame angular). Euler rates of ZYX angles from
+    the chassis-frame angular velocity w:
+    pitch' = cos(roll) w_y - sin(roll) w_z and
+    heading' = (sin(roll) w_y + cos(roll) w_z) / cos(pitch).
+    """
+    roll, pitch, heading = chassis_euler(xmat)
+    c, s = math.cos(roll), math.sin(roll)
+    wy, wz = qvel[4], qvel[5]
+    return (
+        pitch,
+        c * wy - s * wz,
+        math.cos(heading) * qvel[0] + math.sin(heading) * qvel[1],
+        (s * wy + c * wz) / math.cos(pitch),
+    )

@@ -1,9 +1,14 @@
 """Trajectory tracking controllers (the outer loop), paper section III.
 
 Each controller maps the postures of TWR-A and TWR-B and TWR-B's velocities to
-a velocity command ``(v_a, w_a)`` for TWR-A. None of them knows about MuJoCo.
-All work on one robot (postures ``(3,)``) or a batch (``(N, 3)``) with the same
-code, returning ``(2,)`` or ``(N, 2)``.
+a velocity command ``(v_a, w_a)`` for TWR-A, through one method,
+
+    ``command(posture_a, posture_b, v_b, w_b) -> (v_a, w_a)``,
+
+postures ``(x m, y m, psi rad)``, velocities in m/s and rad/s. That method is the
+whole interface the simulation loop uses, so any object that has it (and,
+optionally, ``reset()``) is a tracking controller. None of them knows about MuJoCo;
+they run at the outer rate (100 Hz), in plain Python on floats.
 
 The LQR laws are the two-degree-of-freedom form of eq. (32),
 
@@ -32,16 +37,9 @@ from functools import lru_cache
 
 import numpy as np
 import scipy.linalg
-from numpy.typing import ArrayLike
 
 from twr.errors import ConfigError, DesignError
-from twr.kinematics import (
-    Array,
-    body_error,
-    body_error_floats,
-    error_jacobians,
-    single_posture,
-)
+from twr.kinematics import Array, body_error, error_jacobians
 
 KINDS = ("paper", "feedforward", "scheduled", "kanayama")
 """Names of the tracking controllers."""
@@ -78,13 +76,10 @@ def lqr_gain(
         If the pair (A, B) is not stabilizable at this point (v_q = w_q = 0) or
         the closed loop is not stable.
     """
-    # scipy's Riccati solver, called as python-control's lqr calls it when slycot is not
-    # installed (control.mateqn.care, method "scipy"): the same K to the last bit on 301
-    # random points (BENCHMARKS.md; tests/test_tracking.py compares them to 1e-9). Not
-    # control.lqr itself: importing python-control takes 1.1 s (it imports matplotlib
-    # and scipy.signal); a 20 s `twr run paper-1` took 1.8-2.2 s with it, 0.6-0.9 s
-    # without (BENCHMARKS.md). And with slycot installed, its result would depend on
-    # that optional package.
+    # scipy's Riccati solver, called as python-control's lqr calls it without slycot
+    # (tests/test_tracking.py compares the gains with control.lqr). Not control.lqr
+    # itself: importing python-control costs about a second per process, and with
+    # slycot installed its result would depend on that optional package.
     a, b = error_jacobians(np.zeros(3), np.array([v_q, w_q]), v_q)
     if np.linalg.matrix_rank(np.hstack([b, a @ b, a @ (a @ b)])) < 3:  # as control.ctrb
         raise DesignError(
@@ -154,49 +149,23 @@ class TrackingController:
         """Forgets any internal state (the laws here have none)."""
 
     def command(
-        self, posture_a: ArrayLike, posture_b: ArrayLike, v_b: ArrayLike, w_b: ArrayLike
-    ) -> Array:
+        self, posture_a: Sequence[float], posture_b: Sequence[float], v_b: float, w_b: float
+    ) -> tuple[float, float]:
         """Returns the limited command ``(v_a m/s, w_a rad/s)`` for TWR-A."""
-        a, b = single_posture(posture_a), single_posture(posture_b)
-        if a is not None and b is not None and _is_number(v_b) and _is_number(w_b):
-            return np.array(self._command_single(a, b, float(v_b), float(w_b)))
         z = body_error(posture_a, posture_b)
-        v_b = np.asarray(v_b, dtype=float)
-        u = self._law(z, v_b, np.asarray(w_b, dtype=float))
+        v, w = self.law(z, v_b, w_b)
         if math.isfinite(self.accel_max):
             # The part of v_a not due to z_1: the same law with the along-track error removed.
-            z_lateral = z.copy()
-            z_lateral[..., 0] = 0.0
-            v_ff = self._law(z_lateral, v_b, np.asarray(w_b, dtype=float))[..., 0]
-            bound = np.sqrt(2.0 * self.accel_max * np.abs(z[..., 0]))
-            u[..., 0] = v_ff + np.clip(u[..., 0] - v_ff, -bound, bound)
-        u[..., 0] = np.clip(u[..., 0], -self.v_max, self.v_max)
-        u[..., 1] = np.clip(u[..., 1], -self.w_max, self.w_max)
-        return u
-
-    def _command_single(
-        self, a: tuple[float, float, float], b: tuple[float, float, float], v_b: float, w_b: float
-    ) -> tuple[float, float]:
-        """Returns :meth:`command` for one robot, in float arithmetic (the loop's case)."""
-        z = body_error_floats(a, b)
-        v, w = self._law_single(z, v_b, w_b)
-        if math.isfinite(self.accel_max):
-            v_ff = self._law_single((0.0, z[1], z[2]), v_b, w_b)[0]
+            v_ff = self.law((0.0, z[1], z[2]), v_b, w_b)[0]
             bound = math.sqrt(2.0 * self.accel_max * abs(z[0]))
             v = v_ff + min(max(v - v_ff, -bound), bound)
         v = min(max(v, -self.v_max), self.v_max)
         w = min(max(w, -self.w_max), self.w_max)
         return v, w
 
-    def _law(self, z: Array, v_b: Array, w_b: Array) -> Array:
+    def law(self, z: tuple[float, float, float], v_b: float, w_b: float) -> tuple[float, float]:
+        """Returns the unlimited command ``(v_a, w_a)`` for the body-frame error ``z``."""
         raise NotImplementedError
-
-    def _law_single(
-        self, z: tuple[float, float, float], v_b: float, w_b: float
-    ) -> tuple[float, float]:
-        """Returns :meth:`_law` for one robot as floats; subclasses override it for speed."""
-        v, w = self._law(np.array(z), np.asarray(v_b), np.asarray(w_b)).tolist()
-        return v, w
 
 
 class PaperController(TrackingController):
@@ -224,26 +193,19 @@ class PaperController(TrackingController):
         except DesignError as exc:
             raise ConfigError("controller.Q", f"gives no stabilizing gain: {exc}") from exc
 
-    def _feedforward(self, v_b: Array, w_b: Array) -> Array:
-        u_q = np.asarray(self.design_point)
-        return np.broadcast_to(u_q, (*np.broadcast_shapes(v_b.shape, w_b.shape), 2))
-
-    def _law(self, z: Array, v_b: Array, w_b: Array) -> Array:
-        # u = u_q - K z, eq. (32)
-        return self._feedforward(v_b, w_b) - z @ self.K.T
-
-    def _feedforward_single(self, v_b: float, w_b: float) -> tuple[float, float]:
+    def feedforward(self, v_b: float, w_b: float) -> tuple[float, float]:
+        """Returns u_q of eq. (32): the fixed design point."""
         return self.design_point
 
-    def linear_terms(self, v_b: float, w_b: float) -> tuple[tuple[float, float], Array]:
-        """Returns ``(u_q, K)`` of u = u_q - K z at TWR-B's velocities (v_b m/s, w_b rad/s)."""
-        return self._feedforward_single(v_b, w_b), self.K
+    def gain(self, v_b: float, w_b: float) -> Array:
+        """Returns K of eq. (32), (2, 3): the gain at the fixed design point."""
+        return self.K
 
-    def _law_single(
-        self, z: tuple[float, float, float], v_b: float, w_b: float
-    ) -> tuple[float, float]:
-        (v_q, w_q), k = self.linear_terms(v_b, w_b)
-        return _minus_k_z(v_q, w_q, k.tolist(), z)
+    def law(self, z: tuple[float, float, float], v_b: float, w_b: float) -> tuple[float, float]:
+        # u = u_q - K z, eq. (32)
+        v_q, w_q = self.feedforward(v_b, w_b)
+        (k0, k1, k2), (j0, j1, j2) = self.gain(v_b, w_b).tolist()
+        return v_q - (k0 * z[0] + k1 * z[1] + k2 * z[2]), w_q - (j0 * z[0] + j1 * z[1] + j2 * z[2])
 
 
 class FeedforwardController(PaperController):
@@ -251,10 +213,8 @@ class FeedforwardController(PaperController):
 
     kind = "feedforward"
 
-    def _feedforward(self, v_b: Array, w_b: Array) -> Array:
-        return np.stack(np.broadcast_arrays(v_b, w_b), axis=-1)
-
-    def _feedforward_single(self, v_b: float, w_b: float) -> tuple[float, float]:
+    def feedforward(self, v_b: float, w_b: float) -> tuple[float, float]:
+        """Returns u_q = (v_b, w_b): the reference's own velocities."""
         return v_b, w_b
 
 
@@ -270,21 +230,8 @@ class ScheduledController(FeedforwardController):
 
     kind = "scheduled"
 
-    def _law(self, z: Array, v_b: Array, w_b: Array) -> Array:
-        shape = np.broadcast_shapes(z.shape[:-1], v_b.shape, w_b.shape)
-        vb = np.broadcast_to(v_b, shape).ravel()
-        wb = np.broadcast_to(w_b, shape).ravel()
-        zz = np.broadcast_to(z, (*shape, 3)).reshape(-1, 3)
-        u = np.stack([vb, wb], axis=-1)
-        for i in range(len(vb)):
-            k = self._gain(float(vb[i]), float(wb[i]))
-            u[i] -= k @ zz[i]
-        return u.reshape(*shape, 2)
-
-    def linear_terms(self, v_b: float, w_b: float) -> tuple[tuple[float, float], Array]:
-        return (v_b, w_b), self._gain(v_b, w_b)
-
-    def _gain(self, v_b: float, w_b: float) -> Array:
+    def gain(self, v_b: float, w_b: float) -> Array:
+        """Returns K re-solved at (v_b, w_b), below 0.1 m/s at 0.1 m/s."""
         v = v_b if abs(v_b) >= _SCHEDULE_MIN_SPEED else math.copysign(_SCHEDULE_MIN_SPEED, v_b)
         return _cached_gain(v, w_b, self.Q, self.R)
 
@@ -318,32 +265,11 @@ class KanayamaController(TrackingController):
             raise ConfigError("controller.gains", f"needs 3 finite values > 0, got {list(gains)}")
         self.gains = gains
 
-    def _law(self, z: Array, v_b: Array, w_b: Array) -> Array:
-        kx, ky, kth = self.gains
-        v = v_b * np.cos(z[..., 2]) + kx * z[..., 0]
-        w = w_b + v_b * (ky * z[..., 1] + kth * np.sin(z[..., 2]))
-        return np.stack(np.broadcast_arrays(v, w), axis=-1)
-
-    def _law_single(
-        self, z: tuple[float, float, float], v_b: float, w_b: float
-    ) -> tuple[float, float]:
+    def law(self, z: tuple[float, float, float], v_b: float, w_b: float) -> tuple[float, float]:
         kx, ky, kth = self.gains
         v = v_b * math.cos(z[2]) + kx * z[0]
         w = w_b + v_b * (ky * z[1] + kth * math.sin(z[2]))
         return v, w
-
-
-def _is_number(x: object) -> bool:
-    """Returns True for a Python or numpy scalar number (not an array)."""
-    return isinstance(x, float | int)
-
-
-def _minus_k_z(
-    v_q: float, w_q: float, k: list[list[float]], z: tuple[float, float, float]
-) -> tuple[float, float]:
-    """Returns u_q - K z of eq. (32) for one robot, K as nested lists (2 x 3)."""
-    (k0, k1, k2), (j0, j1, j2) = k
-    return v_q - (k0 * z[0] + k1 * z[1] + k2 * z[2]), w_q - (j0 * z[0] + j1 * z[1] + j2 * z[2])
 
 
 _CLASSES = {

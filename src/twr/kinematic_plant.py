@@ -1,0 +1,45 @@
+"""The ideal unicycle as a plant: the kinematic oracle the balancing robot is compared with."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from twr.kinematics import Array, unicycle_advance, wrap_angle
+
+
+class KinematicPlant:
+    """The ideal unicycle of eq. (2): executes (v_a, w_a) exactly, integrated in closed form.
+
+    It has no inner loop, no pitch and no torques: its readings are the command it
+    executes, and it never falls.
+    """
+
+    name = "kinematic"
+    engine = "none"
+
+    def __init__(self, timestep: float):
+        self.timestep = timestep
+        self.fell = False
+        self.fall_time = None
+        self._posture = (0.0, 0.0, 0.0)
+        self._vw = (0.0, 0.0)
+
+    def reset(self, posture: Array, speed: float) -> None:
+        x, y, psi = (float(p) for p in posture)
+        self._posture = (x, y, psi)
+        self._vw = (float(speed), 0.0)
+
+    def posture(self) -> Array:
+        x, y, psi = self._posture
+        return np.array([x, y, wrap_angle(psi)])
+
+    def advance(self, v: float, w: float, steps: int) -> None:
+        # One exact arc: the held command makes the substeps redundant.
+        self._posture = unicycle_advance(self._posture, v, w, steps * self.timestep)
+        self._vw = (v, w)
+
+    def readings(self) -> tuple[float, float, float, float, float]:
+        return self._vw[0], self._vw[1], 0.0, 0.0, 0.0
+
+    def saturation_fraction(self) -> float:
+        return 0.0

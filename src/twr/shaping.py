@@ -1,0 +1,276 @@
+r"""Command shaping: what the balancing robot is asked to follow between the two loops.
+
+The tracking law commands ``(v_a, w_a)`` at the outer rate. A balancing robot cannot
+follow a speed step: it must lean before it accelerates. At every inner update
+:class:`CommandShaper` turns the held command into a feasible reference for the
+inner LQR. In order, on the speed: a lead compensator, the speed limit, the slew
+limit; on the yaw rate: the rate limit, the rollover limit, the slew limit.
+
+The lead, :math:`C(s) = (1 + s/\omega_z) / (1 + s/\omega_p)`, is loop shaping for
+the cascade. A balancing robot must roll back before it rolls forward (its speed
+response has a right-half-plane zero near its unstable pitch pole), and the tracking
+law's along-track gain (5.5 1/s for the paper's weights) crosses over close to it:
+on the linearized cascade (:func:`along_track_damping`) the along-track mode has a
+damping ratio of 0.03 without the lead, and large transients end in a
+few-centimetre limit cycle. A lead with its zero at the pitch pole and its pole five
+times higher raises that damping to 0.31.
+
+No MuJoCo here: the limits come from the robot's geometry (:func:`robot_limits`)
+and the shaping is a function of the inner period only.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from twr.errors import ConfigError
+from twr.jit import njit
+
+GRAVITY = 9.81  # m/s^2
+
+_ACCEL_LEAN = math.radians(8.0)
+"""Lean angle that a sustained forward acceleration may need, rad.
+
+A wheeled pendulum accelerating at a leans by atan(a / g); 8 deg gives
+a = g tan(8 deg) = 1.38 m/s^2, leaving pitch and torque headroom for balance."""
+
+_ROLLOVER_MARGIN = 0.5
+"""Fraction of the static rollover acceleration g (track / 2) / h allowed in turns."""
+
+_YAW_ACCEL = 200.0
+"""Slew limit on the yaw-rate reference, rad/s^2: a 1 rad/s step takes 5 ms, under the
+inner yaw loop's own rise (14 ms). It only clips torque spikes: a slew limit inside the
+heading loop adds lag that grows with amplitude, and at 40 rad/s^2 the paper's heading
+gain (12 1/s) chatters between +-w_max while paper-2 turns toward its reference."""
+
+LEAD_RATIO = 5.0
+"""Pole over zero of the speed channel's lead compensator."""
+
+_BRAKING_SHARE = 0.5
+"""Share of the slew-limited acceleration that the tracking law may plan to brake with.
+
+The speed loop lags its reference (0.8 s rise, ``twr balance``), so a robot planned
+to stop with the whole slew limit overshoots; with half it does not."""
+
+
+@dataclass(frozen=True)
+class CommandLimits:
+    """What the robot can follow: |v| <= v_max, |v w| <= a_lat, |dv/dt| <= a_max, |dw/dt|."""
+
+    v_max: float  # m/s
+    w_max: float  # rad/s
+    accel_max: float  # m/s^2
+    braking_accel: float  # m/s^2, what the tracking law may count on to stop
+    lateral_accel_max: float  # m/s^2
+    yaw_accel_max: float  # rad/s^2
+
+
+class _Geometry(Protocol):
+    track_width: float
+
+    def com_height(self) -> float: ...
+
+
+def robot_limits(robot: _Geometry, v_max: float, w_max: float) -> CommandLimits:
+    """Returns the command limits of ``robot``, within the scenario's ``v_max`` and ``w_max``."""
+    accel = GRAVITY * math.tan(_ACCEL_LEAN)
+    return CommandLimits(
+        v_max=v_max,
+        w_max=w_max,
+        accel_max=accel,
+        braking_accel=_BRAKING_SHARE * accel,
+        lateral_accel_max=_ROLLOVER_MARGIN * GRAVITY * 0.5 * robot.track_width / robot.com_height(),
+        yaw_accel_max=_YAW_ACCEL,
+    )
+
+
+# Layout of the shaper's parameter and state arrays (the compiled function's inputs).
+_DECAY, _GAIN, _V_MAX, _DV, _W_MAX, _LATERAL, _DW = range(7)
+_LEAD, _V, _W = range(3)
+
+
+@njit
+def shape_command(params: np.ndarray, state: np.ndarray, v_cmd: float, w_cmd: float):
+    """Advances the shaper ``state`` (lead, v, w) one inner update toward the held command.
+
+    Returns the new (v_ref m/s, w_ref rad/s). ``params`` holds, in order: the lead's
+    decay per update and high-frequency gain, v_max, the speed slew per update,
+    w_max, the lateral acceleration limit and the yaw-rate slew per update.
+    """
+    # Discrete lead: q tracks v_cmd through a first-order lag at the lead pole;
+    # out = q + (v_cmd - q) * pole / zero. With no lead, decay 0 and gain 1: out = v_cmd.
+    decay = params[_DECAY]
+    q = decay * state[_LEAD] + (1.0 - decay) * v_cmd
+    state[_LEAD] = q
+    v = q + (v_cmd - q) * params[_GAIN]
+    v = min(max(v, -params[_V_MAX]), params[_V_MAX])
+    dv = params[_DV]
+    state[_V] += min(max(v - state[_V], -dv), dv)
+    # Lateral acceleration v w bounded: the robot would roll over sideways first.
+    w_lim = min(params[_W_MAX], params[_LATERAL] / max(abs(state[_V]), 1e-6))
+    w = min(max(w_cmd, -w_lim), w_lim)
+    dw = params[_DW]
+    state[_W] += min(max(w - state[_W], -dw), dw)
+    return state[_V], state[_W]
+
+
+class CommandShaper:
+    """Turns a held outer command into a feasible inner reference, one inner step at a time.
+
+    Parameters
+    ----------
+    limits
+        What the robot can follow (:func:`robot_limits`).
+    dt
+        Inner-loop period, s.
+    lead_zero
+        Zero of the speed lead, rad/s (the robot's pitch pole); ``inf`` for no lead.
+    lead_ratio
+        Pole over zero of the lead.
+
+    Every attribute may be changed between calls and takes effect at the next
+    :meth:`step`; a subclass may override :meth:`step`, which the plant calls at
+    every inner update.
+    """
+
+    def __init__(
+        self,
+        limits: CommandLimits,
+        dt: float,
+        *,
+        lead_zero: float = math.inf,
+        lead_ratio: float = LEAD_RATIO,
+    ):
+        self._params = np.zeros(7)
+        self._state = np.zeros(3)
+        self._dt = float(dt)
+        self._lead_zero = float(lead_zero)
+        self._lead_ratio = float(lead_ratio)
+        self.limits = limits
+
+    def _pack(self) -> None:
+        lim, dt = self._limits, self._dt
+        if math.isfinite(self._lead_zero):
+            decay, gain = math.exp(-self._lead_ratio * self._lead_zero * dt), self._lead_ratio
+        else:
+            decay, gain = 0.0, 1.0
+        self._params[:] = (
+            decay, gain, lim.v_max, lim.accel_max * dt, lim.w_max, lim.lateral_accel_max,
+            lim.yaw_accel_max * dt,
+        )  # fmt: skip
+
+    @property
+    def limits(self) -> CommandLimits:
+        """Returns the limits the shaper enforces."""
+        return self._limits
+
+    @limits.setter
+    def limits(self, value: CommandLimits) -> None:
+        self._limits = value
+        self._pack()
+
+    @property
+    def dt(self) -> float:
+        """Returns the inner-loop period, s."""
+        return self._dt
+
+    @property
+    def lead_zero(self) -> float:
+        """Returns the zero of the speed lead, rad/s (``inf``: no lead)."""
+        return self._lead_zero
+
+    @lead_zero.setter
+    def lead_zero(self, value: float) -> None:
+        self._lead_zero = float(value)
+        self._pack()
+
+    @property
+    def lead_ratio(self) -> float:
+        """Returns the pole over zero of the speed lead."""
+        return self._lead_ratio
+
+    @lead_ratio.setter
+    def lead_ratio(self, value: float) -> None:
+        self._lead_ratio = float(value)
+        self._pack()
+
+    @property
+    def v(self) -> float:
+        """Returns the shaped speed reference, m/s."""
+        return float(self._state[_V])
+
+    @property
+    def w(self) -> float:
+        """Returns the shaped yaw-rate reference, rad/s."""
+        return float(self._state[_W])
+
+    def reset(self, v: float = 0.0, w: float = 0.0) -> None:
+        """Starts the shaped reference at (v m/s, w rad/s), at rest in the lead."""
+        self._state[:] = (v, v, w)
+
+    def step(self, v_cmd: float, w_cmd: float) -> tuple[float, float]:
+        """Returns the next (v_ref m/s, w_ref rad/s) toward the command."""
+        return shape_command(self._params, self._state, v_cmd, w_cmd)
+
+
+def unstable_pole(a_discrete: np.ndarray, dt: float) -> float:
+    """Returns the fastest unstable open-loop pole, rad/s, of a discrete model sampled at ``dt``.
+
+    For the reduced model of the balancing robot this is its falling pitch mode,
+    sqrt(g / l) for a point-mass pendulum (9.1 rad/s for models/twr.xml).
+    """
+    poles = np.log(np.linalg.eigvals(a_discrete).astype(complex)) / dt
+    fastest = float(np.max(poles.real))
+    if fastest <= 0.0:
+        raise ConfigError("model", "the reduced model has no unstable pitch pole: is it inverted?")
+    return fastest
+
+
+class _Loop(Protocol):
+    A: np.ndarray
+    B: np.ndarray
+    command_gain: np.ndarray
+    dt: float
+
+
+def along_track_damping(
+    balance: _Loop,
+    gain: float,
+    *,
+    lead_zero: float = math.inf,
+    lead_ratio: float = LEAD_RATIO,
+) -> float:
+    """Returns the smallest damping ratio of the linearized along-track cascade.
+
+    The loop: the tracking law's speed correction ``v_ref = gain z_1`` (1/s), through
+    the lead of :class:`CommandShaper` (if ``lead_zero`` is finite), into the inner
+    LQR closed loop on the reduced model, whose speed closes ``z_1' = -v``. Slew and
+    speed limits are left out: this is the small-signal loop near the path. With
+    integral action the command response is the reference model's (the integrator
+    stays at zero on the nominal model), so its gain is the one used.
+    """
+    a, b, k = balance.A, balance.B, balance.command_gain
+    dt = balance.dt
+    closed = a - b @ k
+    drive = (b @ k)[:, 2]  # response of the state to v_ref (s_ref = (0, 0, v_ref, 0))
+    lead = math.isfinite(lead_zero)
+    decay = math.exp(-lead_ratio * lead_zero * dt) if lead else 0.0
+    g = lead_ratio if lead else 1.0
+    n = closed.shape[0]
+    m = np.zeros((n + 2, n + 2))  # state: (reduced state, z_1, lead state q)
+    m[:n, :n] = closed
+    m[:n, n] = drive * gain * g  # v_ref = q + (u - q) g with u = gain z_1
+    m[:n, n + 1] = drive * (1.0 - g)
+    m[n, 2] = -dt
+    m[n, n] = 1.0
+    m[n + 1, n] = (1.0 - decay) * gain
+    m[n + 1, n + 1] = decay
+    eig = np.linalg.eigvals(m)
+    eig = eig[np.abs(eig) > 1e-12]  # without a lead its state is a pole at z = 0
+    poles = np.log(eig.astype(complex)) / dt
+    poles = poles[np.abs(poles) > 1e-9]  # the integrators of the cyclic states
+    return float(np.min(-poles.real / np.abs(poles)))
