@@ -166,6 +166,12 @@ def _is_number(v: Any) -> bool:
     return isinstance(v, int | float) and not isinstance(v, bool)
 
 
+def _check_int(option: str, value: Any, low: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        raise ConfigError(option, f"must be an integer >= {low}, got {value!r}")
+    return value
+
+
 def _check_box(box: Sequence[float] | None) -> tuple[float, float] | None:
     if box is None:
         return None
@@ -372,10 +378,8 @@ def run_sweep(
         ``"mujoco"`` or ``"kinematic"``.
     """
     base = sc.resolve(scenario) if isinstance(scenario, str) else scenario
-    if isinstance(n, bool) or not isinstance(n, int) or n <= 0:
-        raise ConfigError("--n", f"must be an integer > 0, got {n!r}")
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ConfigError("--seed", f"must be an integer >= 0, got {seed!r}")
+    _check_int("--n", n, 1)
+    _check_int("--seed", seed, 0)
     box_m = _check_box(box)
     if plant not in sc.PLANTS:
         raise ConfigError("--plant", f"unknown {plant!r}; allowed: {', '.join(sc.PLANTS)}")
@@ -390,9 +394,7 @@ def run_sweep(
         _check_vary(base_doc, v)
     if workers is None:
         workers = os.cpu_count() or 1
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise ConfigError("--workers", f"must be an integer >= 1, got {workers!r}")
-    workers = min(workers, n)
+    workers = min(_check_int("--workers", workers, 1), n)
     out_dir = Path(out) if out is not None else None
     if out_dir is not None:
         _check_out_dir(out_dir)
@@ -462,11 +464,13 @@ def _progress_bar() -> Callable[[float], None]:
     return show
 
 
-def _int_arg(name: str, text: str) -> int:
+def _parse(option: str, text: str, kind: type = int) -> Any:
+    """Returns ``kind(text)``; raises ConfigError naming ``option`` if it is not one."""
     try:
-        return int(text)
+        return kind(text)
     except ValueError:
-        raise ConfigError(name, f"must be an integer, got {text!r}") from None
+        what = "an integer" if kind is int else "a number"
+        raise ConfigError(option, f"must be {what}, got {text!r}") from None
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -476,7 +480,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p = subparsers.add_parser(
         "sweep",
         help="Monte Carlo over start postures and scenario parameters",
-        description=__doc__.split("\n\n")[0] if __doc__ else None,
+        description="Monte Carlo over start postures of TWR-A and scenario parameters; writes "
+        "sweep.csv, summary.json, sweep.png and failures/run-NNNN.toml into --out.",
     )
     p.add_argument("scenario", help="built-in scenario or FILE.toml (the base of every run)")
     p.add_argument("--n", default="100", metavar="N", help="number of runs, > 0 (default 100)")
@@ -519,26 +524,15 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 def run(args: argparse.Namespace) -> int:
     """Runs the sweep from parsed arguments, prints the summary; returns 0."""
-    n = _int_arg("--n", args.n)
-    seed = _int_arg("--seed", args.seed)
-    workers = None if args.workers is None else _int_arg("--workers", args.workers)
-    box = None
-    if args.box is not None:
-        try:
-            box = [float(b) for b in args.box]
-        except ValueError:
-            raise ConfigError("--box", f"needs two numbers X Y in m, got {args.box}") from None
+    n = _parse("--n", args.n)
+    seed = _parse("--seed", args.seed)
+    workers = None if args.workers is None else _parse("--workers", args.workers)
+    box = None if args.box is None else [_parse("--box", b, float) for b in args.box]
     doc = sc.to_dict(sc.resolve(args.scenario))
     if args.controller is not None:
         doc["controller"]["kind"] = args.controller
-    if args.duration is not None:
-        try:
-            duration = float(args.duration)
-        except ValueError:
-            raise ConfigError("--duration", f"must be a number, got {args.duration!r}") from None
-        if not (math.isfinite(duration) and duration > 0):
-            raise ConfigError("--duration", f"must be a finite number > 0 s, got {args.duration}")
-        doc["duration"] = duration
+    if args.duration is not None:  # its bounds are the scenario's own
+        doc["duration"] = _parse("--duration", args.duration, float)
     base = sc.from_dict(doc)
     result = run_sweep(
         base, n, seed, box, args.vary, args.out, workers, _progress_bar(), plant=args.plant
