@@ -1,8 +1,17 @@
 """Scenarios: typed, validated run descriptions, from TOML files or built in.
 
-The file format is the one of DESIGN.md. Every key has a default, unknown keys
-are errors, and every error names its field (:class:`twr.errors.ConfigError`).
-Headings are degrees in files and radians here.
+Every table of a scenario file is a pydantic model here; docs/scenario.md lists every
+key with its unit, default and allowed range (generated from these models by
+``scripts/scenario_docs.py``), and :func:`json_schema` gives the file's JSON Schema.
+Every key has a default and unknown keys are errors. Bad input, whether read from a
+file or built in code (``Scenario(duration=-1.0)``), raises
+:class:`twr.errors.ConfigError` naming the field, e.g. ``reference.segments[1].duration``.
+
+Units are SI, with one exception: headings (the third element of a start posture) are
+degrees in files and radians in the models. :func:`from_dict` reads a parsed file,
+:func:`to_dict` writes one; ``to_dict`` writes a reference as its segments, so
+``from_dict(to_dict(s))`` reproduces every number of ``s`` bit for bit up to the
+degree round trip of headings, and :func:`to_toml` and :func:`load` keep them.
 
 .. code-block:: toml
 
@@ -15,118 +24,42 @@ Headings are degrees in files and radians here.
     [robot]                        # TWR-A
     start = [-5.0, 2.0, 90.0]
     speed = 1.0                    # m/s
-    torque_limit = 3.0             # N m per wheel (optional: default is the model's)
     [controller]
     kind = "paper"                 # paper | feedforward | scheduled | kanayama
-    Q = [300.0, 500.0, 100.0]
-    R = [10.0, 1.0]
-    gains = [10.0, 25.0, 10.0]     # kanayama only: K_x 1/s, K_y 1/m^2, K_theta 1/m
-    v_max = 2.0                    # m/s, "inf" allowed on the kinematic plant
-    w_max = 3.0                    # rad/s
-    rate_hz = 100.0                # outer loop
-    [simulation]
-    timestep = 0.001               # s, physics step
-    inner_rate_hz = 500.0          # balance controller
-    pitch_limit_deg = 45.0         # beyond it the robot has fallen
-
-Robustness tables (issue 5), all optional; leaving them out gives the ideal robot:
-
-.. code-block:: toml
-
-    seed = 0                       # integer >= 0: every random draw of the run comes from it
-    [[push]]                       # any number of pushes on the chassis COM
-    force_n = 20.0                 # N, >= 0
-    start_s = 8.0                  # s, >= 0
-    duration_s = 0.1               # s, > 0
-    direction_deg = 0.0            # deg, CCW from the robot's heading at start_s (0 = from behind)
-    frame = "robot"                # "robot": direction relative to the heading; "world": to +x
-    [sensors]                      # what the inner loop measures (used by an estimator)
-    gyro_noise = 0.0               # rad/s, white, std per sample and axis
-    accel_noise = 0.0              # m/s^2, white, std per sample and axis
-    encoder_counts = 0             # counts per wheel revolution, 0 = ideal angle
-    latency_ms = 0.0               # ms, whole inner-loop periods; delays IMU and encoders
-    pose_noise_m = 0.0             # m, white, std of the posture x and y the tracking law sees
-    pose_noise_deg = 0.0           # deg, white, std of the heading the tracking law sees
-    [estimator]
-    kind = "true"                  # true | complementary | kalman
-    tau_s = 0.1                    # s, complementary filter crossover (pitch)
-    [mismatch]                     # simulated robot vs. the nominal one the controllers use
-    chassis_mass_scale = 1.0       # in [0.2, 5]
-    com_height_scale = 1.0         # in [0.2, 5]
-    wheel_radius_scale = 1.0       # in [0.5, 2]
-    [ground]
-    slope_deg = 0.0                # deg in [-45, 45], uphill positive along slope_direction_deg
-    slope_direction_deg = 0.0      # deg, world direction that climbs, CCW from +x
-    friction = 1.0                 # sliding friction coefficient of every contact, > 0
-    [balance]                      # inner loop options
-    integral_weight = 10.0         # 1/m^2, LQR weight on the integral of the speed error (LQI);
-                                   # 0 = the proportional LQR alone
+    v_max = 2.0                    # m/s, "inf" allowed
+    [[push]]                       # any number of pushes on the chassis
+    force_n = 20.0                 # N
+    start_s = 8.0                  # s
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import tomllib
 from collections.abc import Mapping
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, Literal, Self, get_args, get_origin
+
+import tomli_w
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    PlainSerializer,
+    Strict,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
+from pydantic.fields import FieldInfo
 
 from twr import reference as ref
 from twr.errors import ConfigError
 from twr.tracking import KANAYAMA_GAINS, KINDS, PAPER_Q, PAPER_R
 
-Posture = tuple[float, float, float]
-
 PLANTS = ("mujoco", "kinematic")
 """Names of the plants: the balancing robot in MuJoCo, and the ideal unicycle."""
-
-
-@dataclass(frozen=True)
-class ReferenceConfig:
-    """TWR-B: start posture (m, m, rad) and constant-velocity segments."""
-
-    start: Posture = (1.0, 1.0, math.pi / 2)
-    segments: tuple[ref.Segment, ...] = (ref.Segment(1.0, 1.0, 0.0),)
-    shape: str | None = None  # the shape the segments came from, if any
-    periodic: bool = False  # repeat the segments rather than hold the last
-
-    def build(self) -> ref.Reference:
-        """Returns the reference trajectory."""
-        return ref.Reference(self.start, self.segments, periodic=self.periodic)
-
-
-@dataclass(frozen=True)
-class RobotConfig:
-    """TWR-A: start posture (m, m, rad) and initial forward speed (m/s)."""
-
-    start: Posture = (1.0, 1.0, math.pi / 2)
-    speed: float = 1.0
-    torque_limit: float | None = None  # N m per wheel; None keeps the model's actuator limit
-
-
-@dataclass(frozen=True)
-class ControllerConfig:
-    """The tracking controller (outer loop) and its limits."""
-
-    kind: str = "paper"
-    Q: tuple[float, float, float] = PAPER_Q
-    R: tuple[float, float] = PAPER_R
-    gains: tuple[float, float, float] = KANAYAMA_GAINS
-    v_max: float = 2.0  # m/s
-    w_max: float = 3.0  # rad/s
-    rate_hz: float = 100.0
-
-
-@dataclass(frozen=True)
-class SimulationConfig:
-    """Rates and limits of the simulation."""
-
-    timestep: float = 0.001  # s
-    inner_rate_hz: float = 500.0
-    pitch_limit_deg: float = 45.0
-
 
 PUSH_FRAMES = ("robot", "world")
 """Frames of a push direction: relative to the robot's heading at the push's start, or to +x."""
@@ -137,19 +70,264 @@ ESTIMATORS = ("true", "complementary", "kalman")
 MAX_SLOPE_DEG = 45.0
 """Steepest ground slope accepted, degrees (beyond it no wheel friction holds a robot)."""
 
-_MASS_SCALE = (0.2, 5.0)
-_WHEEL_SCALE = (0.5, 2.0)
+PAPER_TURN_RADIUS = 1.27
+"""Turning radius of the paper's reference, m (section IV)."""
+
+_MIN_TIMESTEP = 1e-5  # s: below it MuJoCo's contacts gain nothing and a run never ends
+_MAX_TIMESTEP = 0.01  # s
+_MAX_STEPS = 1e7  # physics steps in one run: 2.8 h at 1 ms, a 150 MB log at 100 Hz
+_MIN_ENCODER_COUNTS = 8  # counts per revolution: fewer cannot resolve a balancing wheel
+_MAX_LATENCY_PERIODS = 1000
+
+# --- field types ----------------------------------------------------------------------------
+
+Number = Annotated[float, Strict()]
+"""A finite float or integer; not a bool, not a string."""
 
 
-@dataclass(frozen=True)
-class PushConfig:
+def _vector(count: int, what: str) -> BeforeValidator:
+    """Refuses a list of the wrong length at the list itself (not at a missing item)."""
+
+    def check(value: Any) -> Any:
+        if isinstance(value, list | tuple) and len(value) != count:
+            raise ValueError(f"needs a list of {count} numbers {what}, got {list(value)!r}")
+        return value
+
+    return BeforeValidator(check)
+
+
+Posture = Annotated[
+    tuple[Number, Number, Number],
+    _vector(3, "[x m, y m, heading deg]"),
+]
+"""``(x m, y m, heading rad)``; a file gives ``[x m, y m, heading deg]`` (:func:`from_dict`)."""
+
+
+def _inf_in(value: Any) -> Any:
+    if isinstance(value, str) and value.strip().lower() in ("inf", "+inf"):
+        return math.inf
+    return value
+
+
+def _inf_out(value: float) -> float | str:
+    return value if math.isfinite(value) else "inf"
+
+
+Limit = Annotated[
+    float,
+    Strict(),
+    Field(gt=0.0, allow_inf_nan=True),
+    BeforeValidator(_inf_in, json_schema_input_type=Annotated[float, Field(gt=0)] | Literal["inf"]),
+    PlainSerializer(_inf_out),
+]
+"""A positive limit that may be infinite (``"inf"`` in a file: no limit)."""
+
+
+def _field(default: Any, description: str, **constraints: Any) -> Any:
+    """A field with its default, constraints, and a description that carries the unit."""
+    return Field(default, description=description, **constraints)
+
+
+# --- models ---------------------------------------------------------------------------------
+
+
+class _Config(BaseModel):
+    """A table of a scenario: frozen, no unknown keys, validated also when built in code."""
+
+    model_config = ConfigDict(
+        extra="forbid", frozen=True, allow_inf_nan=False, validate_by_name=True
+    )
+
+    def __init__(self, **data: Any):
+        try:
+            super().__init__(**data)
+        except ValidationError as exc:
+            raise _config_error(exc, type(self)) from None
+
+    def replace(self, **changes: Any) -> Self:
+        """Returns a copy with fields replaced, validated again."""
+        kept = {name: getattr(self, name) for name in self.model_fields_set}
+        return type(self)(**(kept | changes))
+
+
+class _Segment(_Config):
+    """A piece of constant velocity of the reference, read into :class:`twr.reference.Segment`."""
+
+    model_config = ConfigDict(from_attributes=True)
+
+    duration: Number = _field(1.0, "How long the segment lasts, s.", gt=0.0)
+    v: Number = _field(0.0, "Forward speed, m/s.")
+    w: Number = _field(0.0, "Yaw rate, rad/s (positive turns left).")
+
+
+def _segments(value: tuple[_Segment, ...]) -> tuple[ref.Segment, ...]:
+    return tuple(ref.Segment(s.duration, s.v, s.w) for s in value)
+
+
+Segments = Annotated[
+    tuple[_Segment, ...],
+    Field(min_length=1),
+    PlainSerializer(lambda segs: [{"duration": s.duration, "v": s.v, "w": s.w} for s in segs]),
+]
+
+_PAPER_START = (1.0, 1.0, math.pi / 2)  # eq. (48)
+_SHAPE_KEYS = ("v", "radius", "direction")
+
+
+class ReferenceConfig(_Config):
+    """TWR-B: start posture (m, m, rad) and constant-velocity segments, or a named shape.
+
+    With ``shape``, the segments are built from it (``v``, ``radius``, ``direction``);
+    otherwise ``segments`` are given and ``v``, ``radius``, ``direction`` are unused.
+    """
+
+    start: Posture = _field(
+        _PAPER_START,
+        "Start posture of TWR-B: [x m, y m, heading deg], heading CCW from +x.",
+        json_schema_extra={"default": [1.0, 1.0, 90.0]},
+    )
+    segments: Segments = _field(
+        (ref.Segment(1.0, 1.0, 0.0),),
+        "Constant-velocity pieces in order; past the last, the last holds (or, if periodic, "
+        "the list repeats). Not with shape.",
+    )
+    shape: Literal[tuple(ref.SHAPES)] | None = _field(
+        None,
+        "A named trajectory instead of segments: line (straight on), circle (one lap, "
+        "then around again), figure8 (a left lap then a right lap, touching at the start).",
+    )
+    v: Number = _field(1.0, "Speed along the shape, m/s, non-zero; with shape only.")
+    radius: Number = _field(
+        PAPER_TURN_RADIUS,
+        "Circle radius of a circle, and of each lobe of a figure8, m; a line has none and "
+        "ignores it. With shape only.",
+        gt=0.0,
+    )
+    direction: Literal["left", "right"] = _field(
+        "left", "Turning direction of a circle (left = CCW); with shape only, others ignore it."
+    )
+    periodic: bool = _field(
+        False,
+        "Repeat the segments rather than hold the last one. Default true for figure8 (a "
+        "periodic line or circle retraces the same path).",
+        strict=True,
+    )
+
+    @model_validator(mode="before")
+    @classmethod
+    def _one_source(cls, data: Any) -> Any:
+        if isinstance(data, Mapping):
+            if "shape" in data and "segments" in data:
+                raise ConfigError("shape", "give either segments or shape, not both")
+            if data.get("shape") is None and (given := [k for k in _SHAPE_KEYS if k in data]):
+                raise ConfigError(given[0], "is a key of a named shape; give shape too")
+        return data
+
+    @model_validator(mode="after")
+    def _build(self) -> Self:
+        if self.shape is None:
+            segments = _segments(self.segments)
+            periodic = self.periodic
+        else:
+            if self.v == 0.0:
+                raise ConfigError("v", "must be non-zero for a shape")
+            kwargs: dict[str, Any] = {"v": self.v}
+            if self.shape in ("circle", "figure8"):
+                kwargs["radius"] = self.radius
+            if self.shape == "circle":
+                kwargs["direction"] = self.direction
+            segments = ref.SHAPES[self.shape](**kwargs)
+            periodic = self.periodic or (
+                "periodic" not in self.model_fields_set and self.shape in ref.PERIODIC_SHAPES
+            )
+        # Derived values of a frozen model, set once while it is being validated.
+        object.__setattr__(self, "segments", segments)
+        object.__setattr__(self, "periodic", periodic)
+        return self
+
+    def build(self) -> ref.Reference:
+        """Returns the reference trajectory."""
+        return ref.Reference(self.start, self.segments, periodic=self.periodic)
+
+
+class RobotConfig(_Config):
+    """TWR-A: start posture (m, m, rad) and initial forward speed (m/s)."""
+
+    start: Posture = _field(
+        _PAPER_START,
+        "Start posture of TWR-A: [x m, y m, heading deg].",
+        json_schema_extra={"default": [1.0, 1.0, 90.0]},
+    )
+    speed: Number = _field(1.0, "Initial forward speed, m/s.")
+    torque_limit: Number | None = _field(
+        None, "Torque limit of each wheel motor, N m; absent: the model's actuator limit.", gt=0.0
+    )
+
+
+def _three(what: str) -> BeforeValidator:
+    return _vector(3, what)
+
+
+NonNegative = Annotated[float, Strict(), Field(ge=0.0)]
+Positive = Annotated[float, Strict(), Field(gt=0.0)]
+
+
+class ControllerConfig(_Config):
+    """The tracking controller (outer loop) and its limits."""
+
+    kind: Literal[KINDS] = _field(
+        "paper",
+        "Tracking law: paper (the paper's LQR), feedforward (LQR plus the reference's "
+        "velocities), scheduled (LQR redesigned along the reference), kanayama (Kanayama's "
+        "nonlinear law).",
+    )
+    Q: Annotated[tuple[NonNegative, NonNegative, NonNegative], _three("")] = _field(
+        PAPER_Q,
+        "Diagonal of the LQR state weight on the errors [x_e 1/m^2, y_e 1/m^2, psi_e 1/rad^2].",
+    )
+    R: Annotated[tuple[Positive, Positive], _vector(2, "")] = _field(
+        PAPER_R,
+        "Diagonal of the LQR input weight [v s^2/m^2, w s^2/rad^2]; positive definite.",
+    )
+    gains: Annotated[tuple[Positive, Positive, Positive], _three("")] = _field(
+        KANAYAMA_GAINS, "Kanayama's gains [K_x 1/s, K_y 1/m^2, K_theta 1/m]; kanayama only."
+    )
+    v_max: Limit = _field(2.0, 'Forward speed command limit, m/s; "inf": none.')
+    w_max: Limit = _field(3.0, 'Yaw rate command limit, rad/s; "inf": none.')
+    rate_hz: Number = _field(
+        100.0,
+        "Outer loop rate, Hz; its period is a whole number of physics steps.",
+        gt=0.0,
+    )
+
+
+class SimulationConfig(_Config):
+    """Rates and limits of the simulation."""
+
+    timestep: Number = _field(0.001, "Physics step, s.", ge=_MIN_TIMESTEP, le=_MAX_TIMESTEP)
+    inner_rate_hz: Number = _field(
+        500.0,
+        "Balance controller (inner loop) rate, Hz; its period is a whole number of physics steps.",
+        gt=0.0,
+    )
+    pitch_limit_deg: Number = _field(
+        45.0, "Pitch beyond which the robot has fallen, deg.", gt=0.0, lt=90.0
+    )
+
+
+class PushConfig(_Config):
     """A constant force on the chassis centre of mass, horizontal, for a while."""
 
-    force_n: float = 0.0  # N
-    start_s: float = 0.0  # s
-    duration_s: float = 0.1  # s
-    direction_deg: float = 0.0  # deg, CCW; 0 pushes forward (from behind) in the robot frame
-    frame: str = "robot"  # robot | world
+    force_n: Number = _field(0.0, "Force, N.", ge=0.0)
+    start_s: Number = _field(0.0, "Time the push starts, s.", ge=0.0)
+    duration_s: Number = _field(0.1, "How long it lasts, s.", gt=0.0)
+    direction_deg: Number = _field(
+        0.0, "Direction, deg, CCW; 0 in the robot frame pushes forward (from behind)."
+    )
+    frame: Literal[PUSH_FRAMES] = _field(
+        "robot",
+        "robot: direction relative to the heading at start_s; world: relative to +x.",
+    )
 
     @property
     def impulse(self) -> float:
@@ -157,16 +335,39 @@ class PushConfig:
         return self.force_n * self.duration_s
 
 
-@dataclass(frozen=True)
-class SensorsConfig:
+class SensorsConfig(_Config):
     """Sensor imperfections: white noise per sample, encoder quantization, latency."""
 
-    gyro_noise: float = 0.0  # rad/s
-    accel_noise: float = 0.0  # m/s^2
-    encoder_counts: int = 0  # counts per revolution, 0 = ideal
-    latency_ms: float = 0.0  # ms
-    pose_noise_m: float = 0.0  # m
-    pose_noise_deg: float = 0.0  # deg
+    gyro_noise: Number = _field(0.0, "Gyro white noise, rad/s, std per sample and axis.", ge=0.0)
+    accel_noise: Number = _field(
+        0.0, "Accelerometer white noise, m/s^2, std per sample and axis.", ge=0.0
+    )
+    encoder_counts: Annotated[int, Strict()] = _field(
+        0,
+        f"Encoder counts per wheel revolution; 0 = ideal angle, else >= {_MIN_ENCODER_COUNTS}.",
+        ge=0,
+    )
+    latency_ms: Number = _field(
+        0.0,
+        f"Delay of IMU and encoders, ms; a whole number (<= {_MAX_LATENCY_PERIODS}) of "
+        "inner-loop periods.",
+        ge=0.0,
+    )
+    pose_noise_m: Number = _field(
+        0.0, "White noise on the x and y the tracking law sees, m, std.", ge=0.0
+    )
+    pose_noise_deg: Number = _field(
+        0.0, "White noise on the heading the tracking law sees, deg, std.", ge=0.0
+    )
+
+    @field_validator("encoder_counts")
+    @classmethod
+    def _resolvable(cls, counts: int) -> int:
+        if 0 < counts < _MIN_ENCODER_COUNTS:
+            raise ValueError(
+                f"must be 0 (ideal) or >= {_MIN_ENCODER_COUNTS} counts per revolution, got {counts}"
+            )
+        return counts
 
     @property
     def imu_or_encoders_imperfect(self) -> bool:
@@ -179,21 +380,29 @@ class SensorsConfig:
         return bool(self.pose_noise_m or self.pose_noise_deg)
 
 
-@dataclass(frozen=True)
-class EstimatorConfig:
-    """Where the inner loop's state comes from (:data:`ESTIMATORS`)."""
+class EstimatorConfig(_Config):
+    """Where the inner loop's state comes from: the simulator, or an estimator on sensors."""
 
-    kind: str = "true"
-    tau_s: float = 0.1  # s, complementary filter time constant (best of 0.1-2 s measured)
+    kind: Literal[ESTIMATORS] = _field(
+        "true",
+        "true: the simulator's state (ideal sensors only); complementary or kalman: "
+        "an estimator on the [sensors].",
+    )
+    tau_s: Number = _field(
+        0.1, "Crossover time constant of the complementary filter (pitch), s.", gt=0.0
+    )
 
 
-@dataclass(frozen=True)
-class MismatchConfig:
+class MismatchConfig(_Config):
     """Scale factors of the simulated robot against the nominal design model."""
 
-    chassis_mass_scale: float = 1.0
-    com_height_scale: float = 1.0
-    wheel_radius_scale: float = 1.0
+    chassis_mass_scale: Number = _field(
+        1.0, "Chassis mass of the simulated robot over the nominal one.", ge=0.2, le=5.0
+    )
+    com_height_scale: Number = _field(
+        1.0, "Chassis centre-of-mass height over the nominal one.", ge=0.2, le=5.0
+    )
+    wheel_radius_scale: Number = _field(1.0, "Wheel radius over the nominal one.", ge=0.5, le=2.0)
 
     @property
     def nominal(self) -> bool:
@@ -205,13 +414,21 @@ class MismatchConfig:
         )
 
 
-@dataclass(frozen=True)
-class GroundConfig:
+class GroundConfig(_Config):
     """The floor: a slope (by tilting gravity) and the friction of every contact."""
 
-    slope_deg: float = 0.0  # deg, uphill positive along slope_direction_deg
-    slope_direction_deg: float = 0.0  # deg, CCW from +x
-    friction: float | None = None  # sliding friction; None keeps the model's
+    slope_deg: Number = _field(
+        0.0,
+        "Slope, deg, uphill positive along slope_direction_deg.",
+        ge=-MAX_SLOPE_DEG,
+        le=MAX_SLOPE_DEG,
+    )
+    slope_direction_deg: Number = _field(0.0, "World direction that climbs, deg, CCW from +x.")
+    friction: Number | None = _field(
+        None,
+        "Sliding friction coefficient of every contact; absent: the model's.",
+        gt=0.0,
+    )
 
     @property
     def flat(self) -> bool:
@@ -219,313 +436,221 @@ class GroundConfig:
         return self.slope_deg == 0.0 and self.friction is None
 
 
-@dataclass(frozen=True)
-class BalanceConfig:
+class BalanceConfig(_Config):
     """The inner loop's integral action on the forward speed (twr.balance, LQI)."""
 
-    integral_weight: float = 10.0  # 1/m^2; 0 = the proportional LQR alone
+    integral_weight: Number = _field(
+        10.0,
+        "LQR weight on the integral of the speed error (LQI), 1/m^2; 0 = the proportional "
+        "LQR alone.",
+        ge=0.0,
+    )
 
 
-@dataclass(frozen=True)
-class Scenario:
+def _push_tables(value: Any) -> Any:
+    return [value] if isinstance(value, Mapping) else value  # a single [push] table
+
+
+class Scenario(_Config):
     """A complete run description."""
 
-    name: str = "scenario"
-    duration: float = 20.0  # s
-    reference: ReferenceConfig = field(default_factory=ReferenceConfig)
-    robot: RobotConfig = field(default_factory=RobotConfig)
-    controller: ControllerConfig = field(default_factory=ControllerConfig)
-    simulation: SimulationConfig = field(default_factory=SimulationConfig)
-    seed: int = 0
-    pushes: tuple[PushConfig, ...] = ()
-    sensors: SensorsConfig = field(default_factory=SensorsConfig)
-    estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
-    mismatch: MismatchConfig = field(default_factory=MismatchConfig)
-    ground: GroundConfig = field(default_factory=GroundConfig)
-    balance: BalanceConfig = field(default_factory=BalanceConfig)
+    name: str = _field("scenario", "Name of the run (in outputs and logs).", strict=True)
+    duration: Number = _field(
+        20.0, f"Simulated time, s; at most {_MAX_STEPS:.0e} physics steps.", gt=0.0
+    )
+    seed: Annotated[int, Strict()] = _field(
+        0, "Seed of every random draw of the run (noise).", ge=0
+    )
+    reference: ReferenceConfig = Field(
+        default_factory=ReferenceConfig, description="TWR-B, the reference robot."
+    )
+    robot: RobotConfig = Field(
+        default_factory=RobotConfig, description="TWR-A, the balancing robot."
+    )
+    controller: ControllerConfig = Field(
+        default_factory=ControllerConfig, description="The tracking controller."
+    )
+    simulation: SimulationConfig = Field(
+        default_factory=SimulationConfig, description="Rates and limits."
+    )
+    pushes: Annotated[tuple[PushConfig, ...], BeforeValidator(_push_tables)] = _field(
+        (), "Pushes on the chassis centre of mass ([[push]] tables).", alias="push"
+    )
+    sensors: SensorsConfig = Field(
+        default_factory=SensorsConfig, description="What the inner loop measures."
+    )
+    estimator: EstimatorConfig = Field(
+        default_factory=EstimatorConfig, description="The inner loop's state source."
+    )
+    mismatch: MismatchConfig = Field(
+        default_factory=MismatchConfig,
+        description="The simulated robot against the nominal one the controllers use.",
+    )
+    ground: GroundConfig = Field(default_factory=GroundConfig, description="The floor.")
+    balance: BalanceConfig = Field(default_factory=BalanceConfig, description="Inner loop options.")
 
-    def replace(self, **changes: Any) -> Scenario:
-        """Returns a copy with top-level fields replaced, validated again."""
-        new = dataclasses.replace(self, **changes)
-        validate(new)
-        return new
+    @model_validator(mode="after")
+    def _consistent(self) -> Self:
+        """Checks the relations between fields that a single field cannot."""
+        sim = self.simulation
+        if self.duration / sim.timestep > _MAX_STEPS:
+            raise ConfigError(
+                "duration",
+                f"{self.duration:g} s is more than {_MAX_STEPS:.0e} physics steps of "
+                f"{sim.timestep:g} s",
+            )
+        for name, rate in (
+            ("controller.rate_hz", self.controller.rate_hz),
+            ("simulation.inner_rate_hz", sim.inner_rate_hz),
+        ):
+            steps = 1.0 / (rate * sim.timestep)
+            if steps < 1.0 - 1e-9 or abs(steps - round(steps)) > 1e-6:
+                raise ConfigError(
+                    name,
+                    f"period must be a whole number of physics steps of {sim.timestep:g} s, "
+                    f"got {rate:g} Hz",
+                )
+        sen = self.sensors
+        inner_ms = 1000.0 / sim.inner_rate_hz
+        periods = sen.latency_ms / inner_ms
+        if abs(periods - round(periods)) > 1e-6 or periods > _MAX_LATENCY_PERIODS:
+            raise ConfigError(
+                "sensors.latency_ms",
+                f"must be a whole number (<= {_MAX_LATENCY_PERIODS}) of inner-loop periods of "
+                f"{inner_ms:g} ms, got {sen.latency_ms:g}",
+            )
+        if self.estimator.kind == "true" and sen.imu_or_encoders_imperfect:
+            raise ConfigError(
+                "estimator.kind",
+                "is 'true' (the simulator's state), which ignores the [sensors] noise, encoder "
+                "counts and latency given; choose complementary or kalman",
+            )
+        return self
 
     def with_controller(self, **changes: Any) -> Scenario:
         """Returns a copy with controller fields replaced, validated again."""
-        return self.replace(controller=dataclasses.replace(self.controller, **changes))
+        try:
+            controller = self.controller.replace(**changes)
+        except ConfigError as exc:
+            raise _within("controller", exc) from None
+        return self.replace(controller=controller)
 
 
-# --- reading TOML ---------------------------------------------------------------------------
+# --- errors ---------------------------------------------------------------------------------
 
 
-class _Table:
-    """A TOML table being read: typed getters that name the field, and unknown-key checks."""
-
-    def __init__(self, data: Any, path: str):
-        if not isinstance(data, Mapping):
-            raise ConfigError(path, f"must be a table, got {type(data).__name__}")
-        self.data = dict(data)
-        self.path = path
-        self._used: set[str] = set()
-
-    def name(self, key: str) -> str:
-        return f"{self.path}.{key}" if self.path else key
-
-    def has(self, key: str) -> bool:
-        return key in self.data
-
-    def raw(self, key: str, default: Any = None) -> Any:
-        self._used.add(key)
-        return self.data.get(key, default)
-
-    def number(
-        self,
-        key: str,
-        default: float,
-        *,
-        positive: bool = False,
-        nonnegative: bool = False,
-        allow_inf: bool = False,
-        unit: str = "",
-    ) -> float:
-        return _number(
-            self.raw(key, default),
-            self.name(key),
-            positive=positive,
-            nonnegative=nonnegative,
-            allow_inf=allow_inf,
-            unit=unit,
-        )
-
-    def numbers(self, key: str, default: tuple, count: int, unit: str = "") -> tuple[float, ...]:
-        value = self.raw(key, default)
-        if not isinstance(value, list | tuple) or len(value) != count:
-            raise ConfigError(
-                self.name(key), f"needs a list of {count} numbers{unit}, got {value!r}"
-            )
-        return tuple(_number(x, f"{self.name(key)}[{i}]") for i, x in enumerate(value))
-
-    def string(self, key: str, default: str, allowed: tuple[str, ...] | None = None) -> str:
-        value = self.raw(key, default)
-        if not isinstance(value, str):
-            raise ConfigError(self.name(key), f"must be a string, got {value!r}")
-        if allowed is not None and value not in allowed:
-            raise ConfigError(self.name(key), f"unknown {value!r}; allowed: {', '.join(allowed)}")
-        return value
-
-    def integer(self, key: str, default: int, *, nonnegative: bool = False, unit: str = "") -> int:
-        value = self.raw(key, default)
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(self.name(key), f"must be an integer{unit}, got {value!r}")
-        if nonnegative and value < 0:
-            raise ConfigError(self.name(key), f"must be >= 0{unit}, got {value}")
-        return value
-
-    def table(self, key: str) -> _Table:
-        return _Table(self.raw(key, {}), self.name(key))
-
-    def finish(self) -> None:
-        unknown = sorted(set(self.data) - self._used)
-        if unknown:
-            known = ", ".join(sorted(self._used))
-            raise ConfigError(self.name(unknown[0]), f"unknown key; known here: {known}")
+def _location(loc: tuple[str | int, ...]) -> str:
+    """Returns ``a.b[1].c`` for the pydantic location ``("a", "b", 1, "c")``."""
+    text = ""
+    for part in loc:
+        text += f"[{part}]" if isinstance(part, int) else (f".{part}" if text else str(part))
+    return text
 
 
-def _number(
-    value: Any,
-    name: str,
-    *,
-    positive: bool = False,
-    nonnegative: bool = False,
-    allow_inf: bool = False,
-    unit: str = "",
-) -> float:
-    if isinstance(value, str) and allow_inf and value.strip().lower() in ("inf", "+inf"):
-        value = math.inf
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ConfigError(name, f"must be a number{unit}, got {value!r}")
-    value = float(value)
-    if math.isnan(value):
-        raise ConfigError(name, "must be a number, got NaN")
-    if math.isinf(value) and not allow_inf:
-        raise ConfigError(name, f"must be finite, got {value}")
-    if positive and value <= 0.0:
-        raise ConfigError(name, f"must be > 0{unit}, got {value:g}")
-    if nonnegative and value < 0.0:
-        raise ConfigError(name, f"must be >= 0{unit}, got {value:g}")
-    return value
+def _within(table: str, exc: ConfigError) -> ConfigError:
+    """Returns ``exc`` (naming a field of ``table``) naming it from the top of the scenario."""
+    message = str(exc)[len(exc.field) + 2 :]
+    return ConfigError(f"{table}.{exc.field}" if table else exc.field, message)
 
 
-def _posture(table: _Table, key: str, default: Posture) -> Posture:
-    default_deg = (default[0], default[1], math.degrees(default[2]))
-    x, y, heading_deg = table.numbers(key, default_deg, 3, " [x m, y m, heading deg]")
-    return (x, y, math.radians(heading_deg))
+def _keys(model: type[BaseModel]) -> dict[str, FieldInfo]:
+    """Returns the fields of ``model`` by their key in a file."""
+    return {f.alias or name: f for name, f in model.model_fields.items()}
 
 
-def _reference(table: _Table) -> ReferenceConfig:
-    default = ReferenceConfig()
-    start = _posture(table, "start", default.start)
-    if table.has("segments") and table.has("shape"):
-        raise ConfigError(table.name("shape"), "give either segments or shape, not both")
-    if table.has("shape"):
-        shape = table.string("shape", "line", tuple(ref.SHAPES))
-        v = table.number("v", 1.0, unit=" m/s")
-        if v == 0.0:
-            raise ConfigError(table.name("v"), "must be non-zero for a shape")
-        kwargs: dict[str, Any] = {"v": v}
-        if shape in ("circle", "figure8"):
-            kwargs["radius"] = table.number("radius", 1.27, positive=True, unit=" m")
-        if shape == "circle":
-            kwargs["direction"] = table.string("direction", "left", ("left", "right"))
-        segments = ref.SHAPES[shape](**kwargs)
-        periodic = shape in ref.PERIODIC_SHAPES
-        return ReferenceConfig(start=start, segments=segments, shape=shape, periodic=periodic)
-    raw = table.raw("segments", None)
-    periodic = table.raw("periodic", False)
-    if not isinstance(periodic, bool):
-        raise ConfigError(table.name("periodic"), f"must be true or false, got {periodic!r}")
-    if raw is None:
-        if periodic:
-            raise ConfigError(table.name("periodic"), "needs segments to repeat")
-        return ReferenceConfig(start=start)
-    if not isinstance(raw, list) or not raw:
-        raise ConfigError(table.name("segments"), "needs a non-empty list of {duration, v, w}")
-    segments = []
-    for i, item in enumerate(raw):
-        seg = _Table(item, f"{table.name('segments')}[{i}]")
-        segments.append(
-            ref.Segment(
-                duration=seg.number("duration", 1.0, positive=True, unit=" s"),
-                v=seg.number("v", 0.0, unit=" m/s"),
-                w=seg.number("w", 0.0, unit=" rad/s"),
-            )
-        )
-        seg.finish()
-    return ReferenceConfig(start=start, segments=tuple(segments), periodic=periodic)
+def _table(annotation: Any) -> type[BaseModel] | None:
+    """Returns the model of a table field, or of the items of a list of tables."""
+    while get_origin(annotation) is not None:
+        annotation = next((a for a in get_args(annotation) if a is not Ellipsis), None)
+    return (
+        annotation if isinstance(annotation, type) and issubclass(annotation, BaseModel) else None
+    )
+
+
+def _field_at(model: type[BaseModel], loc: tuple[str | int, ...]) -> FieldInfo | None:
+    """Returns the field at the location ``loc`` under ``model`` (None if there is none)."""
+    field = None
+    for part in loc:
+        if isinstance(part, int):
+            continue
+        table = _table(field.annotation) if field is not None else model
+        field = _keys(table).get(part) if table is not None else None
+        if field is None:
+            return None
+    return field
+
+
+def _bounds(field: FieldInfo) -> str:
+    """Returns the numeric range of ``field``, e.g. ``in [0.2, 5]`` or ``> 0`` ('' if none)."""
+    limits = {k: getattr(m, k) for m in field.metadata for k in ("gt", "ge", "lt", "le")
+              if getattr(m, k, None) is not None}  # fmt: skip
+    low = ("(", limits["gt"]) if "gt" in limits else ("[", limits["ge"]) if "ge" in limits else None
+    high = (
+        (")", limits["lt"]) if "lt" in limits else ("]", limits["le"]) if "le" in limits else None
+    )
+    if low and high:
+        return f"in {low[0]}{low[1]:g}, {high[1]:g}{high[0]}"
+    if low:
+        return f"{'>' if low[0] == '(' else '>='} {low[1]:g}"
+    if high:
+        return f"{'<' if high[0] == ')' else '<='} {high[1]:g}"
+    return ""
+
+
+_MESSAGES = {
+    "greater_than": "must be > {gt:g}",
+    "greater_than_equal": "must be >= {ge:g}",
+    "less_than": "must be < {lt:g}",
+    "less_than_equal": "must be <= {le:g}",
+    "finite_number": "must be finite",
+    "float_type": "must be a number",
+    "int_type": "must be an integer",
+    "bool_type": "must be true or false",
+    "string_type": "must be a string",
+    "model_type": "must be a table",
+    "model_attributes_type": "must be a table",
+    "tuple_type": "must be a list",
+    "too_short": "must not be empty",
+    "literal_error": "unknown value; allowed: {expected}",
+}
+
+
+def _config_error(exc: ValidationError, model: type[BaseModel]) -> ConfigError:
+    """Returns the ConfigError of the first error of ``exc``, raised validating ``model``."""
+    error = exc.errors()[0]
+    loc = tuple(error["loc"])
+    ctx = error.get("ctx") or {}
+    cause = ctx.get("error")
+    if isinstance(cause, ConfigError):  # raised by a model's own check, relative to the model
+        return _within(_location(loc), cause)
+    if isinstance(cause, ValueError):
+        return ConfigError(_location(loc), str(cause))
+    kind = error["type"]
+    if kind == "extra_forbidden":
+        parent = _field_at(model, loc[:-1])
+        table = _table(parent.annotation) if parent is not None else model
+        known = ", ".join(sorted(_keys(table))) if table is not None else ""
+        return ConfigError(_location(loc), f"unknown key; known here: {known}")
+    message = _MESSAGES[kind].format(**ctx) if kind in _MESSAGES else error["msg"]
+    field = _field_at(model, loc)
+    if kind in _RANGE_ERRORS and field is not None and not isinstance(loc[-1], int):
+        message = f"must be {_bounds(field)}"
+    if "input" in error and kind != "missing":
+        message += f", got {error['input']!r}"
+    return ConfigError(_location(loc), message)
+
+
+_RANGE_ERRORS = ("greater_than", "greater_than_equal", "less_than", "less_than_equal")
+
+
+# --- reading and writing --------------------------------------------------------------------
 
 
 def from_dict(data: Mapping[str, Any]) -> Scenario:
     """Returns the scenario described by a parsed TOML document."""
-    top = _Table(data, "")
-    name = top.string("name", "scenario")
-    duration = top.number("duration", 20.0, positive=True, unit=" s")
-
-    t = top.table("reference")
-    reference = _reference(t)
-    t.finish()
-
-    t = top.table("robot")
-    d = RobotConfig()
-    robot = RobotConfig(
-        start=_posture(t, "start", d.start),
-        speed=t.number("speed", d.speed, unit=" m/s"),
-        torque_limit=(
-            t.number("torque_limit", 1.0, positive=True, unit=" N m")
-            if t.has("torque_limit")
-            else None
-        ),
-    )
-    t.finish()
-
-    t = top.table("controller")
-    d = ControllerConfig()
-    controller = ControllerConfig(
-        kind=t.string("kind", d.kind, KINDS),
-        Q=t.numbers("Q", d.Q, 3),
-        R=t.numbers("R", d.R, 2),
-        gains=t.numbers("gains", d.gains, 3),
-        v_max=t.number("v_max", d.v_max, positive=True, allow_inf=True, unit=" m/s"),
-        w_max=t.number("w_max", d.w_max, positive=True, allow_inf=True, unit=" rad/s"),
-        rate_hz=t.number("rate_hz", d.rate_hz, positive=True, unit=" Hz"),
-    )
-    t.finish()
-
-    t = top.table("simulation")
-    d = SimulationConfig()
-    simulation = SimulationConfig(
-        timestep=t.number("timestep", d.timestep, positive=True, unit=" s"),
-        inner_rate_hz=t.number("inner_rate_hz", d.inner_rate_hz, positive=True, unit=" Hz"),
-        pitch_limit_deg=t.number("pitch_limit_deg", d.pitch_limit_deg, positive=True),
-    )
-    t.finish()
-
-    seed = top.integer("seed", 0, nonnegative=True)
-    robustness = _robustness(top)
-    top.finish()
-
-    scenario = Scenario(name, duration, reference, robot, controller, simulation, seed, *robustness)
-    validate(scenario)
-    return scenario
-
-
-def _robustness(top: _Table) -> tuple:
-    """Returns (pushes, sensors, estimator, mismatch, ground, balance) from their tables."""
-    raw = top.raw("push", [])
-    if isinstance(raw, Mapping):  # a single [push] table rather than [[push]]
-        raw = [raw]
-    if not isinstance(raw, list):
-        raise ConfigError("push", "must be a list of tables ([[push]])")
-    pushes = []
-    d = PushConfig()
-    for i, item in enumerate(raw):
-        t = _Table(item, f"push[{i}]")
-        pushes.append(
-            PushConfig(
-                force_n=t.number("force_n", d.force_n, nonnegative=True, unit=" N"),
-                start_s=t.number("start_s", d.start_s, nonnegative=True, unit=" s"),
-                duration_s=t.number("duration_s", d.duration_s, positive=True, unit=" s"),
-                direction_deg=t.number("direction_deg", d.direction_deg, unit=" deg"),
-                frame=t.string("frame", d.frame, PUSH_FRAMES),
-            )
-        )
-        t.finish()
-
-    t = top.table("sensors")
-    d = SensorsConfig()
-    sensors = SensorsConfig(
-        gyro_noise=t.number("gyro_noise", d.gyro_noise, nonnegative=True, unit=" rad/s"),
-        accel_noise=t.number("accel_noise", d.accel_noise, nonnegative=True, unit=" m/s^2"),
-        encoder_counts=t.integer("encoder_counts", d.encoder_counts, nonnegative=True),
-        latency_ms=t.number("latency_ms", d.latency_ms, nonnegative=True, unit=" ms"),
-        pose_noise_m=t.number("pose_noise_m", d.pose_noise_m, nonnegative=True, unit=" m"),
-        pose_noise_deg=t.number("pose_noise_deg", d.pose_noise_deg, nonnegative=True, unit=" deg"),
-    )
-    t.finish()
-
-    t = top.table("estimator")
-    d = EstimatorConfig()
-    estimator = EstimatorConfig(
-        kind=t.string("kind", d.kind, ESTIMATORS),
-        tau_s=t.number("tau_s", d.tau_s, positive=True, unit=" s"),
-    )
-    t.finish()
-
-    t = top.table("mismatch")
-    mismatch = MismatchConfig(
-        **{
-            key: t.number(key, 1.0, positive=True)
-            for key in ("chassis_mass_scale", "com_height_scale", "wheel_radius_scale")
-        }
-    )
-    t.finish()
-
-    t = top.table("ground")
-    ground = GroundConfig(
-        slope_deg=t.number("slope_deg", 0.0, unit=" deg"),
-        slope_direction_deg=t.number("slope_direction_deg", 0.0, unit=" deg"),
-        friction=t.number("friction", 1.0, positive=True) if t.has("friction") else None,
-    )
-    t.finish()
-
-    t = top.table("balance")
-    d = BalanceConfig()
-    balance = BalanceConfig(
-        integral_weight=t.number(
-            "integral_weight", d.integral_weight, nonnegative=True, unit=" 1/m^2"
-        ),
-    )
-    t.finish()
-    return tuple(pushes), sensors, estimator, mismatch, ground, balance
+    if not isinstance(data, Mapping):
+        raise ConfigError("scenario", f"must be a table, got {type(data).__name__}")
+    return Scenario(**_with_headings(data, math.radians))
 
 
 def load(path: str | Path) -> Scenario:
@@ -548,147 +673,75 @@ def load(path: str | Path) -> Scenario:
     return from_dict(data)
 
 
-_MIN_TIMESTEP = 1e-5  # s: below it MuJoCo's contacts gain nothing and a run never ends
-_MAX_STEPS = 1e7  # physics steps in one run: 2.8 h at 1 ms, a 150 MB log at 100 Hz
-
-
-def validate(s: Scenario) -> None:
-    """Checks the relations between fields that a single field cannot (raises ConfigError)."""
-    if not (isinstance(s.duration, int | float) and math.isfinite(s.duration) and s.duration > 0):
-        raise ConfigError("duration", f"must be a finite number > 0 s, got {s.duration!r}")
-    for name, posture in (("reference.start", s.reference.start), ("robot.start", s.robot.start)):
-        if not all(math.isfinite(x) for x in posture):
-            raise ConfigError(name, f"must be finite, got {list(posture)}")
-    if not math.isfinite(s.robot.speed):
-        raise ConfigError("robot.speed", f"must be finite, got {s.robot.speed}")
-    c = s.controller
-    if c.kind not in KINDS:
-        raise ConfigError("controller.kind", f"unknown {c.kind!r}; allowed: {', '.join(KINDS)}")
-    if any(not math.isfinite(q) or q < 0 for q in c.Q):
-        raise ConfigError("controller.Q", f"needs 3 finite values >= 0, got {list(c.Q)}")
-    if any(not math.isfinite(r) or r <= 0 for r in c.R):
-        raise ConfigError(
-            "controller.R", f"must be positive definite: 2 finite values > 0, got {list(c.R)}"
-        )
-    if any(not math.isfinite(g) or g <= 0 for g in c.gains):
-        raise ConfigError("controller.gains", f"needs 3 finite values > 0, got {list(c.gains)}")
-    for name in ("v_max", "w_max"):
-        value = getattr(c, name)
-        if math.isnan(value) or value <= 0:
-            raise ConfigError(f"controller.{name}", f"must be > 0 (inf allowed), got {value}")
-    sim = s.simulation
-    if not (_MIN_TIMESTEP <= sim.timestep <= 0.01):
-        raise ConfigError(
-            "simulation.timestep", f"must be in [{_MIN_TIMESTEP:g}, 0.01] s, got {sim.timestep}"
-        )
-    if s.duration / sim.timestep > _MAX_STEPS:
-        raise ConfigError(
-            "duration",
-            f"{s.duration:g} s is more than {_MAX_STEPS:.0e} physics steps of {sim.timestep:g} s",
-        )
-    for name, rate in (
-        ("controller.rate_hz", c.rate_hz),
-        ("simulation.inner_rate_hz", sim.inner_rate_hz),
-    ):
-        steps = 1.0 / (rate * sim.timestep)
-        if steps < 1.0 - 1e-9 or abs(steps - round(steps)) > 1e-6:
-            raise ConfigError(
-                name,
-                f"period must be a whole number of physics steps of {sim.timestep:g} s, "
-                f"got {rate:g} Hz",
-            )
-    if not 0 < sim.pitch_limit_deg < 90:
-        raise ConfigError(
-            "simulation.pitch_limit_deg", f"must be in (0, 90), got {sim.pitch_limit_deg}"
-        )
-    _validate_robustness(s)
-
-
-def _finite(name: str, value: Any, *, low: float = -math.inf, high: float = math.inf) -> None:
-    ok = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
-    if not (ok and low <= value <= high):
-        raise ConfigError(name, f"must be a finite number in [{low:g}, {high:g}], got {value!r}")
-
-
-def _validate_robustness(s: Scenario) -> None:
-    """Checks the issue-5 tables (also when a scenario is built in code or by a sweep)."""
-    if isinstance(s.seed, bool) or not isinstance(s.seed, int) or s.seed < 0:
-        raise ConfigError("seed", f"must be an integer >= 0, got {s.seed!r}")
-    for i, push in enumerate(s.pushes):
-        _finite(f"push[{i}].force_n", push.force_n, low=0.0)
-        _finite(f"push[{i}].start_s", push.start_s, low=0.0)
-        _finite(f"push[{i}].direction_deg", push.direction_deg)
-        _finite(f"push[{i}].duration_s", push.duration_s, low=0.0)
-        if push.duration_s <= 0.0:
-            raise ConfigError(f"push[{i}].duration_s", f"must be > 0 s, got {push.duration_s}")
-        if push.frame not in PUSH_FRAMES:
-            raise ConfigError(
-                f"push[{i}].frame", f"unknown {push.frame!r}; allowed: {', '.join(PUSH_FRAMES)}"
-            )
-    sen = s.sensors
-    for key in ("gyro_noise", "accel_noise", "latency_ms", "pose_noise_m", "pose_noise_deg"):
-        _finite(f"sensors.{key}", getattr(sen, key), low=0.0)
-    if isinstance(sen.encoder_counts, bool) or not isinstance(sen.encoder_counts, int):
-        raise ConfigError(
-            "sensors.encoder_counts", f"must be an integer, got {sen.encoder_counts!r}"
-        )
-    if sen.encoder_counts < 0 or 0 < sen.encoder_counts < 8:
-        raise ConfigError(
-            "sensors.encoder_counts",
-            f"must be 0 (ideal) or >= 8 counts per revolution, got {sen.encoder_counts}",
-        )
-    inner_ms = 1000.0 / s.simulation.inner_rate_hz
-    periods = sen.latency_ms / inner_ms
-    if abs(periods - round(periods)) > 1e-6 or periods > 1000:
-        raise ConfigError(
-            "sensors.latency_ms",
-            f"must be a whole number (<= 1000) of inner-loop periods of {inner_ms:g} ms, "
-            f"got {sen.latency_ms:g}",
-        )
-    est = s.estimator
-    if est.kind not in ESTIMATORS:
-        raise ConfigError(
-            "estimator.kind", f"unknown {est.kind!r}; allowed: {', '.join(ESTIMATORS)}"
-        )
-    _finite("estimator.tau_s", est.tau_s, low=0.0)
-    if est.tau_s <= 0.0:
-        raise ConfigError("estimator.tau_s", f"must be > 0 s, got {est.tau_s}")
-    if est.kind == "true" and sen.imu_or_encoders_imperfect:
-        raise ConfigError(
-            "estimator.kind",
-            "is 'true' (the simulator's state), which ignores the [sensors] noise, encoder "
-            "counts and latency given; choose complementary or kalman",
-        )
-    m = s.mismatch
-    _finite(
-        "mismatch.chassis_mass_scale", m.chassis_mass_scale, low=_MASS_SCALE[0], high=_MASS_SCALE[1]
+def to_dict(s: Scenario) -> dict[str, Any]:
+    """Returns the TOML document of ``s``: every table, headings in degrees, the
+    reference as its segments (the keys of a named shape left out)."""
+    doc = s.model_dump(
+        mode="json",
+        by_alias=True,
+        exclude_none=True,
+        exclude={"reference": {"shape", *_SHAPE_KEYS}},
     )
-    _finite(
-        "mismatch.com_height_scale", m.com_height_scale, low=_MASS_SCALE[0], high=_MASS_SCALE[1]
-    )
-    _finite(
-        "mismatch.wheel_radius_scale",
-        m.wheel_radius_scale,
-        low=_WHEEL_SCALE[0],
-        high=_WHEEL_SCALE[1],
-    )
-    g = s.ground
-    _finite("ground.slope_deg", g.slope_deg, low=-MAX_SLOPE_DEG, high=MAX_SLOPE_DEG)
-    _finite("ground.slope_direction_deg", g.slope_direction_deg)
-    if g.friction is not None:
-        _finite("ground.friction", g.friction, low=0.0)
-        if g.friction <= 0.0:
-            raise ConfigError("ground.friction", f"must be > 0, got {g.friction}")
-    b = s.balance
-    _finite("balance.integral_weight", b.integral_weight, low=0.0)
+    if not s.reference.periodic:
+        del doc["reference"]["periodic"]
+    return _with_headings(doc, math.degrees)
+
+
+_POSTURES = ("reference", "robot")
+"""Tables whose ``start`` is a posture, its heading in degrees in a file."""
+
+
+def _with_headings(doc: Mapping[str, Any], convert: Any) -> dict[str, Any]:
+    """Returns ``doc`` with ``convert`` applied to the heading of each start posture.
+
+    A posture that is not three numbers is left as it is, for validation to name.
+    """
+    doc = dict(doc)
+    for table in _POSTURES:
+        section = doc.get(table)
+        start = section.get("start") if isinstance(section, Mapping) else None
+        if isinstance(start, list | tuple) and len(start) == 3:
+            heading = start[2]
+            if isinstance(heading, int | float) and not isinstance(heading, bool):
+                doc[table] = {**section, "start": [start[0], start[1], convert(heading)]}
+    return doc
+
+
+def to_toml(doc: Mapping[str, Any]) -> str:
+    """Returns TOML text of a scenario document (:func:`to_dict`); floats round-trip exactly."""
+    return tomli_w.dumps(doc)
+
+
+def json_schema() -> dict[str, Any]:
+    """Returns the JSON Schema of a scenario file (headings in degrees, ``"inf"`` limits)."""
+    schema = Scenario.model_json_schema(by_alias=True, mode="validation")
+    schema["title"] = "twr scenario file"
+    _drop_null(schema)
+    return schema
+
+
+def _drop_null(node: Any) -> None:
+    """A file cannot say null: an optional key is a key that may be left out."""
+    if isinstance(node, dict):
+        branches = node.get("anyOf")
+        if branches and {"type": "null"} in branches:
+            rest = [b for b in branches if b != {"type": "null"}]
+            del node["anyOf"]
+            if len(rest) == 1:
+                node.update(rest[0])
+            else:
+                node["anyOf"] = rest
+            if node.get("default", 0) is None:
+                del node["default"]
+        for value in node.values():
+            _drop_null(value)
+    elif isinstance(node, list):
+        for value in node:
+            _drop_null(value)
 
 
 # --- built-in scenarios ---------------------------------------------------------------------
 
-PAPER_TURN_RADIUS = 1.27
-"""Turning radius of the paper's reference, m (section IV)."""
-
-_PAPER_START = (1.0, 1.0, math.pi / 2)  # eq. (48)
 _PAPER_W = 1.0 / PAPER_TURN_RADIUS  # rad/s at 1 m/s
 # The paper shows a straight run, a left turn of radius 1.27 m and a straight run
 # (Fig. 4). A 90-degree turn reproduces the published error amplitudes; its
@@ -701,13 +754,13 @@ _PAPER_SEGMENTS = (
 )
 
 
-def _paper(name: str, robot_start: Posture, kind: str = "paper") -> Scenario:
+def _paper(name: str, robot_start: tuple[float, float, float]) -> Scenario:
     return Scenario(
         name=name,
         duration=20.0,
         reference=ReferenceConfig(start=_PAPER_START, segments=_PAPER_SEGMENTS),
         robot=RobotConfig(start=robot_start, speed=1.0),
-        controller=ControllerConfig(kind=kind),
+        controller=ControllerConfig(kind="paper"),
     )
 
 
@@ -715,12 +768,7 @@ def _figure8() -> Scenario:
     return Scenario(
         name="figure8",
         duration=30.0,
-        reference=ReferenceConfig(
-            start=(0.0, 0.0, 0.0),
-            segments=ref.figure8_segments(v=0.8, radius=1.5),
-            shape="figure8",
-            periodic=True,
-        ),
+        reference=ReferenceConfig(start=(0.0, 0.0, 0.0), shape="figure8", v=0.8, radius=1.5),
         robot=RobotConfig(start=(0.0, 0.0, 0.0), speed=0.8),
         controller=ControllerConfig(kind="feedforward"),
     )
@@ -753,98 +801,3 @@ def resolve(name_or_path: str) -> Scenario:
         "scenario",
         f"no built-in scenario or file {name_or_path!r}; built-in: {', '.join(BUILTIN)}",
     )
-
-
-# --- writing TOML ---------------------------------------------------------------------------
-
-
-def to_dict(s: Scenario) -> dict[str, Any]:
-    """Returns the TOML document of ``s`` (every table, headings in degrees).
-
-    ``from_dict(to_dict(s))`` is ``s`` up to the degree round trip of headings; a
-    scenario built from the returned dictionary is reproduced bit for bit by
-    :func:`to_toml` and :func:`load`, which is what sweeps rely on.
-    """
-
-    def posture(p: Posture) -> list[float]:
-        return [p[0], p[1], math.degrees(p[2])]
-
-    ref_table: dict[str, Any] = {
-        "start": posture(s.reference.start),
-        "segments": [
-            {"duration": seg.duration, "v": seg.v, "w": seg.w} for seg in s.reference.segments
-        ],
-    }
-    if s.reference.periodic:
-        ref_table["periodic"] = True
-    robot: dict[str, Any] = {"start": posture(s.robot.start), "speed": s.robot.speed}
-    if s.robot.torque_limit is not None:
-        robot["torque_limit"] = s.robot.torque_limit
-    c = s.controller
-    ground: dict[str, Any] = {
-        "slope_deg": s.ground.slope_deg,
-        "slope_direction_deg": s.ground.slope_direction_deg,
-    }
-    if s.ground.friction is not None:
-        ground["friction"] = s.ground.friction
-    return {
-        "name": s.name,
-        "duration": s.duration,
-        "seed": s.seed,
-        "reference": ref_table,
-        "robot": robot,
-        "controller": {
-            "kind": c.kind,
-            "Q": list(c.Q),
-            "R": list(c.R),
-            "gains": list(c.gains),
-            "v_max": c.v_max if math.isfinite(c.v_max) else "inf",
-            "w_max": c.w_max if math.isfinite(c.w_max) else "inf",
-            "rate_hz": c.rate_hz,
-        },
-        "simulation": dataclasses.asdict(s.simulation),
-        "push": [dataclasses.asdict(p) for p in s.pushes],
-        "sensors": dataclasses.asdict(s.sensors),
-        "estimator": dataclasses.asdict(s.estimator),
-        "mismatch": dataclasses.asdict(s.mismatch),
-        "ground": ground,
-        "balance": dataclasses.asdict(s.balance),
-    }
-
-
-def _toml_value(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        if math.isinf(value):
-            return '"inf"' if value > 0 else '"-inf"'
-        return repr(value)  # shortest text that parses back to the same double
-    if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(value, list | tuple):
-        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
-    if isinstance(value, Mapping):
-        return "{ " + ", ".join(f"{k} = {_toml_value(v)}" for k, v in value.items()) + " }"
-    raise TypeError(f"cannot write {type(value).__name__} to TOML")
-
-
-def to_toml(doc: Mapping[str, Any]) -> str:
-    """Returns TOML text of a scenario document (:func:`to_dict`); floats round-trip exactly."""
-    lines = [f"{k} = {_toml_value(v)}" for k, v in doc.items() if not isinstance(v, Mapping | list)]
-    for key, value in doc.items():
-        if isinstance(value, Mapping):
-            lines.append(f"\n[{key}]")
-            for k, v in value.items():
-                if k == "segments":
-                    lines.append("segments = [")
-                    lines.extend(f"  {_toml_value(seg)}," for seg in v)
-                    lines.append("]")
-                else:
-                    lines.append(f"{k} = {_toml_value(v)}")
-        elif isinstance(value, list) and value and all(isinstance(v, Mapping) for v in value):
-            for item in value:
-                lines.append(f"\n[[{key}]]")
-                lines.extend(f"{k} = {_toml_value(v)}" for k, v in item.items())
-    return "\n".join(lines) + "\n"
