@@ -1,4 +1,4 @@
-"""Runs the performance benchmarks of issue 6 (see twr.bench); --append BENCHMARKS.md to record."""
+"""Runs the performance benchmark (twr.bench); `--write BENCHMARKS.md` replaces its section there."""
 
 import sys
 

@@ -1,4 +1,4 @@
-"""Inner loop on estimates from a simulated IMU and encoders (issue 5), and determinism."""
+"""Inner loop on estimates from a simulated IMU and encoders, and determinism."""
 
 import numpy as np
 import pytest

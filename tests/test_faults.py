@@ -1,4 +1,4 @@
-"""Disturbances and model mismatch (issue 5): pushes, a different robot, a slope."""
+"""Disturbances and model mismatch: pushes, a different robot, a slope."""
 
 import math
 
@@ -13,7 +13,7 @@ from twr.sim import simulate
 MAX_PUSH_N = 108.59
 """Largest 0.1 s forward push survived on paper-1 (feedforward) at t = 10 s, N (10.9 N s).
 
-Bisected to 0.4 N (BENCHMARKS.md, "Robustness (issue 5)"). The tests below use half
+Bisected to 0.4 N (BENCHMARKS.md, "Robustness"). The tests below use half
 of it and three times it: margins wide enough that a faster, equivalent hot path
 (same physics, other rounding) cannot move a run across the edge."""
 

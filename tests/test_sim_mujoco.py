@@ -1,4 +1,4 @@
-"""Closed-loop tracking on the balancing robot (issue 4), against the kinematic oracle."""
+"""Closed-loop tracking on the balancing robot, against the kinematic oracle."""
 
 import json
 import subprocess

@@ -260,6 +260,8 @@ class BalancingPlant:
 
     def advance(self, v: float, w: float, steps: int) -> None:
         """Runs ``steps`` physics steps with the outer command (v m/s, w rad/s) held."""
+        if self.fell:
+            return
         robot = self.robot
         model, data = robot.model, robot.data
         xmat, qvel = robot.state_views
@@ -269,33 +271,42 @@ class BalancingPlant:
         shape = self.shaper.step
         estimator, sensors = self.estimator, self.sensors
         per_inner, step_fn = self._steps_per_inner, mujoco.mj_step
-        while steps > 0 and not self.fell:
-            if self._step == self._next_event:
+        # Counters in locals: this loop runs at the inner rate.
+        until_inner, step, event = self._steps_until_inner, self._step, self._next_event
+        start = step
+        while steps > 0:
+            if step == event:
+                self._step = step
                 self._switch_pushes()
-            if self._steps_until_inner == 0:
+                event = self._next_event
+            if until_inner == 0:
                 if estimator is not None:
-                    torques = (stats[_LEFT], stats[_RIGHT])
-                    measured[:] = estimator.update(sensors.read(), torques)
+                    measured[:] = estimator.update(sensors.read(), (stats[_LEFT], stats[_RIGHT]))
                 v_ref, w_ref = shape(v, w)
                 status = inner_update(
                     xmat, qvel, warnings, ctrl, plant, measured, gains, lqi_model, params,
                     state, v_ref, w_ref, stats,
                 )  # fmt: skip
                 if status != OK:
+                    self._physics_steps += step - start
+                    self._step, self._steps_until_inner = step, until_inner
                     self._fall_status(status)
                     return
-                self._steps_until_inner = per_inner
-            n = min(steps, self._steps_until_inner)
-            if self._next_event < self._step + n:
-                n = int(self._next_event) - self._step
+                until_inner = per_inner
+            n = steps if steps < until_inner else until_inner
+            if event < step + n:
+                n = int(event) - step
             step_fn(model, data, n)
-            self._physics_steps += n
-            self._step += n
+            step += n
             steps -= n
-            self._steps_until_inner -= n
-            if self._step == self._next_event:  # a push ends (or starts) right here
+            until_inner -= n
+            if step == event:  # a push ends (or starts) right here
+                self._step = step
                 self._switch_pushes()
-        if not self.fell and robot.has_warning():
+                event = self._next_event
+        self._physics_steps += step - start
+        self._step, self._steps_until_inner = step, until_inner
+        if robot.has_warning():
             self._fall_status(FELL_WARNING)
 
     def _fall_status(self, status: int) -> None:

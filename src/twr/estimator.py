@@ -1,4 +1,4 @@
-"""Inner-loop state estimation from a simulated IMU and wheel encoders (issue 5).
+"""Inner-loop state estimation from a simulated IMU and wheel encoders.
 
 The balance controller needs :data:`twr.robot.BALANCE_STATE` = (pitch rad, pitch
 rate rad/s, forward velocity m/s, yaw rate rad/s). A real robot does not know it:

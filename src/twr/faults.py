@@ -1,4 +1,4 @@
-"""What the world does to the robot (issue 5): model mismatch, ground, pushes.
+"""What the world does to the robot: model mismatch, ground, pushes.
 
 The controllers are always designed on the NOMINAL model; these functions build
 or change the SIMULATED one:

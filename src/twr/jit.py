@@ -22,7 +22,7 @@ import numba
 ENGINE = "python" if numba.config.DISABLE_JIT else "jit"
 """``"jit"`` when the control functions run compiled, ``"python"`` under NUMBA_DISABLE_JIT=1."""
 
-_NOTICE_AFTER_S = 0.5  # a cache load takes a fraction of this; a compile takes seconds
+_NOTICE_AFTER_S = 1.0  # loading cached code takes a fraction of this; compiling, seconds
 
 
 def njit(function: Callable) -> Callable:
@@ -34,7 +34,7 @@ def warm_up(compile_all: Callable[[], None]) -> None:
     """Calls ``compile_all`` (which calls each kernel once); says so on stderr if it compiles.
 
     Loading cached code is quick; compiling is not, so a notice appears only when the
-    call is still running after half a second.
+    call is still running after a second.
     """
     if ENGINE != "jit":
         compile_all()

@@ -1,0 +1,136 @@
+"""The inner control functions: one source, compiled or not, and what a user changes takes effect."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import twr
+from twr import jit
+from twr import scenario as sc
+from twr.balancing_plant import BalancingPlant
+from twr.shaping import CommandShaper
+
+_RUN = """
+import json, sys, twr
+s = twr.load_scenario("paper-2").replace(duration=3.0)
+r = twr.simulate(s, controller=None)
+json.dump({"engine": r.metrics["engine"], "log": {k: v.tolist() for k, v in r.log.items()}},
+          sys.stdout)
+"""
+
+
+def _run_in_process(environment: dict[str, str]) -> dict:
+    env = {**os.environ, **environment}
+    done = subprocess.run(
+        [sys.executable, "-c", _RUN], capture_output=True, text=True, env=env, timeout=600
+    )
+    assert done.returncode == 0, done.stderr
+    return json.loads(done.stdout)
+
+
+def test_compiled_and_uncompiled_kernels_give_the_same_run():
+    # The same source, run by numba and by the interpreter: both do IEEE double
+    # arithmetic in the same order, so the runs agree to rounding; 1e-9 (m, rad, N m)
+    # over 3 s of paper-2, a transient with the torques at their limit, leaves room for
+    # the last-bit differences of libm against LLVM's intrinsics to grow.
+    compiled = _run_in_process({"NUMBA_DISABLE_JIT": "0"})
+    python = _run_in_process({"NUMBA_DISABLE_JIT": "1"})
+    assert (compiled["engine"], python["engine"]) == ("jit", "python")
+    for name, values in compiled["log"].items():
+        np.testing.assert_allclose(python["log"][name], values, rtol=0, atol=1e-9, err_msg=name)
+
+
+class _StandStill:
+    """A tracking law that never moves."""
+
+    def __init__(self):
+        self.calls = 0
+
+    def reset(self):
+        self.calls = 0
+
+    def command(self, posture_a, posture_b, v_b, w_b):
+        self.calls += 1
+        return 0.0, 0.0
+
+
+def test_a_user_law_drives_the_balancing_robot():
+    # Standing still while TWR-B drives away at 1 m/s: after 4 s the robot, started at
+    # rest, is where it started (it only balances; 5 cm is far above the few millimetres
+    # of its balancing sway) and the error is the reference's own travel.
+    doc = sc.to_dict(twr.load_scenario("paper-1"))
+    doc["duration"], doc["robot"]["speed"] = 4.0, 0.0
+    scenario = sc.from_dict(doc)
+    law = _StandStill()
+    result = twr.simulate(scenario, plant="mujoco", controller=law)
+    start = np.array(scenario.robot.start[:2])
+    end = np.array([result.log["x_a"][-1], result.log["y_a"][-1]])
+    assert law.calls == 400  # 100 Hz for 4 s
+    assert np.hypot(*(end - start)) < 0.05
+    assert not result.fell and result.metrics["controller"] == "_StandStill"
+    travel = np.hypot(result.log["x_b"][-1] - 1.0, result.log["y_b"][-1] - 1.0)
+    assert travel > 3.5  # the reference left (1 m/s, with a turn)
+    assert result.metrics["final_position_error_m"] > 3.0
+
+
+class _HalfSpeedShaper(CommandShaper):
+    """Shapes as the stock shaper, then halves the speed reference."""
+
+    def step(self, v_cmd, w_cmd):
+        v, w = super().step(v_cmd, w_cmd)
+        return 0.5 * v, w
+
+
+def _straight(duration: float = 6.0) -> sc.Scenario:
+    doc = sc.to_dict(twr.load_scenario("paper-1"))
+    doc["duration"] = duration
+    doc["reference"] = {"start": [0.0, 0.0, 0.0], "shape": "line", "v": 1.0}
+    doc["robot"]["start"] = [0.0, 0.0, 0.0]
+    doc["robot"]["speed"] = 0.0
+    return sc.from_dict(doc)
+
+
+def _speed(plant: BalancingPlant, scenario: sc.Scenario, law) -> float:
+    result = twr.simulate(scenario, plant=plant, controller=law)
+    return float(np.mean(result.log["v_a"][-100:]))  # the last second
+
+
+class _Constant:
+    def command(self, posture_a, posture_b, v_b, w_b):
+        return 0.8, 0.0
+
+
+def test_a_subclassed_shaper_takes_effect():
+    # A constant 0.8 m/s command: the stock shaper lets the robot reach it, a shaper that
+    # halves the reference makes it drive at 0.4 m/s (the LQI removes steady errors).
+    scenario = _straight()
+    plant = BalancingPlant(scenario)
+    assert _speed(plant, scenario, _Constant()) == pytest.approx(0.8, abs=0.02)
+    plant.shaper = _HalfSpeedShaper(plant.limits, plant.shaper.dt, lead_zero=plant.shaper.lead_zero)
+    assert _speed(plant, scenario, _Constant()) == pytest.approx(0.4, abs=0.02)
+
+
+def test_changed_shaper_limits_take_effect():
+    # A lower speed limit set on the running plant's shaper caps the speed it reaches.
+    import dataclasses
+
+    scenario = _straight()
+    plant = BalancingPlant(scenario)
+    plant.shaper.limits = dataclasses.replace(plant.shaper.limits, v_max=0.3)
+    assert _speed(plant, scenario, _Constant()) == pytest.approx(0.3, abs=0.02)
+
+
+def test_metrics_name_the_engine():
+    scenario = twr.load_scenario("paper-1").replace(duration=0.5)
+    assert twr.simulate(scenario).metrics["engine"] == jit.ENGINE
+    assert twr.simulate(scenario, plant="kinematic").metrics["engine"] == "none"
+
+
+def test_the_library_api_is_visible():
+    assert {"load_scenario", "simulate", "RunResult", "Scenario", "__version__"} <= set(dir(twr))
