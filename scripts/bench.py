@@ -1,4 +1,4 @@
-"""Runs the performance benchmark (twr.bench); `--write BENCHMARKS.md` replaces its section there."""
+"""Runs the performance benchmark (twr.bench); `--write BENCHMARKS.md` replaces its section."""
 
 import sys
 

@@ -1,4 +1,4 @@
-"""The inner control functions: one source, compiled or not, and what a user changes takes effect."""
+"""The inner control functions: one source, compiled or not; what a user changes takes effect."""
 
 from __future__ import annotations
 

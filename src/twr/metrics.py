@@ -79,7 +79,8 @@ def compute(
 
     ``engine`` names what ran the inner loop (``"jit"``, ``"python"``, or ``"none"``
     on a plant without one). ``log`` needs the columns ``t``, ``e_x``, ``e_y`` (m),
-    ``e_psi`` (rad), ``pitch`` (rad), ``torque_left``, ``torque_right`` (N m), ``v_cmd`` (m/s) and ``w_cmd`` (rad/s).
+    ``e_psi`` (rad), ``pitch`` (rad), ``torque_left``, ``torque_right`` (N m), ``v_cmd``
+    (m/s) and ``w_cmd`` (rad/s).
     The log is sampled at the outer rate; a plant with a faster inner loop passes the
     peaks it saw there (``peak_pitch_rad``, ``peak_torque_nm``), which the maxima include.
     Final values are those of the last sample with a finite posture (after a physics
