@@ -302,19 +302,16 @@ def _pool_map(
         collect([_row(i, doc, drawn, None, message) for i, doc, drawn in chunk], chunk)
 
     job = functools.partial(_run_chunk, plant=plant)
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=_FORK)
     pending: dict = {}
+
+    def fill(pool: ProcessPoolExecutor) -> None:
+        for chunk in itertools.islice(chunks, 2 * workers - len(pending)):
+            pending[pool.submit(job, chunk)] = chunk
+
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=_FORK)
     try:
-        exhausted = False
-        while True:
-            while not exhausted and len(pending) < 2 * workers:
-                chunk = next(chunks, None)
-                if chunk is None:
-                    exhausted = True
-                    break
-                pending[pool.submit(job, chunk)] = chunk
-            if not pending:
-                break
+        fill(pool)
+        while pending:
             done, _ = wait(pending, return_when=FIRST_COMPLETED)
             broken = False
             for fut in done:
@@ -329,11 +326,12 @@ def _pool_map(
                 else:
                     collect(rows, chunk)
             if broken:  # the pool is unusable: its other chunks are lost too; start again
-                for chunk in list(pending.values()):
+                for chunk in pending.values():
                     failed(chunk, "worker process died")
                 pending.clear()
                 pool.shutdown(wait=False, cancel_futures=True)
                 pool = ProcessPoolExecutor(max_workers=workers, mp_context=_FORK)
+            fill(pool)
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
 
@@ -413,8 +411,8 @@ def run_sweep(
 
     wall0 = time.perf_counter()
     if workers == 1:
-        for chunk in _chunks(runs, 1):
-            collect(_run_chunk(chunk, plant), chunk)
+        for one in runs:
+            collect(_run_chunk([one], plant), [one])
     else:
         _warm_up(base, plant)
         # Small chunks balance the workers; up to 8 runs a chunk keep the pool's
