@@ -1,18 +1,39 @@
 """The command line as a user meets it: exit status, one-line errors, outputs written."""
 
+import fcntl
 import json
+import os
+import pty
+import signal
+import struct
 import subprocess
 import sys
+import termios
+import time
 
 import pytest
 
+from twr.errors import ConfigError
+from twr.io import check_outputs
 from twr.metrics import METRIC_KEYS
+
+TWR = [sys.executable, "-m", "twr"]
 
 
 def twr(*args, cwd=None):
-    return subprocess.run(
-        [sys.executable, "-m", "twr", *args], capture_output=True, text=True, cwd=cwd, timeout=300
-    )
+    return subprocess.run([*TWR, *args], capture_output=True, text=True, cwd=cwd, timeout=300)
+
+
+def _bad_input(proc, field):
+    """Exit 2, no traceback, the last line of stderr names ``field``; any line before it
+    is the usage that a parse error prints first."""
+    assert proc.returncode == 2, proc.stderr
+    assert "Traceback" not in proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert field in lines[-1], proc.stderr
+    if len(lines) > 1:
+        assert lines[0].startswith("usage: "), proc.stderr
+        assert all(line.startswith(" ") for line in lines[1:-1]), proc.stderr
 
 
 @pytest.mark.parametrize(
@@ -34,10 +55,7 @@ def test_bad_input_one_line_exit_2(tmp_path, args, toml, field):
         (tmp_path / "s.toml").write_text(toml)
     out = tmp_path / "m.json"
     proc = twr("run", scenario, "--plant", "kinematic", "--metrics", str(out), *args)
-    assert proc.returncode == 2, proc.stderr
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and field in lines[0], proc.stderr
-    assert "Traceback" not in proc.stderr
+    _bad_input(proc, field)
     assert not out.exists()  # nothing half-done left behind
 
 
@@ -124,9 +142,7 @@ def test_bad_robustness_fields_one_line_exit_2(tmp_path, toml, field):
 )
 def test_bad_sweep_arguments_one_line_exit_2(tmp_path, args, field):
     proc = twr("sweep", "paper-1", "--plant", "kinematic", "--out", str(tmp_path / "o"), *args)
-    assert proc.returncode == 2, proc.stderr
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and field in lines[0] and "Traceback" not in proc.stderr, proc.stderr
+    _bad_input(proc, field)
     assert not (tmp_path / "o").exists()
 
 
@@ -160,13 +176,13 @@ def test_unreadable_and_absurd_scenarios(tmp_path):
 
 
 def test_bench_and_sweep_refuse_bad_options_at_once(tmp_path):
-    _one_line_exit_2(twr("bench", "--repeats", "x"), "--repeats")
+    _bad_input(twr("bench", "--repeats", "x"), "--repeats")
     blocker = tmp_path / "file"
     blocker.write_text("")
     # The table's file is checked before minutes of benchmarks, not after.
-    _one_line_exit_2(twr("bench", "--append", str(blocker / "x.md")), "--append")
+    _bad_input(twr("bench", "--append", str(blocker / "x.md")), "--append")
     proc = twr("sweep", "paper-1", "--n", "2", "--out", str(blocker))
-    _one_line_exit_2(proc, "--out")
+    _bad_input(proc, "--out")
 
 
 def test_short_video_run_writes_every_output(tmp_path):
@@ -179,3 +195,233 @@ def test_short_video_run_writes_every_output(tmp_path):
     assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert video.read_bytes()[4:8] == b"ftyp"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["p.png", "v.mp4"]
+
+
+# -- outputs: checked before any work, by one rule set ------------------------------------
+
+
+def _kinematic_run(*args, duration="1"):
+    return twr("run", "paper-1", "--plant", "kinematic", "--duration", duration, *args)
+
+
+def test_an_output_that_cannot_be_created_stops_the_run_before_it_starts(tmp_path):
+    ok = tmp_path / "ok.json"
+    proc = _kinematic_run("--metrics", str(ok), "--log", "/proc/l.csv")
+    _one_line_exit_2(proc, "--log")
+    assert proc.stdout == ""  # no summary: nothing was run
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    ("option", "name"),
+    [
+        ("--plot", "out.jpg"),
+        ("--log", "out.json"),
+        ("--metrics", "out.csv"),
+        ("--video", "out.avi"),
+        ("--plot", "out"),
+    ],  # fmt: skip
+)
+def test_an_output_name_must_end_in_its_format(tmp_path, option, name):
+    _one_line_exit_2(_kinematic_run(option, str(tmp_path / name)), option)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_plots_are_written_in_the_format_of_their_suffix(tmp_path):
+    svg, pdf = tmp_path / "p.svg", tmp_path / "b.PDF"
+    assert _kinematic_run("--plot", str(svg)).returncode == 0
+    assert b"<svg" in svg.read_bytes()[:1000]
+    proc = twr("balance", "--duration", "0.2", "--plot", str(pdf))
+    assert proc.returncode == 0, proc.stderr
+    assert pdf.read_bytes()[:5] == b"%PDF-"
+
+
+def test_distinct_outputs_need_distinct_paths(tmp_path):
+    same = tmp_path / "x.json"
+    _one_line_exit_2(_kinematic_run("--metrics", str(same), "--log", str(same)), "--log")
+    # Two outputs of one format, one path spelled two ways: the second is named.
+    with pytest.raises(ConfigError) as info:
+        check_outputs(
+            {"--a": tmp_path / "t.csv", "--b": f"{tmp_path}/./t.csv"},
+            formats={"--a": (".csv",), "--b": (".csv",)},
+        )
+    assert info.value.field == "--b" and "same file as --a" in str(info.value)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_only_regular_files_are_replaced(tmp_path):
+    fifo = tmp_path / "pipe.csv"
+    os.mkfifo(fifo)
+    (tmp_path / "null.json").symlink_to(os.devnull)
+    (tmp_path / "dir.png").mkdir()
+    _one_line_exit_2(_kinematic_run("--log", str(fifo)), "--log")
+    _one_line_exit_2(_kinematic_run("--metrics", str(tmp_path / "null.json")), "--metrics")
+    _one_line_exit_2(_kinematic_run("--plot", str(tmp_path / "dir.png")), "--plot")
+    old = tmp_path / "old.json"
+    old.write_text("stale")
+    assert _kinematic_run("--metrics", str(old)).returncode == 0
+    assert json.loads(old.read_text())["scenario"] == "paper-1"
+
+
+def test_paper_writes_only_into_an_existing_folder(tmp_path):
+    existing = tmp_path / "file"
+    existing.write_text("")
+    _one_line_exit_2(twr("paper", "--out", str(existing)), "--out")
+    missing = tmp_path / "new" / "figs"
+    _one_line_exit_2(twr("paper", "--out", str(missing)), "--out")
+    assert not (tmp_path / "new").exists()
+    (tmp_path / "figs").mkdir()
+    (tmp_path / "figs" / "fig5-paper-1-errors.png").mkdir()  # a folder where a figure goes
+    proc = twr("paper", "--out", str(tmp_path / "figs"))
+    _one_line_exit_2(proc, "--out")
+    assert proc.stdout == ""
+
+
+@pytest.mark.parametrize("option,value", [("--fps", "10"), ("--size", "320x240"),
+                                          ("--quality", "high")])  # fmt: skip
+def test_video_options_need_a_video(tmp_path, option, value):
+    _one_line_exit_2(_kinematic_run("--metrics", str(tmp_path / "m.json"), option, value), option)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_frame_larger_than_the_framebuffer_names_the_limit(tmp_path):
+    proc = twr("run", "paper-1", "--video", str(tmp_path / "v.mp4"), "--size", "99998x99998")
+    if "no headless OpenGL backend" in proc.stderr:
+        pytest.skip(proc.stderr)
+    _one_line_exit_2(proc, "--size")
+    assert "GL_MAX_RENDERBUFFER_SIZE" in proc.stderr and "offwidth" in proc.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+# -- the program's life: pipes, signals, progress -----------------------------------------
+
+
+def test_a_closed_stdout_ends_quietly_and_every_file_is_written(tmp_path):
+    metrics = tmp_path / "m.json"
+    proc = subprocess.Popen(
+        [
+            *TWR,
+            "run",
+            "paper-1",
+            "--plant",
+            "kinematic",
+            "--duration",
+            "2",
+            "--metrics",
+            str(metrics),
+        ],  # fmt: skip
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    proc.stdout.close()  # as `| head -0` would: every write to stdout is a broken pipe
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=300) == 0, err
+    assert err == ""
+    assert json.loads(metrics.read_text())["duration_s"] == pytest.approx(2.0)
+
+
+def test_sigterm_during_a_video_removes_the_partial_file(tmp_path):
+    video = tmp_path / "v.mp4"
+    proc = subprocess.Popen(
+        [*TWR, "run", "paper-1", "--duration", "20", "--video", str(video)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.monotonic() + 120
+    while not list(tmp_path.glob(".*.part.mp4")) and proc.poll() is None:
+        assert time.monotonic() < deadline, "no partial video appeared"
+        time.sleep(0.05)
+    assert proc.poll() is None, proc.stderr.read()
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + signal.SIGTERM, err
+    assert err.strip() == "twr: terminated"
+    assert list(tmp_path.iterdir()) == []
+
+
+def _on_a_terminal(*args):
+    """Runs twr with stderr on a pseudo-terminal; returns (exit status, what it drew)."""
+    leader, follower = pty.openpty()
+    fcntl.ioctl(follower, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))
+    proc = subprocess.Popen([*TWR, *args], stdout=subprocess.DEVNULL, stderr=follower)
+    os.close(follower)
+    drawn = b""
+    while True:
+        try:
+            chunk = os.read(leader, 4096)
+        except OSError:  # the terminal closed with the process
+            break
+        if not chunk:
+            break
+        drawn += chunk
+    os.close(leader)
+    return proc.wait(timeout=300), drawn.decode(errors="replace")
+
+
+def test_progress_is_drawn_on_a_terminal_only():
+    status, drawn = _on_a_terminal("run", "paper-1", "--plant", "kinematic", "--duration", "5")
+    assert status == 0, drawn
+    assert "simulating paper-1" in drawn and "100%" in drawn, drawn
+    proc = _kinematic_run(duration="5")
+    assert proc.returncode == 0 and proc.stderr == ""
+
+
+# -- the balance command ----------------------------------------------------------------
+
+
+def test_balance_refuses_what_it_cannot_hold_or_write_before_computing():
+    proc = twr("balance", "--duration", "1e7")
+    _one_line_exit_2(proc, "--duration")
+    assert "at most 12783 s at --rate 500 Hz" in proc.stderr
+    proc = twr("balance", "--plot", "/nonexistent/s.png")
+    _one_line_exit_2(proc, "--plot")
+    assert proc.stdout == ""  # the table would come first, had anything been computed
+
+
+def test_balance_reports_a_fall_as_a_fall_in_the_units_given():
+    proc = twr("balance", "--v-step", "5", "--tilt", "12", "--duration", "2")
+    assert proc.returncode == 0, proc.stderr
+    rows = {line.split()[0]: line for line in proc.stdout.splitlines()[2:]}
+    assert "FELL at" in rows["velocity"] and "pitch > 45 deg" in rows["velocity"]
+    assert "inf" not in proc.stdout
+    tilt = rows["tilt"].split()
+    assert tilt[1:4] == ["12.000", "0.000", "deg"]
+    assert tilt[8] == "12.00"  # the peak pitch is the start, in degrees
+
+
+# -- the command's surface ----------------------------------------------------------------
+
+
+def test_version_and_usage():
+    from twr import __version__
+
+    proc = twr("--version")
+    assert proc.returncode == 0 and proc.stdout.strip() == f"twr {__version__}"
+    proc = twr("run", "paper-1", "--plant", "moon")
+    _bad_input(proc, "--plant")
+    assert proc.stderr.startswith("usage: twr run ") and len(proc.stderr.splitlines()) >= 2
+    for args in ([], ["run"], ["balance"], ["paper"]):
+        proc = twr(*args, "--help")
+        assert proc.returncode == 0 and "DESIGN" not in proc.stdout
+
+
+def test_every_option_of_every_command_has_help():
+    import argparse
+
+    from twr.cli import build_parser
+
+    parser = build_parser()
+    (sub,) = (a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    for name in ("run", "scenarios", "schema", "paper", "balance"):
+        for action in sub.choices[name]._actions:
+            assert action.help, f"twr {name} {action.option_strings or action.dest}"
+
+
+def test_schema_prints_the_scenario_json_schema():
+    from twr import scenario
+
+    proc = twr("schema")
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout) == scenario.json_schema()
+    assert proc.stdout == json.dumps(scenario.json_schema(), indent=2) + "\n"

@@ -71,8 +71,9 @@ def test_one_second_decodes_to_30_frames_and_shows_the_ghost(tmp_path, robot, ca
     assert not with_ghost.exists()  # nothing at the target before finish()
     assert rec.finish(SimpleNamespace(metrics={}, log={})) == with_ghost
     assert not rec.tmp_path.exists()
-    # stderr is not a TTY under pytest: one line per 10 %, ending at the total.
-    assert "100% (30/30 frames)" in capsys.readouterr().err
+    # stderr is not a terminal under pytest: no progress is drawn (tests/test_cli.py
+    # draws it on one).
+    assert capsys.readouterr().err == ""
 
     meta, frames = _read(with_ghost)
     # Frames k/fps < 1 s, k = 0..29: exactly 30, whatever the codec does.
@@ -247,6 +248,24 @@ def test_bad_arguments_name_the_field(tmp_path, kwargs, field):
     with pytest.raises(ConfigError) as info:
         VideoRecorder(tmp_path / "x.mp4", **kwargs)
     assert info.value.field == field
+
+
+def test_frame_larger_than_the_framebuffer_limit_names_it(tmp_path, monkeypatch):
+    try:
+        limit = render.max_frame_side()
+    except RenderError as exc:
+        pytest.skip(f"no OpenGL backend: {exc}")
+    assert limit >= 640  # the default frame fits
+    monkeypatch.setattr(render, "_max_frame_side", 256)
+    with pytest.raises(ConfigError) as info:
+        VideoRecorder(tmp_path / "x.mp4", size=(258, 240), progress=False)
+    assert info.value.field == "size"
+    assert "at most 256 pixels" in str(info.value) and "GL_MAX_RENDERBUFFER_SIZE" in str(info.value)
+    with pytest.raises(ConfigError) as info:
+        render.check_frame_size((256, 258), "--size")
+    assert info.value.field == "--size"
+    assert render.check_frame_size((256, 256)) == (256, 256)
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_font_has_5x7_glyphs_and_text_mask_width():
@@ -481,8 +500,9 @@ def test_recorder_dropped_after_an_encoder_error_is_collected(tmp_path, robot, m
     _assert_collected(watch, tmp_path)
 
 
-# mujoco's Renderer, finalized in the same gc pass on the feed's thread, reports that its
-# GL context (current on this thread) cannot be made current there: expected, ignored.
+# mujoco's Renderer, finalized by the same garbage collection on the feed's thread,
+# reports that its GL context (current on this thread) cannot be made current there:
+# expected, ignored.
 @pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
 def test_recorder_collected_on_the_feeds_own_thread_ends_it(tmp_path, robot, monkeypatch):
     # A recorder in a reference cycle is freed by whichever thread runs the collector,

@@ -4,7 +4,7 @@ Three experiments, each from rest at the origin with the LQR of
 :mod:`twr.balance` designed on the loaded model:
 
 - ``tilt``: released at ``--tilt`` degrees of pitch, commands (0, 0); the
-  response is the pitch.
+  response is the pitch, in degrees.
 - ``velocity``: command step 0 -> ``--v-step`` m/s; the response is the
   chassis forward velocity (a wheeled inverted pendulum is non-minimum-phase:
   the wheels first roll backwards to lean the body forward).
@@ -12,7 +12,9 @@ Three experiments, each from rest at the origin with the LQR of
   rate measured from the physics.
 
 The controller updates every ``1 / --rate`` s and holds its torques in between;
-the physics runs at the model timestep.
+the physics runs at the model timestep. A run whose pitch passes
+:data:`FALL_PITCH_DEG` has fallen: it stops there, and the table says so in
+place of the step's figures.
 """
 
 from __future__ import annotations
@@ -26,12 +28,18 @@ import numpy as np
 from twr.balance import BalanceController, balance_controller_for
 from twr.errors import ConfigError
 from twr.robot import BALANCE_STATE, Robot
+from twr.scenario import SimulationConfig
 
 _PITCH = BALANCE_STATE.index("pitch")
 _FORWARD = BALANCE_STATE.index("forward_velocity")
 _YAW = BALANCE_STATE.index("yaw_rate")
 _SETTLE_BAND = 0.05  # settling band, fraction of the step
-_MAX_TILT_DEG = 60.0
+FALL_PITCH_DEG = SimulationConfig().pitch_limit_deg
+"""A larger pitch is a fall, deg: a scenario's default ``simulation.pitch_limit_deg``."""
+
+_MAX_TILT_DEG = FALL_PITCH_DEG  # a start beyond it has fallen already
+_SAMPLE_BYTES = 8 * (1 + len(BALANCE_STATE) + 2)  # t, the state and two torques
+_MEMORY_BYTES = 2**30  # the three runs' samples held at once, at most
 
 
 @dataclass
@@ -47,6 +55,7 @@ class StepResponse:
     pitch: np.ndarray  # rad
     torques: np.ndarray  # (n, 2) N m, commanded
     metrics: dict[str, float] = field(default_factory=dict)
+    fall_time_s: float | None = None  # the first sample past FALL_PITCH_DEG, s
 
 
 def step_metrics(t: np.ndarray, y: np.ndarray, start: float, target: float) -> dict[str, float]:
@@ -94,11 +103,14 @@ def simulate(
     v_ref: float = 0.0,
     w_ref: float = 0.0,
     pitch0: float = 0.0,
+    fall_pitch: float = math.inf,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Returns (t, states, torques) of a closed-loop run from rest with held commands.
 
     ``states`` (n, 4) are the :data:`~twr.robot.BALANCE_STATE` seen by the
     controller at each update, ``torques`` (n, 2) what it commanded, ``t`` (n,) s.
+    The run ends early at the first state whose pitch exceeds ``fall_pitch`` rad
+    in magnitude (the last sample).
     """
     n_sub = robot.steps_per(controller.dt)
     n_updates = int(round(duration / controller.dt))
@@ -110,13 +122,14 @@ def simulate(
     for k in range(n_updates + 1):
         s = robot.balance_state()
         t[k], states[k] = robot.time, s
-        if k == n_updates:
+        if k == n_updates or abs(s[_PITCH]) > fall_pitch:
             break
         torques[k] = controller.step(s, v_ref, w_ref)
         robot.apply(torques[k])
         robot.step(n_sub)
-    torques[-1] = torques[-2] if n_updates else 0.0
-    return t, states, torques
+    n = k + 1
+    torques[k] = torques[k - 1] if k else 0.0
+    return t[:n], states[:n], torques[:n]
 
 
 def run_balance(
@@ -134,45 +147,68 @@ def run_balance(
     try:
         robot.steps_per(1.0 / rate_hz)
     except ValueError as exc:
-        raise ConfigError("rate", f"1/rate {exc}") from None
+        raise ConfigError("--rate", f"1/rate {exc}") from None
     controller = balance_controller_for(robot, rate_hz)
-    tilt = math.radians(tilt_deg)
     cases = [
-        ("tilt", "rad", _PITCH, tilt, 0.0, {"pitch0": tilt}),
+        ("tilt", "deg", _PITCH, tilt_deg, 0.0, {"pitch0": math.radians(tilt_deg)}),
         ("velocity", "m/s", _FORWARD, 0.0, v_step, {"v_ref": v_step}),
         ("yaw", "rad/s", _YAW, 0.0, w_step, {"w_ref": w_step}),
     ]
     out = []
     for name, unit, index, start, target, kw in cases:
-        t, states, torques = simulate(robot, controller, duration=duration, **kw)
-        resp = StepResponse(
-            name, unit, start, target, t, states[:, index], states[:, _PITCH], torques
+        t, states, torques = simulate(
+            robot, controller, duration=duration, fall_pitch=math.radians(FALL_PITCH_DEG), **kw
         )
-        resp.metrics = step_metrics(t, resp.y, start, target)
+        y = np.degrees(states[:, index]) if unit == "deg" else states[:, index]
+        resp = StepResponse(name, unit, start, target, t, y, states[:, _PITCH], torques)
+        if abs(resp.pitch[-1]) > math.radians(FALL_PITCH_DEG):
+            resp.fall_time_s = float(t[-1])
+        else:
+            resp.metrics = step_metrics(t, resp.y, start, target)
         resp.metrics["peak_pitch_deg"] = math.degrees(float(np.max(np.abs(resp.pitch))))
         resp.metrics["peak_torque_nm"] = float(np.max(np.abs(torques)))
         out.append(resp)
     return out
 
 
+def max_duration(rate_hz: float) -> float:
+    """Returns the longest ``--duration`` whose three runs' samples fit in memory, s.
+
+    Every inner-loop update keeps its time, state and torques (``_SAMPLE_BYTES``) for
+    the table and the plot; the three runs together may hold ``_MEMORY_BYTES``.
+    """
+    return (_MEMORY_BYTES // (3 * _SAMPLE_BYTES) - 1) / rate_hz
+
+
 def _check(tilt_deg: float, v_step: float, w_step: float, duration: float, rate_hz: float) -> None:
-    for name, value in (("tilt", tilt_deg), ("v_step", v_step), ("w_step", w_step)):
+    for name, value in (("--tilt", tilt_deg), ("--v-step", v_step), ("--w-step", w_step)):
         if not math.isfinite(value):
             raise ConfigError(name, f"must be finite, got {value}")
         if value == 0.0:
             raise ConfigError(name, "must be non-zero (a step of zero has no response to measure)")
     if abs(tilt_deg) >= _MAX_TILT_DEG:
-        raise ConfigError("tilt", f"must be within +-{_MAX_TILT_DEG} deg, got {tilt_deg}")
-    if not (math.isfinite(duration) and duration > 0.0):
         raise ConfigError(
-            "duration", f"must be a positive finite number of seconds, got {duration}"
+            "--tilt",
+            f"must be within +-{_MAX_TILT_DEG:g} deg (beyond is a fall), got {tilt_deg:g}",
         )
     if not (math.isfinite(rate_hz) and rate_hz > 0.0):
-        raise ConfigError("rate", f"must be a positive finite rate in Hz, got {rate_hz}")
+        raise ConfigError("--rate", f"must be a positive finite rate in Hz, got {rate_hz}")
+    if not (math.isfinite(duration) and duration > 0.0):
+        raise ConfigError(
+            "--duration", f"must be a positive finite number of seconds, got {duration}"
+        )
+    limit = max_duration(rate_hz)
+    if duration > limit:
+        raise ConfigError(
+            "--duration",
+            f"must be at most {limit:.0f} s at --rate {rate_hz:g} Hz, got {duration:g}: every "
+            f"update's sample is kept, and the three runs may hold {_MEMORY_BYTES >> 30} GiB",
+        )
 
 
 def format_table(responses: list[StepResponse]) -> str:
-    """Returns the step-response figures as a fixed-width text table."""
+    """Returns the step-response figures as a fixed-width text table, each step in its
+    own unit (``unit``); a run that fell says when, in place of the step's figures."""
     head = (
         f"{'step':<9}{'from':>8}{'to':>8} {'unit':<6}{'rise s':>8}{'settle s':>9}"
         f"{'over %':>8}{'under %':>8}{'pitch deg':>10}{'torque Nm':>10}{'final err':>11}"
@@ -180,32 +216,41 @@ def format_table(responses: list[StepResponse]) -> str:
     lines = [head, "-" * len(head)]
     for r in responses:
         m = r.metrics
-        lines.append(
-            f"{r.name:<9}{r.start:>8.3f}{r.target:>8.3f} {r.unit:<6}{m['rise_time_s']:>8.3f}"
-            f"{m['settling_time_s']:>9.3f}{m['overshoot_pct']:>8.1f}{m['undershoot_pct']:>8.1f}"
-            f"{m['peak_pitch_deg']:>10.2f}{m['peak_torque_nm']:>10.2f}{m['final_error']:>11.2e}"
-        )
+        row = f"{r.name:<9}{r.start:>8.3f}{r.target:>8.3f} {r.unit:<6}"
+        if r.fall_time_s is not None:
+            fell = f"  FELL at {r.fall_time_s:.3f} s, pitch > {FALL_PITCH_DEG:g} deg"
+            row += f"{fell:<33}"  # in place of rise, settle, over and under
+        else:
+            row += (
+                f"{m['rise_time_s']:>8.3f}{m['settling_time_s']:>9.3f}"
+                f"{m['overshoot_pct']:>8.1f}{m['undershoot_pct']:>8.1f}"
+            )
+        row += f"{m['peak_pitch_deg']:>10.2f}{m['peak_torque_nm']:>10.2f}"
+        if r.fall_time_s is None:
+            row += f"{m['final_error']:>11.2e}"
+        lines.append(row)
     return "\n".join(lines)
 
 
 def plot_responses(responses: list[StepResponse], path: str) -> None:
-    """Writes a PNG with the three responses, their pitch and torques."""
+    """Writes a plot of the three responses, their pitch and torques (.png, .svg or .pdf)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from twr.plots import save_figure
+
     fig, axes = plt.subplots(3, len(responses), figsize=(4.2 * len(responses), 7.5), sharex=True)
     axes = np.asarray(axes).reshape(3, len(responses))
     for col, r in enumerate(responses):
-        scale = 180.0 / math.pi if r.unit == "rad" else 1.0
-        unit = "deg" if r.unit == "rad" else r.unit
         ax = axes[0, col]
-        ax.plot(r.t, r.y * scale, label="measured")
-        ax.axhline(r.target * scale, color="k", lw=0.8, ls="--", label="target")
-        band = _SETTLE_BAND * abs(r.target - r.start) * scale
-        ax.axhspan(r.target * scale - band, r.target * scale + band, color="k", alpha=0.08)
-        ax.set_title(f"{r.name} step ({unit})")
+        ax.plot(r.t, r.y, label="measured")
+        ax.axhline(r.target, color="k", lw=0.8, ls="--", label="target")
+        band = _SETTLE_BAND * abs(r.target - r.start)
+        ax.axhspan(r.target - band, r.target + band, color="k", alpha=0.08)
+        fell = "" if r.fall_time_s is None else f", fell at {r.fall_time_s:.2f} s"
+        ax.set_title(f"{r.name} step ({r.unit}){fell}")
         ax.legend(loc="best", fontsize=8)
         axes[1, col].plot(r.t, np.degrees(r.pitch))
         axes[1, col].set_ylabel("pitch (deg)")
@@ -217,8 +262,7 @@ def plot_responses(responses: list[StepResponse], path: str) -> None:
         for ax in axes[:, col]:
             ax.grid(True, alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -233,7 +277,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         type=float,
         default=10.0,
         metavar="DEG",
-        help="initial pitch of the tilt-recovery run, degrees (default 10)",
+        help=f"initial pitch of the tilt run, degrees, within +-{_MAX_TILT_DEG:g} (default 10)",
     )
     p.add_argument(
         "--v-step",
@@ -250,20 +294,31 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         help="yaw-rate step, rad/s (default 0.8)",
     )
     p.add_argument(
-        "--duration", type=float, default=5.0, metavar="S", help="length of each run, s (default 5)"
+        "--duration",
+        type=float,
+        default=5.0,
+        metavar="S",
+        help="length of each run, simulated seconds (default 5; bounded by memory)",
     )
     p.add_argument(
         "--rate", type=float, default=500.0, metavar="HZ", help="inner-loop rate, Hz (default 500)"
     )
-    p.add_argument("--plot", metavar="FILE.png", default=None, help="write a plot of the runs")
+    p.add_argument(
+        "--plot",
+        metavar="FILE.png",
+        default=None,
+        help="write a plot of the runs: responses, pitch, torques (.png, .svg or .pdf)",
+    )
     p.set_defaults(func=run)
     return p
 
 
 def run(args: argparse.Namespace) -> int:
     """Runs the three step responses, prints the table, plots if asked; returns 0."""
-    if args.plot is not None and not str(args.plot).lower().endswith(".png"):
-        raise ConfigError("plot", f"must be a .png file name, got {args.plot!r}")
+    from twr.io import check_outputs
+
+    check_outputs({"--plot": args.plot})
+    _check(args.tilt, args.v_step, args.w_step, args.duration, args.rate)
     responses = run_balance(
         tilt_deg=args.tilt,
         v_step=args.v_step,

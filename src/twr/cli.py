@@ -1,29 +1,55 @@
-"""The ``twr`` command line (DESIGN.md).
+"""The ``twr`` command line: runs, the paper's numbers, the balance loop, sweeps, benchmarks.
 
 Exit status: 0 the command completed (a fall is a result, not a failure),
-2 bad input (one line on stderr naming the field), 1 internal error.
+2 bad input (one line on stderr naming the option or field; a parse error prints
+the usage first), 1 internal error, 130 interrupted (Ctrl-C), 143 terminated
+(SIGTERM). Every output is checked before any work (:func:`twr.io.check_outputs`).
+The contract is ``docs/cli.md``.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib.util
+import json
 import math
 import os
+import signal
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from typing import Any
 
-from twr.errors import ConfigError, TwrError
+from twr.errors import ConfigError, Terminated, TwrError
 
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_INTERRUPTED, EXIT_TERMINATED = 128 + signal.SIGINT, 128 + signal.SIGTERM
+
+_VIDEO_DEFAULTS = {"fps": 30.0, "size": (640, 480), "quality": "preview"}
+"""The video options' values when ``--video`` is given without them."""
 
 
 class _Parser(argparse.ArgumentParser):
-    """An argument parser whose errors are one line and exit status 2."""
+    """An argument parser whose errors are the usage, one line naming the problem, and
+    exit status 2."""
 
     def error(self, message: str) -> None:  # type: ignore[override]
+        self.print_usage(sys.stderr)
         print(f"{self.prog}: error: {message}", file=sys.stderr)
         sys.exit(EXIT_BAD_INPUT)
+
+
+def version() -> str:
+    """Returns the installed version of twr (the package's own when not installed)."""
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as installed
+
+    try:
+        return installed("twr")
+    except PackageNotFoundError:
+        from twr import __version__
+
+        return __version__
 
 
 def _float_arg(name: str, *, positive: bool = False):
@@ -41,19 +67,25 @@ def _float_arg(name: str, *, positive: bool = False):
     return parse
 
 
-def _progress(label: str):
-    """Returns a progress callback that draws a bar on stderr when it is a terminal."""
-    if not sys.stderr.isatty():
-        return None
+@contextlib.contextmanager
+def _progress(label: str) -> Iterator[Any]:
+    """Yields a ``progress(fraction)`` callback drawing a bar on stderr when it is a
+    terminal, else None; the bar is closed on leaving."""
+    from twr.io import progress_bar
+
+    bar = progress_bar(100.0, label, "%")
+    if bar is None:
+        yield None
+        return
+    bar.bar_format = "{desc} {percentage:3.0f}%|{bar}| {elapsed}<{remaining}"
 
     def show(fraction: float) -> None:
-        filled = int(30 * fraction)
-        sys.stderr.write(f"\r{label} [{'#' * filled}{'.' * (30 - filled)}] {100 * fraction:5.1f}%")
-        if fraction >= 1.0:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
+        bar.update(100.0 * min(fraction, 1.0) - bar.n)
 
-    return show
+    try:
+        yield show
+    finally:
+        bar.close()
 
 
 def _cmd_scenarios(args: argparse.Namespace) -> int:
@@ -61,6 +93,13 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
 
     for name, (description, _) in BUILTIN.items():
         print(f"{name:10s} {description}")
+    return EXIT_OK
+
+
+def _cmd_schema(args: argparse.Namespace) -> int:
+    from twr import scenario
+
+    print(json.dumps(scenario.json_schema(), indent=2))
     return EXIT_OK
 
 
@@ -83,35 +122,45 @@ def _summary(metrics: dict, fall_reason: str = "") -> str:
     )
 
 
+def _video_options(args: argparse.Namespace) -> None:
+    """Refuses video options without ``--video``; fills in their defaults with it."""
+    for name, default in _VIDEO_DEFAULTS.items():
+        if getattr(args, name) is None:
+            setattr(args, name, default)
+        elif not args.video:
+            raise ConfigError(f"--{name}", "applies to a video: give --video FILE.mp4 too")
+    if args.video and args.plant != "mujoco":
+        raise ConfigError("--video", "needs --plant mujoco (the kinematic plant has no scene)")
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from twr import scenario as sc
-    from twr.io import write_json
-    from twr.sim import simulate, write_log_csv
+    from twr.io import check_outputs, write_json
 
+    # Every output is checked before the run: a bad one must not cost a simulation, nor
+    # leave the others written beside a failure.
+    outputs = check_outputs(
+        {
+            "--metrics": args.metrics,
+            "--log": args.log,
+            "--plot": args.plot,
+            "--video": args.video,
+        }  # fmt: skip
+    )
+    _video_options(args)
     scenario = sc.resolve(args.scenario)
     if args.controller is not None:
         scenario = scenario.with_controller(kind=args.controller)
     if args.duration is not None:
         scenario = scenario.replace(duration=args.duration)
-    named = {"--metrics": args.metrics, "--log": args.log, "--plot": args.plot,
-             "--video": args.video}  # fmt: skip
-    outputs = [p for p in named.values() if p]
-    # Every output is checked before the run: a bad one must not cost a simulation, nor
-    # leave the others written beside a failure.
-    for option, path in named.items():
-        if path:
-            _check_output(option, path)
-    if args.video and not args.video.lower().endswith(".mp4"):
-        raise ConfigError(
-            "--video", f"writes MP4: the file name must end in .mp4, got {args.video}"
-        )
-    if args.video:
-        _check_video_args(args)
+
+    from twr.sim import simulate, write_log_csv
 
     recorder = None
     if args.video:
-        from twr.render import VideoRecorder
+        from twr.render import VideoRecorder, check_frame_size
 
+        check_frame_size(args.size, "--size")
         recorder = VideoRecorder(
             args.video,
             fps=args.fps,
@@ -120,13 +169,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
             duration=scenario.duration,
         )
     try:
-        result = simulate(
-            scenario,
-            plant=args.plant,
-            # One progress bar at a time: the video's, when there is one.
-            progress=None if recorder else _progress(f"simulating {scenario.name}"),
-            on_update=recorder.on_update if recorder else None,
-        )
+        # One progress bar at a time: the video's, when there is one.
+        with _progress(f"simulating {scenario.name}") as progress:
+            result = simulate(
+                scenario,
+                plant=args.plant,
+                progress=None if recorder else progress,
+                on_update=recorder.on_update if recorder else None,
+            )
     except BaseException:
         if recorder:
             recorder.abort()
@@ -143,31 +193,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
         plot_run(result, args.plot)
     if recorder:
         recorder.finish(result)
-    for path in outputs:
+    for _, path in outputs:
         print(f"wrote {path}")
     return EXIT_OK
 
 
-def _check_output(option: str, path: str) -> None:
-    """Raises ConfigError unless ``path`` can be written as a file."""
-    full = os.path.abspath(path)
-    parent = os.path.dirname(full)
-    if os.path.isdir(full):
-        raise ConfigError(option, f"is a directory, not a file: {path}")
-    if not os.path.isdir(parent):
-        raise ConfigError(option, f"directory does not exist: {parent}")
-    if not os.access(parent, os.W_OK):
-        raise ConfigError(option, f"directory is not writable: {parent}")
-
-
-def _check_video_args(args: argparse.Namespace) -> None:
-    if args.plant != "mujoco":
-        raise ConfigError("--video", "needs --plant mujoco (the kinematic plant has no scene)")
-
-
 def _cmd_paper(args: argparse.Namespace) -> int:
     from twr import paper
+    from twr.io import check_folder, check_outputs
 
+    if not args.no_figures:
+        folder = check_folder("--out", args.out)
+        check_outputs([("--out", folder / name) for name in paper.FIGURES])
     results = paper.run_batches()
     print(paper.report(results))
     if not args.no_figures:
@@ -194,38 +231,80 @@ def build_parser() -> argparse.ArgumentParser:
     from twr.tracking import KINDS
 
     parser = _Parser(prog="twr", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"twr {version()}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     p = sub.add_parser("run", help="run a scenario (built-in name or TOML file)")
     p.add_argument("scenario", help="built-in scenario (see `twr scenarios`) or FILE.toml")
-    p.add_argument("--plant", choices=PLANTS, default="mujoco")
+    p.add_argument(
+        "--plant",
+        choices=PLANTS,
+        default="mujoco",
+        help="mujoco: the balancing robot; kinematic: the paper's ideal unicycle (default mujoco)",
+    )
     p.add_argument("--controller", choices=KINDS, help="override the scenario's controller.kind")
-    p.add_argument("--duration", type=_float_arg("--duration", positive=True), help="s")
-    p.add_argument("--metrics", metavar="FILE.json")
-    p.add_argument("--log", metavar="FILE.csv")
-    p.add_argument("--plot", metavar="FILE.png")
-    p.add_argument("--video", metavar="FILE.mp4")
-    p.add_argument("--fps", type=_float_arg("--fps", positive=True), default=30.0)
-    p.add_argument("--size", type=_size, default=(640, 480), metavar="WxH")
-    p.add_argument("--quality", choices=("preview", "high"), default="preview")
+    p.add_argument(
+        "--duration",
+        type=_float_arg("--duration", positive=True),
+        metavar="S",
+        help="override the scenario's duration, simulated seconds",
+    )
+    p.add_argument("--metrics", metavar="FILE.json", help="write the run's metrics as JSON")
+    p.add_argument(
+        "--log", metavar="FILE.csv", help="write the log, one row per outer-loop update, as CSV"
+    )
+    p.add_argument(
+        "--plot",
+        metavar="FILE.png",
+        help="write a one-page plot: trajectories, errors, commands, pitch (.png, .svg or .pdf)",
+    )
+    p.add_argument("--video", metavar="FILE.mp4", help="render the run off-screen to an H.264 MP4")
+    p.add_argument(
+        "--fps",
+        type=_float_arg("--fps", positive=True),
+        metavar="HZ",
+        help="video frames per simulated second (default 30; needs --video)",
+    )
+    p.add_argument(
+        "--size",
+        type=_size,
+        metavar="WxH",
+        help="video frame size, even pixels (default 640x480; needs --video)",
+    )
+    p.add_argument(
+        "--quality",
+        choices=("preview", "high"),
+        help="preview: no shadows, reflections or multisampling, fast; high: the model's "
+        "visuals (default preview; needs --video)",
+    )
     p.set_defaults(func=_cmd_run)
 
     p = sub.add_parser("scenarios", help="list the built-in scenarios")
     p.set_defaults(func=_cmd_scenarios)
 
+    p = sub.add_parser(
+        "schema", help="print the JSON Schema of scenario files (TOML tables as JSON objects)"
+    )
+    p.set_defaults(func=_cmd_schema)
+
     p = sub.add_parser("paper", help="reproduce the paper's gain, eigenvalues and Figs. 4-7")
-    p.add_argument("--out", default="media", help="directory for the figures (default media/)")
+    p.add_argument(
+        "--out",
+        default="media",
+        metavar="DIR",
+        help="existing folder for the four figures' PNGs (default media)",
+    )
     p.add_argument("--no-figures", action="store_true", help="print the comparison only")
     p.set_defaults(func=_cmd_paper)
 
     p = sub.add_parser(
         "bench",
-        help="performance benchmarks (issue 6); `twr bench --help` for options",
+        help="performance benchmarks; `twr bench --help` for its options",
         add_help=False,
     )
     p.set_defaults(func=lambda args: EXIT_OK)  # listed for help; main() hands it to twr.bench
 
-    if importlib.util.find_spec("twr.balance_cmd") is not None:  # written with the robot model
+    if importlib.util.find_spec("twr.balance_cmd") is not None:
         from twr import balance_cmd
 
         balance_cmd.add_parser(sub)
@@ -236,11 +315,73 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class _QuietStdout:
+    """Standard output that a closed reader (``twr run ... | head -1``) cannot break.
+
+    On the first broken pipe the file descriptor is pointed at the null device: the
+    command carries on and writes every file it was asked for, its remaining output
+    goes nowhere, and Python's flush at exit finds nothing to complain about.
+    """
+
+    def __init__(self, stream: Any) -> None:
+        self._stream = stream
+
+    def _closed_pipe(self) -> None:
+        null = os.open(os.devnull, os.O_WRONLY)
+        try:
+            os.dup2(null, self._stream.fileno())
+        finally:
+            os.close(null)
+
+    def write(self, text: str) -> int:
+        try:
+            return self._stream.write(text)
+        except BrokenPipeError:
+            self._closed_pipe()
+            return len(text)
+
+    def flush(self) -> None:
+        try:
+            self._stream.flush()
+        except BrokenPipeError:
+            self._closed_pipe()
+            self._stream.flush()
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._stream, name)
+
+
+def _terminate(signum: int, frame: Any) -> None:
+    """SIGTERM: unwinds the main thread as Ctrl-C does, so that partial files are removed.
+
+    A child process (a sweep's worker) that inherited the handler dies of the signal
+    as it would without it: its parent does the cleaning up.
+    """
+    if os.getpid() != _program_pid:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        os.kill(os.getpid(), signal.SIGTERM)
+        return
+    raise Terminated()
+
+
+_program_pid = -1
+
+
 def program_environment() -> None:
-    """Sets what twr's programs (``twr``, ``scripts/*.py``) run with, for them and their
-    children: MuJoCo's profiling timers off (:func:`twr.robot.mujoco_timers`), unless
-    ``TWR_MUJOCO_TIMERS`` is set already. Calling :func:`main` from Python does not."""
+    """Sets what twr's programs (``twr``, ``scripts/*.py``) run with.
+
+    For them and their children: MuJoCo's profiling timers off
+    (:func:`twr.robot.mujoco_timers`), unless ``TWR_MUJOCO_TIMERS`` is set already. For
+    the program itself: SIGTERM ends it as Ctrl-C does (every partial file removed), and
+    a closed standard output ends its printing quietly. Calling :func:`main` from Python
+    does none of this.
+    """
+    global _program_pid
     os.environ.setdefault("TWR_MUJOCO_TIMERS", "0")
+    _program_pid = os.getpid()
+    signal.signal(signal.SIGTERM, _terminate)
+    if not isinstance(sys.stdout, _QuietStdout) and sys.stdout is not None:
+        sys.stdout = _QuietStdout(sys.stdout)
 
 
 def program() -> int:
@@ -252,20 +393,23 @@ def program() -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     """Runs ``twr`` and returns its exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    if argv[:1] == ["bench"]:  # its own options, parsed by twr.bench (argparse cannot pass them on)
-        from twr import bench
-
-        return bench.main(argv[1:])
-    parser = build_parser()
-    args = parser.parse_args(argv)
     try:
+        if argv[:1] == ["bench"]:  # its own options, parsed by twr.bench (argparse can't pass them)
+            from twr import bench
+
+            return bench.main(argv[1:])
+        parser = build_parser()
+        args = parser.parse_args(argv)
         return args.func(args)
     except TwrError as exc:
         print(f"twr: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except Terminated:
+        print("twr: terminated", file=sys.stderr)
+        return EXIT_TERMINATED
     except KeyboardInterrupt:
         print("twr: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
     except Exception as exc:  # an internal error: say so in one line, traceback on request
         if os.environ.get("TWR_DEBUG"):
             raise
@@ -277,4 +421,4 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(program())

@@ -27,3 +27,8 @@ class ModelError(TwrError):
 
 class DesignError(TwrError, ValueError):
     """A controller could not be designed (uncontrollable, unstable closed loop)."""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM reached one of twr's programs: it unwinds as Ctrl-C does, so every
+    partial file is removed on the way (see :func:`twr.cli.program_environment`)."""

@@ -90,16 +90,24 @@ def report(results: dict[str, RunResult]) -> str:
     return "\n".join(lines)
 
 
+FIGURES = {
+    "fig4-paper-1-trajectory.png": ("paper-1", "trajectory"),
+    "fig5-paper-1-errors.png": ("paper-1", "errors"),
+    "fig6-paper-2-trajectory.png": ("paper-2", "trajectory"),
+    "fig7-paper-2-errors.png": ("paper-2", "errors"),
+}
+"""File name of each of the paper's Figs. 4-7 -> (batch, what it plots)."""
+
+
 def write_figures(results: dict[str, RunResult], out: str | Path) -> list[Path]:
-    """Writes the equivalents of the paper's Figs. 4-7 as PNG files in ``out``."""
+    """Writes the equivalents of the paper's Figs. 4-7 (:data:`FIGURES`) as PNG files in
+    the existing folder ``out``; returns their paths."""
     from twr.plots import plot_errors, plot_trajectory
 
-    out = Path(out)
+    plot = {"trajectory": plot_trajectory, "errors": plot_errors}
     written = []
-    for name, (traj_fig, err_fig) in (("paper-1", (4, 5)), ("paper-2", (6, 7))):
-        traj = out / f"fig{traj_fig}-{name}-trajectory.png"
-        errs = out / f"fig{err_fig}-{name}-errors.png"
-        plot_trajectory(results[name], traj)
-        plot_errors(results[name], errs)
-        written += [traj, errs]
+    for name, (batch, kind) in FIGURES.items():
+        path = Path(out) / name
+        plot[kind](results[batch], path)
+        written.append(path)
     return written

@@ -50,9 +50,23 @@ def _title(result: RunResult) -> str:
     )
 
 
-def _save(fig, path: str | Path) -> None:
-    atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=110))
-    plt.close(fig)
+# Metadata that would make two renderings of the same figure differ (a date) is left out,
+# so that a figure is the same bytes every time on the same libraries.
+_STABLE_METADATA = {"png": {}, "svg": {"Date": None}, "pdf": {"CreationDate": None}}
+
+
+def save_figure(fig, path: str | Path, *, dpi: float = 110) -> None:
+    """Writes ``fig`` atomically in the format of the name's suffix (.png, .svg or .pdf,
+    as :data:`twr.io.FORMATS` accepts for ``--plot``) and closes it."""
+    fmt = Path(path).suffix.lower().lstrip(".")
+    try:
+        if fmt not in _STABLE_METADATA:
+            raise ValueError(f"a plot is written as .png, .svg or .pdf, not {path}")
+        atomic_write(
+            path, lambda f: fig.savefig(f, format=fmt, dpi=dpi, metadata=_STABLE_METADATA[fmt])
+        )
+    finally:
+        plt.close(fig)
 
 
 def plot_trajectory(result: RunResult, path: str | Path) -> None:
@@ -60,7 +74,7 @@ def plot_trajectory(result: RunResult, path: str | Path) -> None:
     fig, ax = plt.subplots(figsize=(6, 5.5), layout="constrained")
     _trajectory(ax, result)
     ax.set_title(_title(result), fontsize=10)
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def plot_errors(result: RunResult, path: str | Path) -> None:
@@ -68,7 +82,7 @@ def plot_errors(result: RunResult, path: str | Path) -> None:
     fig, axes = plt.subplots(3, 1, figsize=(6, 6), sharex=True, layout="constrained")
     _errors(axes, result)
     axes[0].set_title(_title(result), fontsize=10)
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def plot_run(result: RunResult, path: str | Path) -> None:
@@ -89,4 +103,4 @@ def plot_run(result: RunResult, path: str | Path) -> None:
     ax.grid(True, alpha=0.4)
     ax.legend(loc="best", fontsize=7)
     fig.suptitle(_title(result), fontsize=11)
-    _save(fig, path)
+    save_figure(fig, path)

@@ -25,17 +25,17 @@ import functools  # noqa: E402
 import importlib  # noqa: E402
 import math  # noqa: E402
 import queue  # noqa: E402
-import sys  # noqa: E402
 import threading  # noqa: E402
 import time  # noqa: E402
 from collections.abc import Callable, Sequence  # noqa: E402
 from pathlib import Path  # noqa: E402
-from typing import Any, TextIO  # noqa: E402
+from typing import Any  # noqa: E402
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from twr.errors import ConfigError, TwrError  # noqa: E402
+from twr.io import progress_bar  # noqa: E402
 
 QUALITIES = ("preview", "high")
 """Render qualities: ``preview`` turns shadows, reflections and multisampling off and
@@ -265,7 +265,7 @@ def _shadow_map_size(width: int, height: int) -> int:
 
     Twice the larger frame side, rounded up to a power of two: beyond that the shadow
     edges do not get sharper on screen, but llvmpipe still fills the whole map each
-    frame (MuJoCo's default 4096 costs 30 % of a 640x480 ``high`` frame; issue 6).
+    frame (MuJoCo's default 4096 costs 30 % of a 640x480 ``high`` frame).
     """
     return 1 << math.ceil(math.log2(2 * max(width, height)))
 
@@ -342,7 +342,7 @@ class _Trace:
     Points closer than ``spacing`` to the last vertex are skipped; a new point that
     keeps every point since the previous vertex within ``_TRACE_TOLERANCE`` of the
     straight line replaces the last vertex instead of adding one, so a straight run
-    is one segment and a turn a few (issue 6: each segment is a geom to render).
+    is one segment and a turn a few (each segment is a geom to render).
     """
 
     def __init__(self) -> None:
@@ -530,7 +530,7 @@ class FrameRenderer:
         width = 2.0 * self.scale  # pixels (mjGEOM_LINE)
         zero3, eye9 = np.zeros(3), np.eye(3).ravel()
         # Up to 600 segments a frame: reuse the endpoint arrays and hoist the lookups
-        # (this loop was 10 % of a preview video's wall time; issue 6).
+        # (this loop is a large share of a preview video's wall time otherwise).
         start, end = np.array([0.0, 0.0, z]), np.array([0.0, 0.0, z])
         line, decor = mujoco.mjtGeom.mjGEOM_LINE, mujoco.mjtCatBit.mjCAT_DECOR
         geoms, n, n_max = scene.geoms, scene.ngeom, scene.maxgeom
@@ -595,57 +595,17 @@ def _in_subtree(model: mujoco.MjModel, body: int, root: int) -> bool:
     return False
 
 
-def _check_size(size: Sequence[int]) -> tuple[int, int]:
+def _check_size(size: Sequence[int], field: str = "size") -> tuple[int, int]:
     """Returns (width, height), checked positive and even (yuv420p needs even sizes)."""
     try:
         width, height = (int(v) for v in size)
     except (TypeError, ValueError):
-        raise ConfigError("size", f"must be (width, height) in pixels, got {size!r}") from None
+        raise ConfigError(field, f"must be (width, height) in pixels, got {size!r}") from None
     if width <= 0 or height <= 0 or width % 2 or height % 2:
         raise ConfigError(
-            "size", f"width and height must be positive and even, got {width}x{height}"
+            field, f"width and height must be positive and even, got {width}x{height}"
         )
     return width, height
-
-
-# -- progress ---------------------------------------------------------------------------------
-
-
-class _Progress:
-    """Frames done / expected on a stream: a live bar on a TTY, else a line every 10 %."""
-
-    def __init__(self, total: int | None, stream: TextIO | None) -> None:
-        self.total = total
-        self.stream = stream
-        self._tty = bool(stream is not None and getattr(stream, "isatty", lambda: False)())
-        self._last_decile = -1
-        self._last_draw = 0.0
-        self._t0 = time.perf_counter()
-
-    def update(self, done: int, *, final: bool = False) -> None:
-        if self.stream is None:
-            return
-        total = self.total
-        if self._tty:
-            now = time.perf_counter()
-            if not final and now - self._last_draw < 0.1:  # redraw at most 10 times a second
-                return
-            self._last_draw = now
-            rate = done / max(now - self._t0, 1e-9)
-            if total:
-                filled = int(30 * min(done, total) / total)
-                bar = "#" * filled + "-" * (30 - filled)
-                text = f"\rrendering video [{bar}] {done}/{total} frames {rate:5.1f} fps"
-            else:
-                text = f"\rrendering video: {done} frames {rate:5.1f} fps"
-            self.stream.write(text + ("\n" if final else ""))
-            self.stream.flush()
-        elif total:
-            decile = min(10, 10 * done // total)
-            if decile > self._last_decile and (decile > 0 or done == 1):
-                self._last_decile = decile
-                self.stream.write(f"rendering video: {10 * decile}% ({done}/{total} frames)\n")
-                self.stream.flush()
 
 
 def _open_video_writer(path: Path, size: tuple[int, int], fps: float, quality: str) -> Any:
@@ -801,7 +761,7 @@ class VideoRecorder:
     camera : str
         ``"chase"`` or the name of a camera of the model (see :class:`FrameRenderer`).
     progress : bool
-        Report progress on stderr.
+        Show a progress bar (frames done / expected) on stderr when it is a terminal.
 
     Notes
     -----
@@ -859,8 +819,9 @@ class VideoRecorder:
         self._writer: Any = None
         self._shadow_robot: Any = None
         self._closed = False
-        self._progress = _Progress(self.expected_frames, sys.stderr if progress else None)
-        _probe_backend()
+        self._show_progress = progress
+        self._bar: Any = None  # made at the first frame, on a terminal only
+        check_frame_size(self.size)  # probes the GL backend: RenderError before a run
 
     # -- the callback ---------------------------------------------------------------------
 
@@ -897,7 +858,11 @@ class VideoRecorder:
         for _ in range(due):  # an update coarser than the frame rate repeats the frame
             self._writer.add(frame)
             self.frames_written += 1
-            self._progress.update(self.frames_written)
+        if self._bar is None and self._show_progress:
+            self._bar = progress_bar(self.expected_frames, "rendering video", "frame")
+            self._show_progress = self._bar is not None
+        if self._bar is not None:
+            self._bar.update(self.frames_written - self._bar.n)
         self._next_frame += due
 
     def _due(self, k: int, t: float) -> bool:
@@ -937,7 +902,6 @@ class VideoRecorder:
         except BaseException:
             self.abort()
             raise
-        self._progress.update(self.frames_written, final=True)
         self._release()
         return self.path
 
@@ -951,8 +915,11 @@ class VideoRecorder:
 
     def _release(self) -> None:
         self._closed = True
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
         if self._frames is not None:
-            # Collected by a gc pass on another thread, the GL context cannot be made
+            # Collected by the garbage collector on another thread, the GL context cannot be made
             # current there; mujoco's Renderer says so as it is finalized (ignored).
             if threading.get_ident() == self._gl_thread:
                 self._frames.close()
@@ -987,12 +954,59 @@ def _overlay(
     ]
 
 
+_max_frame_side: int | None = None  # of the working backend, pixels
+
+
 def _probe_backend() -> None:
-    """Raises :class:`RenderError` now if no GL backend works (cached after the first)."""
-    if _working_backend is not None:
+    """Raises :class:`RenderError` now if no GL backend works; else notes the largest
+    frame side it renders (both cached after the first call)."""
+    global _max_frame_side
+    if _working_backend is not None and _max_frame_side is not None:
         return
     model = mujoco.MjModel.from_xml_string("<mujoco><worldbody/></mujoco>")
-    _make_renderer(model, 16, 16).close()
+    renderer = _make_renderer(model, 16, 16)
+    try:
+        from OpenGL import GL
+
+        renderer._gl_context.make_current()
+        side = int(GL.glGetIntegerv(GL.GL_MAX_RENDERBUFFER_SIZE))
+        viewport = [int(v) for v in np.ravel(GL.glGetIntegerv(GL.GL_MAX_VIEWPORT_DIMS))]
+        _max_frame_side = min([side, *viewport])
+    finally:
+        renderer.close()
+
+
+def max_frame_side() -> int:
+    """Returns the largest frame width or height that can be rendered here, pixels.
+
+    MuJoCo renders off-screen into a framebuffer of ``model.vis.global_.offwidth`` x
+    ``offheight`` pixels, which :class:`FrameRenderer` sets to the frame size; OpenGL
+    bounds each side of that framebuffer by ``GL_MAX_RENDERBUFFER_SIZE`` (and the
+    viewport by ``GL_MAX_VIEWPORT_DIMS``): 16384 on Mesa's llvmpipe.
+
+    Raises
+    ------
+    RenderError
+        If no headless OpenGL backend works.
+    """
+    _probe_backend()
+    assert _max_frame_side is not None
+    return _max_frame_side
+
+
+def check_frame_size(size: Sequence[int], field: str = "size") -> tuple[int, int]:
+    """Returns (width, height) if a frame of that size can be rendered and encoded here;
+    raises :class:`ConfigError` naming ``field`` otherwise (RenderError without GL)."""
+    width, height = _check_size(size, field)
+    limit = max_frame_side()
+    if width > limit or height > limit:
+        raise ConfigError(
+            field,
+            f"{width}x{height} is larger than the offscreen framebuffer OpenGL allows here: "
+            f"at most {limit} pixels a side (GL_MAX_RENDERBUFFER_SIZE; MuJoCo renders into "
+            "a framebuffer of model.vis.global_.offwidth x offheight, set to the frame size)",
+        )
+    return width, height
 
 
 _WARM_UP = 10  # frames rendered before render_fps starts its clock
