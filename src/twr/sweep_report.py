@@ -210,9 +210,13 @@ def plot_sweep(result: SweepResult, path: Path, varied: list[str]) -> None:
     finished = [r for r in rows if r["final_position_error_m"] is not None]
     finals = np.maximum([r["final_position_error_m"] for r in finished], 1e-6)
     ax = axes[1]
+    bound = math.log10(SUCCESS_POSITION_M)
     if finals.size:
-        ax.hist(np.log10(finals), bins=30, color="tab:blue")
-    ax.axvline(math.log10(SUCCESS_POSITION_M), color="k", ls="--", label="success bound")
+        # Bins over the data and the bound: nearly equal errors still make a visible bar.
+        logs = np.log10(finals)
+        lo, hi = min(logs.min(), bound) - 0.1, max(logs.max(), bound) + 0.1
+        ax.hist(logs, bins=np.linspace(lo, hi, 31), color="tab:blue")
+    ax.axvline(bound, color="k", ls="--", label="success bound")
     ax.yaxis.set_major_locator(MaxNLocator(integer=True))  # the bars count runs
     ax.set_xlabel("log10 final position error (m)")
     ax.set_ylabel("runs")
