@@ -212,7 +212,8 @@ class BalancingPlant:
         shaper.step(0.0, 0.0)
 
     def _plant_params(self) -> np.ndarray:
-        """Returns the plant's inputs of :func:`inner_update`, read from the robot now."""
+        """Returns the plant's inputs of :func:`inner_update`: the robot's motor controls
+        (read at every reset), the pitch limit and whether the LQR sees an estimate."""
         (ctrl_left, gear_left), (ctrl_right, gear_right) = self.robot.motor_controls
         return np.array(
             [ctrl_left, ctrl_right, gear_left, gear_right, self._pitch_limit,
@@ -248,6 +249,7 @@ class BalancingPlant:
         self.robot.data.xfrc_applied[:] = 0.0
         self.balance.reset()
         self.shaper.reset(speed, 0.0)
+        self._plant = self._plant_params()
         self._stats[:] = 0.0
         self._steps_until_inner = 0
         self._physics_steps = 0
@@ -266,7 +268,7 @@ class BalancingPlant:
         model, data = robot.model, robot.data
         xmat, qvel = robot.state_views
         warnings, ctrl = data.warning.number, data.ctrl
-        plant, measured, stats = self._plant_params(), self._measured, self._stats
+        plant, measured, stats = self._plant, self._measured, self._stats
         gains, lqi_model, params, state = self.balance.kernel_inputs
         shape = self.shaper.step
         estimator, sensors = self.estimator, self.sensors

@@ -63,7 +63,10 @@ def unicycle_advance(posture: Sequence[float], v: float, w: float, dt: float) ->
 
 
 def posture_error(posture_a: Sequence[float], posture_b: Sequence[float]) -> Posture:
-    """Returns the inertial posture error B - A, eqs. (6)-(8), heading error wrapped."""
+    """Returns the inertial posture error B - A, eqs. (6)-(8), heading error wrapped.
+
+    Each posture is ``(x, y, psi)``: floats, or three arrays for many at once.
+    """
     return (
         posture_b[0] - posture_a[0],
         posture_b[1] - posture_a[1],

@@ -39,9 +39,23 @@ def record(
     u: Sequence[float],
     readings: Sequence[float],
 ) -> None:
-    """Fills one log row (in :data:`LOG_COLUMNS` order) from the loop's values at time ``t``."""
-    e_x, e_y, e_psi = posture_error(pa, pb)  # B - A, eqs. (6)-(7)
-    row[:] = (t, *pa, *pb, vb, wb, u[0], u[1], *readings[:2], e_x, e_y, e_psi, *readings[2:])
+    """Fills one log row (in :data:`LOG_COLUMNS` order) from the loop's values at time ``t``.
+
+    The posture errors are left to :func:`add_errors`, computed for all rows at once.
+    """
+    row[:_ERRORS] = (t, *pa, *pb, vb, wb, u[0], u[1], readings[0], readings[1])
+    row[_ERRORS + 3 :] = readings[2:]
+
+
+_ERRORS = LOG_COLUMNS.index("e_x")
+
+
+def add_errors(rows: Array) -> None:
+    """Fills the columns e_x, e_y, e_psi of log rows: B - A, eqs. (6)-(7)."""
+    i = {name: j for j, name in enumerate(LOG_COLUMNS)}
+    a = rows[:, [i["x_a"], i["y_a"], i["psi_a"]]].T
+    b = rows[:, [i["x_b"], i["y_b"], i["psi_b"]]].T
+    rows[:, _ERRORS : _ERRORS + 3] = np.column_stack(posture_error(a, b))
 
 
 def write_log_csv(log: dict[str, Array], path: str) -> None:

@@ -25,7 +25,7 @@ from twr import metrics as met
 from twr.errors import ConfigError
 from twr.kinematic_plant import KinematicPlant
 from twr.kinematics import Array
-from twr.runlog import LOG_COLUMNS, record
+from twr.runlog import LOG_COLUMNS, add_errors, record
 from twr.runlog import write_log_csv as _write_log
 from twr.scenario import PLANTS, Scenario
 from twr.tracking import make_controller
@@ -197,6 +197,7 @@ def _run(
         if on_update is not None:
             on_update(t, plant, np.array(pb))
         if done:
+            add_errors(rows[: k + 1])
             return rows[: k + 1]
         n = min(steps_per_update, total_steps - step)
         plant.advance(float(u[0]), float(u[1]), n)
