@@ -85,12 +85,12 @@ Number = Annotated[float, Strict()]
 """A finite float or integer; not a bool, not a string."""
 
 
-def _vector(count: int, what: str) -> BeforeValidator:
+def _vector(count: int, what: str = "") -> BeforeValidator:
     """Refuses a list of the wrong length at the list itself (not at a missing item)."""
 
     def check(value: Any) -> Any:
         if isinstance(value, list | tuple) and len(value) != count:
-            raise ValueError(f"needs a list of {count} numbers {what}, got {list(value)!r}")
+            raise ValueError(f"needs a list of {count} numbers{what}, got {list(value)!r}")
         return value
 
     return BeforeValidator(check)
@@ -98,7 +98,7 @@ def _vector(count: int, what: str) -> BeforeValidator:
 
 Posture = Annotated[
     tuple[Number, Number, Number],
-    _vector(3, "[x m, y m, heading deg]"),
+    _vector(3, " [x m, y m, heading deg]"),
 ]
 """``(x m, y m, heading rad)``; a file gives ``[x m, y m, heading deg]`` (:func:`from_dict`)."""
 
@@ -121,11 +121,6 @@ Limit = Annotated[
     PlainSerializer(_inf_out),
 ]
 """A positive limit that may be infinite (``"inf"`` in a file: no limit)."""
-
-
-def _field(default: Any, description: str, **constraints: Any) -> Any:
-    """A field with its default, constraints, and a description that carries the unit."""
-    return Field(default, description=description, **constraints)
 
 
 # --- models ---------------------------------------------------------------------------------
@@ -155,9 +150,9 @@ class _Segment(_Config):
 
     model_config = ConfigDict(from_attributes=True)
 
-    duration: Number = _field(1.0, "How long the segment lasts, s.", gt=0.0)
-    v: Number = _field(0.0, "Forward speed, m/s.")
-    w: Number = _field(0.0, "Yaw rate, rad/s (positive turns left).")
+    duration: Number = Field(1.0, description="How long the segment lasts, s.", gt=0.0)
+    v: Number = Field(0.0, description="Forward speed, m/s.")
+    w: Number = Field(0.0, description="Yaw rate, rad/s (positive turns left).")
 
 
 def _segments(value: tuple[_Segment, ...]) -> tuple[ref.Segment, ...]:
@@ -169,8 +164,16 @@ Segments = Annotated[
     Field(min_length=1),
     PlainSerializer(lambda segs: [{"duration": s.duration, "v": s.v, "w": s.w} for s in segs]),
 ]
+"""Segments as validated; a :class:`ReferenceConfig` holds them as ``twr.reference.Segment``."""
 
 _PAPER_START = (1.0, 1.0, math.pi / 2)  # eq. (48)
+
+
+def _file_posture(posture: tuple[float, float, float]) -> list[float]:
+    """Returns a posture as a file gives it, heading in degrees."""
+    return [posture[0], posture[1], math.degrees(posture[2])]
+
+
 _SHAPE_KEYS = ("v", "radius", "direction")
 
 
@@ -181,35 +184,44 @@ class ReferenceConfig(_Config):
     otherwise ``segments`` are given and ``v``, ``radius``, ``direction`` are unused.
     """
 
-    start: Posture = _field(
+    start: Posture = Field(
         _PAPER_START,
-        "Start posture of TWR-B: [x m, y m, heading deg], heading CCW from +x.",
-        json_schema_extra={"default": [1.0, 1.0, 90.0]},
+        description="Start posture of TWR-B: [x m, y m, heading deg], heading CCW from +x.",
+        json_schema_extra={"default": _file_posture(_PAPER_START)},
     )
-    segments: Segments = _field(
+    segments: Segments = Field(
         (ref.Segment(1.0, 1.0, 0.0),),
-        "Constant-velocity pieces in order; past the last, the last holds (or, if periodic, "
-        "the list repeats). Not with shape.",
+        description=(
+            "Constant-velocity pieces in order; past the last, the last holds (or, if periodic, "
+            "the list repeats). Not with shape."
+        ),
     )
-    shape: Literal[tuple(ref.SHAPES)] | None = _field(
+    shape: Literal[tuple(ref.SHAPES)] | None = Field(
         None,
-        "A named trajectory instead of segments: line (straight on), circle (one lap, "
+        description="A named trajectory instead of segments: line (straight on), circle (one lap, "
         "then around again), figure8 (a left lap then a right lap, touching at the start).",
     )
-    v: Number = _field(1.0, "Speed along the shape, m/s, non-zero; with shape only.")
-    radius: Number = _field(
+    v: Number = Field(1.0, description="Speed along the shape, m/s, non-zero; with shape only.")
+    radius: Number = Field(
         PAPER_TURN_RADIUS,
-        "Circle radius of a circle, and of each lobe of a figure8, m; a line has none and "
-        "ignores it. With shape only.",
+        description=(
+            "Circle radius of a circle, and of each lobe of a figure8, m; a line has none and "
+            "ignores it. With shape only."
+        ),
         gt=0.0,
     )
-    direction: Literal["left", "right"] = _field(
-        "left", "Turning direction of a circle (left = CCW); with shape only, others ignore it."
+    direction: Literal["left", "right"] = Field(
+        "left",
+        description=(
+            "Turning direction of a circle (left = CCW); with shape only, others ignore it."
+        ),
     )
-    periodic: bool = _field(
+    periodic: bool = Field(
         False,
-        "Repeat the segments rather than hold the last one. Default true for figure8 (a "
-        "periodic line or circle retraces the same path).",
+        description=(
+            "Repeat the segments rather than hold the last one. Default true for figure8 (a "
+            "periodic line or circle retraces the same path)."
+        ),
         strict=True,
     )
 
@@ -253,19 +265,17 @@ class ReferenceConfig(_Config):
 class RobotConfig(_Config):
     """TWR-A: start posture (m, m, rad) and initial forward speed (m/s)."""
 
-    start: Posture = _field(
+    start: Posture = Field(
         _PAPER_START,
-        "Start posture of TWR-A: [x m, y m, heading deg].",
-        json_schema_extra={"default": [1.0, 1.0, 90.0]},
+        description="Start posture of TWR-A: [x m, y m, heading deg].",
+        json_schema_extra={"default": _file_posture(_PAPER_START)},
     )
-    speed: Number = _field(1.0, "Initial forward speed, m/s.")
-    torque_limit: Number | None = _field(
-        None, "Torque limit of each wheel motor, N m; absent: the model's actuator limit.", gt=0.0
+    speed: Number = Field(1.0, description="Initial forward speed, m/s.")
+    torque_limit: Number | None = Field(
+        None,
+        description="Torque limit of each wheel motor, N m; absent: the model's actuator limit.",
+        gt=0.0,
     )
-
-
-def _three(what: str) -> BeforeValidator:
-    return _vector(3, what)
 
 
 NonNegative = Annotated[float, Strict(), Field(ge=0.0)]
@@ -275,28 +285,31 @@ Positive = Annotated[float, Strict(), Field(gt=0.0)]
 class ControllerConfig(_Config):
     """The tracking controller (outer loop) and its limits."""
 
-    kind: Literal[KINDS] = _field(
+    kind: Literal[KINDS] = Field(
         "paper",
-        "Tracking law: paper (the paper's LQR), feedforward (LQR plus the reference's "
+        description="Tracking law: paper (the paper's LQR), feedforward (LQR plus the reference's "
         "velocities), scheduled (LQR redesigned along the reference), kanayama (Kanayama's "
         "nonlinear law).",
     )
-    Q: Annotated[tuple[NonNegative, NonNegative, NonNegative], _three("")] = _field(
+    Q: Annotated[tuple[NonNegative, NonNegative, NonNegative], _vector(3)] = Field(
         PAPER_Q,
-        "Diagonal of the LQR state weight on the errors [x_e 1/m^2, y_e 1/m^2, psi_e 1/rad^2].",
+        description=(
+            "Diagonal of the LQR state weight on the errors [x_e 1/m^2, y_e 1/m^2, psi_e 1/rad^2]."
+        ),
     )
-    R: Annotated[tuple[Positive, Positive], _vector(2, "")] = _field(
+    R: Annotated[tuple[Positive, Positive], _vector(2)] = Field(
         PAPER_R,
-        "Diagonal of the LQR input weight [v s^2/m^2, w s^2/rad^2]; positive definite.",
+        description="Diagonal of the LQR input weight [v s^2/m^2, w s^2/rad^2]; positive definite.",
     )
-    gains: Annotated[tuple[Positive, Positive, Positive], _three("")] = _field(
-        KANAYAMA_GAINS, "Kanayama's gains [K_x 1/s, K_y 1/m^2, K_theta 1/m]; kanayama only."
+    gains: Annotated[tuple[Positive, Positive, Positive], _vector(3)] = Field(
+        KANAYAMA_GAINS,
+        description="Kanayama's gains [K_x 1/s, K_y 1/m^2, K_theta 1/m]; kanayama only.",
     )
-    v_max: Limit = _field(2.0, 'Forward speed command limit, m/s; "inf": none.')
-    w_max: Limit = _field(3.0, 'Yaw rate command limit, rad/s; "inf": none.')
-    rate_hz: Number = _field(
+    v_max: Limit = Field(2.0, description='Forward speed command limit, m/s; "inf": none.')
+    w_max: Limit = Field(3.0, description='Yaw rate command limit, rad/s; "inf": none.')
+    rate_hz: Number = Field(
         100.0,
-        "Outer loop rate, Hz; its period is a whole number of physics steps.",
+        description="Outer loop rate, Hz; its period is a whole number of physics steps.",
         gt=0.0,
     )
 
@@ -304,29 +317,34 @@ class ControllerConfig(_Config):
 class SimulationConfig(_Config):
     """Rates and limits of the simulation."""
 
-    timestep: Number = _field(0.001, "Physics step, s.", ge=_MIN_TIMESTEP, le=_MAX_TIMESTEP)
-    inner_rate_hz: Number = _field(
+    timestep: Number = Field(
+        0.001, description="Physics step, s.", ge=_MIN_TIMESTEP, le=_MAX_TIMESTEP
+    )
+    inner_rate_hz: Number = Field(
         500.0,
-        "Balance controller (inner loop) rate, Hz; its period is a whole number of physics steps.",
+        description=(
+            "Balance controller (inner loop) rate, Hz; its period is a whole number of physics "
+            "steps."
+        ),
         gt=0.0,
     )
-    pitch_limit_deg: Number = _field(
-        45.0, "Pitch beyond which the robot has fallen, deg.", gt=0.0, lt=90.0
+    pitch_limit_deg: Number = Field(
+        45.0, description="Pitch beyond which the robot has fallen, deg.", gt=0.0, lt=90.0
     )
 
 
 class PushConfig(_Config):
     """A constant force on the chassis centre of mass, horizontal, for a while."""
 
-    force_n: Number = _field(0.0, "Force, N.", ge=0.0)
-    start_s: Number = _field(0.0, "Time the push starts, s.", ge=0.0)
-    duration_s: Number = _field(0.1, "How long it lasts, s.", gt=0.0)
-    direction_deg: Number = _field(
-        0.0, "Direction, deg, CCW; 0 in the robot frame pushes forward (from behind)."
+    force_n: Number = Field(0.0, description="Force, N.", ge=0.0)
+    start_s: Number = Field(0.0, description="Time the push starts, s.", ge=0.0)
+    duration_s: Number = Field(0.1, description="How long it lasts, s.", gt=0.0)
+    direction_deg: Number = Field(
+        0.0, description="Direction, deg, CCW; 0 in the robot frame pushes forward (from behind)."
     )
-    frame: Literal[PUSH_FRAMES] = _field(
+    frame: Literal[PUSH_FRAMES] = Field(
         "robot",
-        "robot: direction relative to the heading at start_s; world: relative to +x.",
+        description="robot: direction relative to the heading at start_s; world: relative to +x.",
     )
 
     @property
@@ -338,26 +356,30 @@ class PushConfig(_Config):
 class SensorsConfig(_Config):
     """Sensor imperfections: white noise per sample, encoder quantization, latency."""
 
-    gyro_noise: Number = _field(0.0, "Gyro white noise, rad/s, std per sample and axis.", ge=0.0)
-    accel_noise: Number = _field(
-        0.0, "Accelerometer white noise, m/s^2, std per sample and axis.", ge=0.0
+    gyro_noise: Number = Field(
+        0.0, description="Gyro white noise, rad/s, std per sample and axis.", ge=0.0
     )
-    encoder_counts: Annotated[int, Strict()] = _field(
+    accel_noise: Number = Field(
+        0.0, description="Accelerometer white noise, m/s^2, std per sample and axis.", ge=0.0
+    )
+    encoder_counts: Annotated[int, Strict()] = Field(
         0,
-        f"Encoder counts per wheel revolution; 0 = ideal angle, else >= {_MIN_ENCODER_COUNTS}.",
+        description=(
+            f"Encoder counts per wheel revolution; 0 = ideal angle, else >= {_MIN_ENCODER_COUNTS}."
+        ),
         ge=0,
     )
-    latency_ms: Number = _field(
+    latency_ms: Number = Field(
         0.0,
-        f"Delay of IMU and encoders, ms; a whole number (<= {_MAX_LATENCY_PERIODS}) of "
+        description=f"Delay of IMU and encoders, ms; a whole number (<= {_MAX_LATENCY_PERIODS}) of "
         "inner-loop periods.",
         ge=0.0,
     )
-    pose_noise_m: Number = _field(
-        0.0, "White noise on the x and y the tracking law sees, m, std.", ge=0.0
+    pose_noise_m: Number = Field(
+        0.0, description="White noise on the x and y the tracking law sees, m, std.", ge=0.0
     )
-    pose_noise_deg: Number = _field(
-        0.0, "White noise on the heading the tracking law sees, deg, std.", ge=0.0
+    pose_noise_deg: Number = Field(
+        0.0, description="White noise on the heading the tracking law sees, deg, std.", ge=0.0
     )
 
     @field_validator("encoder_counts")
@@ -383,26 +405,28 @@ class SensorsConfig(_Config):
 class EstimatorConfig(_Config):
     """Where the inner loop's state comes from: the simulator, or an estimator on sensors."""
 
-    kind: Literal[ESTIMATORS] = _field(
+    kind: Literal[ESTIMATORS] = Field(
         "true",
-        "true: the simulator's state (ideal sensors only); complementary or kalman: "
+        description="true: the simulator's state (ideal sensors only); complementary or kalman: "
         "an estimator on the [sensors].",
     )
-    tau_s: Number = _field(
-        0.1, "Crossover time constant of the complementary filter (pitch), s.", gt=0.0
+    tau_s: Number = Field(
+        0.1, description="Crossover time constant of the complementary filter (pitch), s.", gt=0.0
     )
 
 
 class MismatchConfig(_Config):
     """Scale factors of the simulated robot against the nominal design model."""
 
-    chassis_mass_scale: Number = _field(
-        1.0, "Chassis mass of the simulated robot over the nominal one.", ge=0.2, le=5.0
+    chassis_mass_scale: Number = Field(
+        1.0, description="Chassis mass of the simulated robot over the nominal one.", ge=0.2, le=5.0
     )
-    com_height_scale: Number = _field(
-        1.0, "Chassis centre-of-mass height over the nominal one.", ge=0.2, le=5.0
+    com_height_scale: Number = Field(
+        1.0, description="Chassis centre-of-mass height over the nominal one.", ge=0.2, le=5.0
     )
-    wheel_radius_scale: Number = _field(1.0, "Wheel radius over the nominal one.", ge=0.5, le=2.0)
+    wheel_radius_scale: Number = Field(
+        1.0, description="Wheel radius over the nominal one.", ge=0.5, le=2.0
+    )
 
     @property
     def nominal(self) -> bool:
@@ -417,16 +441,18 @@ class MismatchConfig(_Config):
 class GroundConfig(_Config):
     """The floor: a slope (by tilting gravity) and the friction of every contact."""
 
-    slope_deg: Number = _field(
+    slope_deg: Number = Field(
         0.0,
-        "Slope, deg, uphill positive along slope_direction_deg.",
+        description="Slope, deg, uphill positive along slope_direction_deg.",
         ge=-MAX_SLOPE_DEG,
         le=MAX_SLOPE_DEG,
     )
-    slope_direction_deg: Number = _field(0.0, "World direction that climbs, deg, CCW from +x.")
-    friction: Number | None = _field(
+    slope_direction_deg: Number = Field(
+        0.0, description="World direction that climbs, deg, CCW from +x."
+    )
+    friction: Number | None = Field(
         None,
-        "Sliding friction coefficient of every contact; absent: the model's.",
+        description="Sliding friction coefficient of every contact; absent: the model's.",
         gt=0.0,
     )
 
@@ -439,10 +465,12 @@ class GroundConfig(_Config):
 class BalanceConfig(_Config):
     """The inner loop's integral action on the forward speed (twr.balance, LQI)."""
 
-    integral_weight: Number = _field(
+    integral_weight: Number = Field(
         10.0,
-        "LQR weight on the integral of the speed error (LQI), 1/m^2; 0 = the proportional "
-        "LQR alone.",
+        description=(
+            "LQR weight on the integral of the speed error (LQI), 1/m^2; 0 = the proportional LQR"
+            " alone."
+        ),
         ge=0.0,
     )
 
@@ -454,12 +482,12 @@ def _push_tables(value: Any) -> Any:
 class Scenario(_Config):
     """A complete run description."""
 
-    name: str = _field("scenario", "Name of the run (in outputs and logs).", strict=True)
-    duration: Number = _field(
-        20.0, f"Simulated time, s; at most {_MAX_STEPS:.0e} physics steps.", gt=0.0
+    name: str = Field("scenario", description="Name of the run (in outputs and logs).", strict=True)
+    duration: Number = Field(
+        20.0, description=f"Simulated time, s; at most {_MAX_STEPS:.0e} physics steps.", gt=0.0
     )
-    seed: Annotated[int, Strict()] = _field(
-        0, "Seed of every random draw of the run (noise).", ge=0
+    seed: Annotated[int, Strict()] = Field(
+        0, description="Seed of every random draw of the run (noise).", ge=0
     )
     reference: ReferenceConfig = Field(
         default_factory=ReferenceConfig, description="TWR-B, the reference robot."
@@ -473,8 +501,8 @@ class Scenario(_Config):
     simulation: SimulationConfig = Field(
         default_factory=SimulationConfig, description="Rates and limits."
     )
-    pushes: Annotated[tuple[PushConfig, ...], BeforeValidator(_push_tables)] = _field(
-        (), "Pushes on the chassis centre of mass ([[push]] tables).", alias="push"
+    pushes: Annotated[tuple[PushConfig, ...], BeforeValidator(_push_tables)] = Field(
+        (), description="Pushes on the chassis centre of mass ([[push]] tables).", alias="push"
     )
     sensors: SensorsConfig = Field(
         default_factory=SensorsConfig, description="What the inner loop measures."
