@@ -2,7 +2,8 @@
 
 import sys
 
-from twr.cli import main
+from twr.cli import main, program_environment
 
 if __name__ == "__main__":
+    program_environment()  # as the twr command runs
     sys.exit(main(["paper", *sys.argv[1:]]))

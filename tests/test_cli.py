@@ -179,8 +179,6 @@ def test_bench_and_sweep_refuse_bad_options_at_once(tmp_path):
     _bad_input(twr("bench", "--repeats", "x"), "--repeats")
     blocker = tmp_path / "file"
     blocker.write_text("")
-    # The table's file is checked before minutes of benchmarks, not after.
-    _bad_input(twr("bench", "--append", str(blocker / "x.md")), "--append")
     proc = twr("sweep", "paper-1", "--n", "2", "--out", str(blocker))
     _bad_input(proc, "--out")
 

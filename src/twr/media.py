@@ -4,7 +4,12 @@ Writes, into ``media/``:
 
 - ``fig4``-``fig7``: the paper's figures on the kinematic plant (:mod:`twr.paper`);
 - for each of :data:`MUJOCO_RUNS` on the balancing robot: an MP4, a one-page plot
-  (trajectories, posture errors, commands and pitch) and the metrics JSON.
+  (trajectories, posture errors, commands and pitch) and the metrics JSON less
+  :data:`WALL_CLOCK_KEYS`.
+
+Every file is a function of the code and the pinned libraries alone, so that the job
+run again leaves the committed ``media/`` byte for byte as it was; the wall-clock
+figures, which differ on every run, are printed instead.
 """
 
 from __future__ import annotations
@@ -17,7 +22,8 @@ from pathlib import Path
 
 from twr import paper
 from twr import scenario as sc
-from twr.io import write_json
+from twr.errors import ConfigError
+from twr.io import check_folder, check_outputs, write_json
 from twr.plots import plot_run
 from twr.sim import simulate
 from twr.tracking import KINDS
@@ -25,13 +31,30 @@ from twr.tracking import KINDS
 MUJOCO_RUNS = (("paper-1", "paper"), ("paper-2", "paper"), ("figure8", "feedforward"))
 """(built-in scenario, controller) pairs shown on the balancing robot."""
 
+WALL_CLOCK_KEYS = ("wall_time_s", "realtime_factor")
+"""Metrics that measure the machine, not the run: left out of the media JSONs."""
+
+
+def _stem(out: Path, name: str, kind: str) -> Path:
+    return out / f"{name}-{kind}-mujoco"
+
+
+def media_files(out: Path, *, video: bool = True) -> list[Path]:
+    """Returns every file the main job writes into ``out``."""
+    files = [out / name for name in paper.FIGURES]
+    for name, kind in MUJOCO_RUNS:
+        stem = _stem(out, name, kind)
+        files += [stem.with_suffix(".json"), stem.with_suffix(".png")]
+        files += [stem.with_suffix(".mp4")] if video else []
+    return files
+
 
 def make_mujoco_media(out: Path, *, video: bool = True, fps: float = 30.0) -> list[Path]:
     """Runs :data:`MUJOCO_RUNS` on the MuJoCo plant and writes MP4, PNG and JSON for each."""
     written = []
     for name, kind in MUJOCO_RUNS:
         scenario = sc.BUILTIN[name][1].with_controller(kind=kind)
-        stem = out / f"{name}-{kind}-mujoco"
+        stem = _stem(out, name, kind)
         recorder = None
         if video:
             from twr.render import VideoRecorder
@@ -49,10 +72,13 @@ def make_mujoco_media(out: Path, *, video: bool = True, fps: float = 30.0) -> li
         print(
             f"{name} ({kind}) on mujoco: rms {m['rms_position_error_m']:.4f} m, "
             f"max {m['max_position_error_m']:.4f} m, final {m['final_position_error_m']:.4f} m, "
-            f"max pitch {m['max_pitch_deg']:.1f} deg, fell={m['fell']}",
+            f"max pitch {m['max_pitch_deg']:.1f} deg, fell={m['fell']}; "
+            f"wall {m['wall_time_s']:.1f} s",
             flush=True,
         )
-        write_json(stem.with_suffix(".json"), m)
+        write_json(
+            stem.with_suffix(".json"), {k: v for k, v in m.items() if k not in WALL_CLOCK_KEYS}
+        )
         plot_run(result, stem.with_suffix(".png"))
         written += [stem.with_suffix(".json"), stem.with_suffix(".png")]
         if recorder:
@@ -85,14 +111,19 @@ def scenario_table(plants: Sequence[str] = ("kinematic", "mujoco")) -> str:
 def main(argv: Sequence[str] = ()) -> int:
     """Writes the paper's Figs. 4-7 and the balancing robot's media into ``--out``."""
     parser = argparse.ArgumentParser(prog="make_media", description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="media", help="output directory (default media/)")
+    parser.add_argument("--out", default="media", help="existing output folder (default media)")
     parser.add_argument("--no-video", action="store_true", help="skip the MP4s")
     parser.add_argument("--table", action="store_true", help="print the scenario table only")
     args = parser.parse_args(list(argv))
     if args.table:
         print(scenario_table())
         return 0
-    out = Path(args.out)
+    try:
+        out = check_folder("--out", args.out)
+        check_outputs([("--out", path) for path in media_files(out, video=not args.no_video)])
+    except ConfigError as exc:
+        print(f"make_media: error: {exc}", file=sys.stderr)
+        return 2
     t0 = time.perf_counter()
 
     print("== the paper's results on the kinematic plant ==", flush=True)
