@@ -30,7 +30,7 @@ default applies), an unknown key is an error, and every error names its field as
 `table.key`, `table.list[index].key`, one line, exit status 2. Units are SI, except
 headings (the third number of a `start` posture), which are degrees CCW from +x; a
 number may be written as an integer, but not as a string (except `"inf"` where allowed).
-`twr.scenario.json_schema()` gives the same structure as a JSON Schema.
+`twr schema` prints the same structure as a JSON Schema (`twr.scenario.json_schema()`).
 
 Built in: `paper-1`, `paper-2`, `figure8` (`twr scenarios` lists them).
 """
