@@ -1,6 +1,7 @@
 """Scenario files: defaults, every table, and refusal of bad input naming the field."""
 
 import math
+import pickle
 import subprocess
 import sys
 from pathlib import Path
@@ -283,3 +284,12 @@ def test_docs_are_current():
         text=True,
     )
     assert proc.returncode == 0, proc.stderr + " (regenerate with scripts/scenario_docs.py)"
+
+
+@pytest.mark.parametrize("name", list(sc.BUILTIN))
+def test_scenarios_pickle_and_hash(name):
+    # Sweeps hand scenarios to worker processes; the derived segments must travel too.
+    s = sc.BUILTIN[name][1]
+    again = pickle.loads(pickle.dumps(s))
+    assert again == s and hash(again) == hash(s)
+    assert again.reference.segments == s.reference.segments
