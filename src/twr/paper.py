@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from pathlib import Path
 
@@ -28,15 +27,9 @@ CONTINUOUS_RATE_HZ = 1000.0
 def paper_scenario(name: str) -> sc.Scenario:
     """Returns the built-in scenario as the paper ran it: no velocity limits, the
     published law, and a 1 kHz outer loop in place of its continuous-time one."""
-    base = sc.BUILTIN[name][1]
-    controller = dataclasses.replace(
-        base.controller,
-        kind="paper",
-        v_max=math.inf,
-        w_max=math.inf,
-        rate_hz=CONTINUOUS_RATE_HZ,
+    return sc.BUILTIN[name][1].with_controller(
+        kind="paper", v_max=math.inf, w_max=math.inf, rate_hz=CONTINUOUS_RATE_HZ
     )
-    return base.replace(controller=controller)
 
 
 def design() -> tuple[np.ndarray, np.ndarray]:
