@@ -215,8 +215,9 @@ def test_document_round_trip_is_bit_exact(tmp_path, name):
     assert loaded == again  # TOML keeps every float (repr) and "inf"
     assert loaded.reference.segments == s.reference.segments
     assert loaded.pushes[0].force_n == 1.0 / 3.0 and math.isinf(loaded.controller.v_max)
-    # Headings go through degrees and back: equal to the last bit or one ulp away.
-    assert loaded.robot.start[2] == pytest.approx(s.robot.start[2], rel=1e-15, abs=1e-300)
+    # Headings go through degrees and back (two roundings): at most one ulp away.
+    heading = s.robot.start[2]
+    assert abs(loaded.robot.start[2] - heading) <= math.ulp(heading)
 
 
 def _check(value, schema, defs, path="doc"):
