@@ -365,6 +365,16 @@ def test_progress_is_drawn_on_a_terminal_only():
     assert proc.returncode == 0 and proc.stderr == ""
 
 
+def test_a_video_run_draws_one_bar_on_a_terminal(tmp_path):
+    video = tmp_path / "v.mp4"
+    status, drawn = _on_a_terminal("run", "paper-1", "--duration", "1", "--video", str(video))
+    if "no headless OpenGL backend" in drawn:
+        pytest.skip(drawn)
+    assert status == 0, drawn
+    assert "rendering video: 100%" in drawn and "30/30" in drawn, drawn
+    assert "simulating" not in drawn  # the video's bar stands for the run's
+
+
 # -- the balance command ----------------------------------------------------------------
 
 

@@ -170,11 +170,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
         )
     try:
         # One progress bar at a time: the video's, when there is one.
-        with _progress(f"simulating {scenario.name}") as progress:
+        bar = contextlib.nullcontext() if recorder else _progress(f"simulating {scenario.name}")
+        with bar as progress:
             result = simulate(
                 scenario,
                 plant=args.plant,
-                progress=None if recorder else progress,
+                progress=progress,
                 on_update=recorder.on_update if recorder else None,
             )
     except BaseException:
