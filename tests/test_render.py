@@ -268,13 +268,24 @@ def test_frame_larger_than_the_framebuffer_limit_names_it(tmp_path, monkeypatch)
     assert list(tmp_path.iterdir()) == []
 
 
-def test_font_has_5x7_glyphs_and_text_mask_width():
-    assert all(g.shape == (7, 5) for g in render._FONT.values())
-    # 3 glyphs of 5 columns and 2 one-column gaps, scaled 2x.
-    assert render.text_mask("1.5", scale=2).shape == (14, 34)
-    # Digits are distinct: a glyph typo would make two numbers read the same.
-    digits = [render._FONT[str(d)].tobytes() for d in range(10)]
-    assert len(set(digits)) == 10
+def test_text_lines_share_a_height_and_widths_follow_the_characters():
+    one, three = render.text_mask("1", scale=2), render.text_mask("1.5", scale=2)
+    assert one.shape[0] == three.shape[0] == render.text_mask("Ag|", scale=2).shape[0]
+    assert three.shape[1] == pytest.approx(3 * one.shape[1], abs=1)  # monospaced
+    assert render.text_mask("1", scale=4).shape[0] > 1.8 * one.shape[0]
+    assert 0.0 <= one.min() and one.max() == 1.0  # coverage, fully inked somewhere
+    # Digits are distinct: a font that drew them alike would make numbers unreadable.
+    digits = {render.text_mask(str(d)).tobytes() for d in range(10)}
+    assert len(digits) == 10
+
+
+def test_draw_text_inks_its_colour_on_a_darkened_panel():
+    image = np.full((60, 200, 3), 200, dtype=np.uint8)
+    render.draw_text(image, [("pos 0.123 m", (255, 0, 0))], scale=1, origin=(2, 2))
+    assert image[0, 0].tolist() == [200, 200, 200]  # outside the panel
+    assert image[3, 3].tolist() == [80, 80, 80]  # the panel's margin: 60 % darker
+    red = (image[..., 0] > 200) & (image[..., 1] < 50)
+    assert 20 < red.sum() < 1000  # the text, in its colour
 
 
 def _distance_to_polyline(p, points) -> float:

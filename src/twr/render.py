@@ -137,81 +137,64 @@ def _make_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Ren
     )
 
 
-# -- text overlay: a 5x7 bitmap font ------------------------------------------------------
+# -- text overlay ------------------------------------------------------------------------
 
-_FONT_ROWS = {
-    "0": ".###. #...# #..## #.#.# ##..# #...# .###.",
-    "1": "..#.. .##.. ..#.. ..#.. ..#.. ..#.. .###.",
-    "2": ".###. #...# ....# ...#. ..#.. .#... #####",
-    "3": "##### ...#. ..#.. ...#. ....# #...# .###.",
-    "4": "...#. ..##. .#.#. #..#. ##### ...#. ...#.",
-    "5": "##### #.... ####. ....# ....# #...# .###.",
-    "6": "..##. .#... #.... ####. #...# #...# .###.",
-    "7": "##### ....# ...#. ..#.. .#... .#... .#...",
-    "8": ".###. #...# #...# .###. #...# #...# .###.",
-    "9": ".###. #...# #...# .#### ....# ...#. .##..",
-    "A": ".###. #...# #...# ##### #...# #...# #...#",
-    "B": "####. #...# #...# ####. #...# #...# ####.",
-    "C": ".###. #...# #.... #.... #.... #...# .###.",
-    "D": "###.. #..#. #...# #...# #...# #..#. ###..",
-    "E": "##### #.... #.... ####. #.... #.... #####",
-    "F": "##### #.... #.... ####. #.... #.... #....",
-    "G": ".###. #...# #.... #.### #...# #...# .####",
-    "H": "#...# #...# #...# ##### #...# #...# #...#",
-    "I": ".###. ..#.. ..#.. ..#.. ..#.. ..#.. .###.",
-    "J": "..### ...#. ...#. ...#. ...#. #..#. .##..",
-    "K": "#...# #..#. #.#.. ##... #.#.. #..#. #...#",
-    "L": "#.... #.... #.... #.... #.... #.... #####",
-    "M": "#...# ##.## #.#.# #.#.# #...# #...# #...#",
-    "N": "#...# #...# ##..# #.#.# #..## #...# #...#",
-    "O": ".###. #...# #...# #...# #...# #...# .###.",
-    "P": "####. #...# #...# ####. #.... #.... #....",
-    "Q": ".###. #...# #...# #...# #.#.# #..#. .##.#",
-    "R": "####. #...# #...# ####. #.#.. #..#. #...#",
-    "S": ".#### #.... #.... .###. ....# ....# ####.",
-    "T": "##### ..#.. ..#.. ..#.. ..#.. ..#.. ..#..",
-    "U": "#...# #...# #...# #...# #...# #...# .###.",
-    "V": "#...# #...# #...# #...# #...# .#.#. ..#..",
-    "W": "#...# #...# #...# #.#.# #.#.# #.#.# .#.#.",
-    "X": "#...# #...# .#.#. ..#.. .#.#. #...# #...#",
-    "Y": "#...# #...# .#.#. ..#.. ..#.. ..#.. ..#..",
-    "Z": "##### ....# ...#. ..#.. .#... #.... #####",
-    ".": "..... ..... ..... ..... ..... .##.. .##..",
-    "-": "..... ..... ..... ##### ..... ..... .....",
-    "+": "..... ..#.. ..#.. ##### ..#.. ..#.. .....",
-    ":": "..... .##.. .##.. ..... .##.. .##.. .....",
-    "/": "..... ....# ...#. ..#.. .#... #.... .....",
-    " ": "..... ..... ..... ..... ..... ..... .....",
-    "?": ".###. #...# ....# ...#. ..#.. ..... ..#..",
-}
-_FONT = {
-    ch: np.array([[c == "#" for c in row] for row in rows.split()], dtype=bool)
-    for ch, rows in _FONT_ROWS.items()
-}
-_GLYPH_H, _GLYPH_W = 7, 5
+_TEXT_PX = 8  # font size at scale 1, pixels (scale 2 at 480 rows: 16 px)
+
+
+@functools.lru_cache(maxsize=8)
+def _font(scale: int) -> Any:
+    """Returns DejaVu Sans Mono at ``_TEXT_PX * scale`` pixels: monospaced, so that the
+    overlay's numbers line up, and shipped with matplotlib, so it is the same font (and
+    the same pixels) wherever twr is installed."""
+    import matplotlib
+    from PIL import ImageFont
+
+    path = Path(matplotlib.get_data_path()) / "fonts" / "ttf" / "DejaVuSansMono.ttf"
+    return ImageFont.truetype(str(path), _TEXT_PX * scale)
 
 
 @functools.lru_cache(maxsize=1024)
-def _cached_text_mask(text: str, scale: int) -> np.ndarray:
-    mask = text_mask(text, scale)
-    mask.setflags(write=False)
-    return mask
+def _text_layer(
+    text: str, scale: int, color: tuple[int, int, int]
+) -> tuple[np.ndarray, np.ndarray]:
+    """Returns (256 - coverage, colour x coverage + 128) of a line, (h, w, 3) uint16 each:
+    the line blended onto pixels p is (p (256 - a) + c a + 128) >> 8, in integers."""
+    alpha = np.rint(text_mask(text, scale) * 256.0).astype(np.uint16)[:, :, None]
+    keep = np.repeat(256 - alpha, 3, axis=2)
+    ink = np.asarray(color, dtype=np.uint16) * alpha + 128
+    keep.setflags(write=False)
+    ink.setflags(write=False)
+    return keep, ink
+
+
+@functools.lru_cache(maxsize=1024)
+def _glyph(char: str, scale: int) -> np.ndarray:
+    """Returns the coverage of one character in its cell of the monospaced font."""
+    from PIL import Image, ImageDraw
+
+    font = _font(scale)
+    ascent, descent = font.getmetrics()
+    cell = math.ceil(font.getlength("0"))  # every character's advance, rounded up
+    image = Image.new("L", (cell, ascent + descent), 0)
+    ImageDraw.Draw(image).text((0, 0), char, font=font, fill=255)
+    glyph = np.asarray(image, dtype=np.float32) / 255.0
+    glyph.setflags(write=False)
+    return glyph
 
 
 def text_mask(text: str, scale: int = 2) -> np.ndarray:
-    """Returns a boolean (7 s, 6 s len - s) mask of ``text`` in the 5x7 font, scale ``s``.
+    """Returns the coverage of ``text`` drawn by Pillow, a float array in [0, 1].
 
-    Letters are drawn upper-case; a character outside the font is drawn as ``?``.
+    Every line of one ``scale`` has the same height (the font's ascent plus descent);
+    each character takes one cell of the monospaced font (its advance, rounded up to
+    whole pixels), so a line is its characters' cells side by side, each drawn once
+    and kept: the overlay's numbers change every frame, its characters do not.
     """
-    glyphs = [_FONT.get(ch, _FONT["?"]) for ch in text.upper()]
-    gap = np.zeros((_GLYPH_H, 1), dtype=bool)
-    parts = []
-    for i, glyph in enumerate(glyphs):
-        parts.append(glyph)
-        if i < len(glyphs) - 1:
-            parts.append(gap)
-    mask = np.hstack(parts) if parts else np.zeros((_GLYPH_H, 0), dtype=bool)
-    return np.kron(mask, np.ones((scale, scale), dtype=bool)).astype(bool)
+    glyphs = [_glyph(char, scale) for char in text]
+    if not glyphs:
+        return np.zeros((_glyph(" ", scale).shape[0], 0), dtype=np.float32)
+    return np.hstack(glyphs)
 
 
 def draw_text(
@@ -223,26 +206,26 @@ def draw_text(
 ) -> None:
     """Burns ``(text, rgb)`` lines into ``image`` in place, on a darkened panel."""
     # Cached: most lines (legend, labels) repeat from frame to frame.
-    masks = [(_cached_text_mask(text, scale), color) for text, color in lines]
-    if not masks:
+    layers = [_text_layer(text, scale, tuple(color)) for text, color in lines]
+    if not layers:
         return
-    pad, spacing = 2 * scale, 3 * scale
-    line_h = _GLYPH_H * scale
-    panel_h = len(masks) * line_h + (len(masks) - 1) * spacing + 2 * pad
-    panel_w = max(m.shape[1] for m, _ in masks) + 2 * pad
+    pad, spacing = 2 * scale, scale
+    line_h = layers[0][0].shape[0]
+    panel_h = len(layers) * line_h + (len(layers) - 1) * spacing + 2 * pad
+    panel_w = max(keep.shape[1] for keep, _ in layers) + 2 * pad
     r0, c0 = origin
     r1, c1 = min(image.shape[0], r0 + panel_h), min(image.shape[1], c0 + panel_w)
     if r1 <= r0 or c1 <= c0:
         return
     panel = image[r0:r1, c0:c1]
     panel[:] = (panel.astype(np.uint16) * 2 // 5).astype(np.uint8)  # 60 % darker
-    for i, (mask, color) in enumerate(masks):
+    for i, (keep, ink) in enumerate(layers):
         top = r0 + pad + i * (line_h + spacing)
         left = c0 + pad
-        h = max(0, min(mask.shape[0], image.shape[0] - top))
-        w = max(0, min(mask.shape[1], image.shape[1] - left))
+        h = max(0, min(keep.shape[0], image.shape[0] - top))
+        w = max(0, min(keep.shape[1], image.shape[1] - left))
         region = image[top : top + h, left : left + w]
-        region[mask[:h, :w]] = color
+        region[:] = (region * keep[:h, :w] + ink[:h, :w]) >> 8
 
 
 # -- the frame renderer ----------------------------------------------------------------------
@@ -945,12 +928,12 @@ def _overlay(
     e_psi_deg = math.degrees(_wrap(float(pb[2] - pa[2])))
     white = (255, 255, 255)
     return [
-        (f"T       {t:7.2f} S", white),
-        (f"POS ERR {e_pos:7.3f} M", white),
-        (f"HDG ERR {e_psi_deg:+7.1f} DEG", white),
-        (f"PITCH   {math.degrees(pitch):+7.1f} DEG", white),
-        ("A ROBOT", (255, 90, 70)),
-        ("B REFERENCE", (110, 150, 255)),
+        (f"t          {t:7.2f} s", white),
+        (f"pos error  {e_pos:7.3f} m", white),
+        (f"hdg error  {e_psi_deg:+7.1f} deg", white),
+        (f"pitch      {math.degrees(pitch):+7.1f} deg", white),
+        ("A  robot", (255, 90, 70)),
+        ("B  reference", (110, 150, 255)),
     ]
 
 
