@@ -35,7 +35,6 @@ import math
 import multiprocessing as mp
 import os
 import re
-import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -49,7 +48,7 @@ import numpy as np
 from twr import scenario as sc
 from twr.errors import ConfigError
 from twr.metrics import METRIC_KEYS
-from twr.sweep_report import format_summary, is_success, summarize, write_outputs
+from twr.sweep_report import OUTPUT_FILES, format_summary, is_success, summarize, write_outputs
 
 _FIELD = re.compile(
     r"^(?:(?P<list>push)\[(?P<index>\d+)\]\.|(?P<table>[a-z_]+)\.)?(?P<key>[A-Za-z_]+)$"
@@ -184,17 +183,16 @@ def _check_box(box: Sequence[float] | None) -> tuple[float, float] | None:
 
 
 def _check_out_dir(out: Path) -> None:
-    """Raises ConfigError unless ``out`` is, or can be made as, a writable directory.
+    """Raises ConfigError naming ``--out`` unless the sweep can write its files there
+    (``out`` is made if its parent folder exists). Checked before any run: a sweep
+    must not be lost to its output folder."""
+    from twr.io import check_folder, check_outputs
 
-    Checked before any run: a sweep must not be lost to its output folder.
-    """
-    if out.exists() and not out.is_dir():
-        raise ConfigError("--out", f"exists and is not a directory: {out}")
-    parent = out if out.exists() else out.parent
-    if not parent.is_dir():
-        raise ConfigError("--out", f"parent directory does not exist: {parent}")
-    if not os.access(parent, os.W_OK):
-        raise ConfigError("--out", f"directory is not writable: {parent}")
+    if not out.exists():
+        check_folder("--out", out.parent)
+        return
+    check_folder("--out", out)
+    check_outputs([("--out", out / name) for name in OUTPUT_FILES])
 
 
 # --- the runs ---------------------------------------------------------------------------------
@@ -441,27 +439,6 @@ def run_sweep(
 # --- command line -----------------------------------------------------------------------------
 
 
-def _progress_bar() -> Callable[[float], None]:
-    """Returns a progress callback drawing on stderr (a bar on a terminal, else every 10 %)."""
-    tty = sys.stderr.isatty()
-    last = [-1]
-
-    def show(fraction: float) -> None:
-        if tty:
-            filled = int(30 * fraction)
-            sys.stderr.write(
-                f"\rsweep [{'#' * filled}{'.' * (30 - filled)}] {100 * fraction:5.1f}%"
-            )
-            if fraction >= 1.0:
-                sys.stderr.write("\n")
-        elif int(10 * fraction) > last[0]:
-            last[0] = int(10 * fraction)
-            sys.stderr.write(f"sweep {100 * fraction:.0f}%\n")
-        sys.stderr.flush()
-
-    return show
-
-
 def _parse(option: str, text: str, kind: type = int) -> Any:
     """Returns ``kind(text)``; raises ConfigError naming ``option`` if it is not one."""
     try:
@@ -522,6 +499,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 def run(args: argparse.Namespace) -> int:
     """Runs the sweep from parsed arguments, prints the summary; returns 0."""
+    from twr.io import progress_bar
+
     n = _parse("--n", args.n)
     seed = _parse("--seed", args.seed)
     workers = None if args.workers is None else _parse("--workers", args.workers)
@@ -532,9 +511,21 @@ def run(args: argparse.Namespace) -> int:
     if args.duration is not None:  # its bounds are the scenario's own
         doc["duration"] = _parse("--duration", args.duration, float)
     base = sc.from_dict(doc)
-    result = run_sweep(
-        base, n, seed, box, args.vary, args.out, workers, _progress_bar(), plant=args.plant
-    )
+    bars: list = []  # made at the first finished run: a refused option draws no bar
+
+    def progress(done: float) -> None:
+        if not bars:
+            bars.append(progress_bar(n, "sweep", "run"))
+        if bars[0] is not None:
+            bars[0].update(round(done * n) - bars[0].n)
+
+    try:
+        result = run_sweep(
+            base, n, seed, box, args.vary, args.out, workers, progress, plant=args.plant
+        )
+    finally:
+        if bars and bars[0] is not None:
+            bars[0].close()
     print(format_summary(result))
     for path in result.files:
         print(f"wrote {path}")

@@ -18,6 +18,9 @@ if TYPE_CHECKING:
 SUCCESS_POSITION_M = SETTLING_POSITION_M
 """A run succeeds if it neither falls nor raises and ends within this position error, m."""
 
+OUTPUT_FILES = ("sweep.csv", "summary.json", "sweep.png")
+"""The files a sweep writes in its folder, besides failures/run-NNNN.toml."""
+
 _PERCENTILES = (50, 90, 95, 99)
 _SUMMARY_METRICS = (
     "rms_position_error_m",
@@ -152,7 +155,7 @@ def write_outputs(result: SweepResult, docs: dict[int, dict], varied: list[str])
         w.writeheader()
         w.writerows(result.rows)
 
-    csv_path = out / "sweep.csv"
+    csv_path, summary_path, plot_path = (out / name for name in OUTPUT_FILES)
     atomic_write(csv_path, write_csv, binary=False)
     failures = out / "failures"
     if failures.exists():
@@ -164,9 +167,7 @@ def write_outputs(result: SweepResult, docs: dict[int, dict], varied: list[str])
         atomic_write(path, lambda fh, text=text: fh.write(text), binary=False)
         f["toml"] = str(path)
         f["command"] = reproduce_command(out, f["run"])
-    summary_path = out / "summary.json"
     write_json(summary_path, _jsonable(result.summary))
-    plot_path = out / "sweep.png"
     plot_sweep(result, plot_path, varied)
     result.files = [csv_path, summary_path, plot_path]
 
