@@ -175,3 +175,16 @@ def test_summary_text_names_the_start():
 def test_bad_arguments(kwargs, field):
     with pytest.raises(ConfigError, match=field.replace("[", r"\[")):
         sweep.run_sweep(BASE, **kwargs)
+
+
+def test_unusable_out_is_refused_before_any_run(tmp_path, monkeypatch):
+    runs = []
+    monkeypatch.setattr(sim, "simulate", lambda *args, **kwargs: runs.append(args))
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    (tmp_path / "taken" / "sweep.csv").mkdir(parents=True)
+    for out in (blocker, tmp_path / "missing" / "out", tmp_path / "taken"):
+        with pytest.raises(ConfigError, match="--out"):
+            sweep.run_sweep(BASE, 2, out=out, workers=1, plant="kinematic")
+    assert not runs and not (tmp_path / "missing").exists()
+    assert sorted(p.name for p in (tmp_path / "taken").iterdir()) == ["sweep.csv"]
