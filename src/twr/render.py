@@ -260,17 +260,15 @@ def _coarse_floors(model: mujoco.MjModel) -> None:
     """Gives each infinite plane of a visual model the finite size MuJoCo renders it at.
 
     MuJoCo draws an infinite plane as a grid of ``mjMAXPLANEGRID`` x ``mjMAXPLANEGRID``
-    (40,000) quads spanning 2.1 ``zfar`` (render_context.c, ``makePlane``); their
-    vertices are 3.5 ms of the 4.1 ms that a preview frame's draw calls take on llvmpipe
-    (BENCHMARKS.md). A finite plane of the same extent is drawn on a grid of
-    ``size[2]``-sized cells: 10 x 10 here (MuJoCo pads them to 12 x 12 with zero-width
-    cells). Its texture lines up with the infinite plane's when the half-size is an odd
-    number of half texture periods, (2 k + 1) / texrepeat m for a uniform texture (found
-    by rendering both from above; misaligned, whole checker squares move). Chase-camera
-    frames then differ from the infinite floor's by at most 4 levels of 255 at 320x240
-    and 11 at 640x480, by more than 3 in 0.2-0.6 % of their pixels: the rounding of
-    per-vertex lighting over larger triangles, and MuJoCo's horizon haze, which it draws
-    above infinite planes alone (tests/test_render.py).
+    (40,000) quads spanning 2.1 ``zfar`` (render_context.c, ``makePlane``), whose vertices
+    are most of a preview frame's draw calls on llvmpipe. A finite plane of the same extent
+    is drawn on a grid of ``size[2]``-sized cells: 10 x 10 here (MuJoCo pads them to 12 x 12
+    with zero-width cells). Its texture lines up with the infinite plane's when the
+    half-size is an odd number of half texture periods, (2 k + 1) / texrepeat m for a
+    uniform texture (misaligned, whole checker squares move). Chase-camera frames then
+    differ from the infinite floor's by a few levels in a fraction of a percent of their
+    pixels, as tests/test_render.py bounds: the rounding of per-vertex lighting over larger
+    triangles, and MuJoCo's horizon haze, which it draws above infinite planes alone.
 
     That holds for directional lights (the headlight is one). The fixed-function
     pipeline lights per vertex, and a spot's or a point light's pool on the floor needs
@@ -390,8 +388,7 @@ class FrameRenderer:
         vis_model = copy.deepcopy(model)
         # The offscreen buffer the size of the frame, not the model's (1280x720): llvmpipe
         # pays for pixels of the buffer outside the frame too. The frames are the same to
-        # the last pixel (tests/test_render.py), at 640x480 with 9 % fewer instructions
-        # per preview frame and 5 % fewer per high one (callgrind; BENCHMARKS.md).
+        # the last pixel (tests/test_render.py).
         vis_model.vis.global_.offwidth = width
         vis_model.vis.global_.offheight = height
         self._preview = quality == "preview"
@@ -606,7 +603,7 @@ def _open_video_writer(path: Path, size: tuple[int, int], fps: float, quality: s
         crf=_CRF[quality],
         encoded_format="yuv420p",
         # One encoder thread: x264's default (1.5 per core) competes with llvmpipe,
-        # which renders on every core; 0.5 s of a 12 s preview run (BENCHMARKS.md).
+        # which renders on every core.
         ffmpeg_args=[
             *("-preset", _PRESET[quality], "-threads", "1"),
             *("-movflags", "+faststart"),
@@ -625,8 +622,8 @@ class _FrameFeed:
     """Feeds frames to ffmpeg from a thread of its own, so that rendering goes on meanwhile.
 
     The thread opens the writer (``open_writer()``: ffmpeg starts) and writes each frame
-    in turn: a write waits whenever ffmpeg's input is full, which in a preview run was
-    1.4 s of 13 s spent in the render loop (BENCHMARKS.md). At most ``_QUEUE_BYTES`` of
+    in turn: a write waits whenever ffmpeg's input is full, which would otherwise stall
+    the render loop. At most ``_QUEUE_BYTES`` of
     frames wait. An error of the thread (no ffmpeg, a broken pipe, ffmpeg failing as
     it ends) is raised by the next :meth:`add` or by :meth:`close`; the thread takes
     frames until the end marker whatever happens, so neither :meth:`add` nor
@@ -828,7 +825,7 @@ class VideoRecorder:
         if self._writer is None:
             # Imported here, not on the feed's thread: mediapy imports matplotlib.pyplot,
             # and a matplotlib half imported there breaks the caller's own use of it
-            # (twr.plots after a short run; 0.4-0.6 s that could otherwise overlap).
+            # (twr.plots after a short run).
             import imageio_ffmpeg  # noqa: F401
             import mediapy  # noqa: F401
 
