@@ -231,7 +231,14 @@ def build_parser() -> argparse.ArgumentParser:
     from twr.scenario import PLANTS
     from twr.tracking import KINDS
 
-    parser = _Parser(prog="twr", description=__doc__.splitlines()[0])
+    parser = _Parser(
+        prog="twr",
+        description="Trajectory tracking of a two-wheeled balancing robot (Uddin, Harno and "
+        "Caesarendra, IAENG 2021): the paper's law on an ideal unicycle and on a balancing "
+        "robot in MuJoCo.",
+        epilog="Exit status: 0 done (a fall is a result), 1 internal error, 2 bad input "
+        "(nothing written), 130 interrupted, 143 terminated. The contract: docs/cli.md.",
+    )
     parser.add_argument("--version", action="version", version=f"twr {version()}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
