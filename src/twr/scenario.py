@@ -146,7 +146,7 @@ class _Config(BaseModel):
 
 
 class _Segment(_Config):
-    """A piece of constant velocity of the reference, read into :class:`twr.reference.Segment`."""
+    """A piece of constant velocity of the reference (held as a twr.reference.Segment)."""
 
     model_config = ConfigDict(from_attributes=True)
 
@@ -178,10 +178,11 @@ _SHAPE_KEYS = ("v", "radius", "direction")
 
 
 class ReferenceConfig(_Config):
-    """TWR-B: start posture (m, m, rad) and constant-velocity segments, or a named shape.
+    """TWR-B: start posture and constant-velocity segments, or a named shape.
 
-    With ``shape``, the segments are built from it (``v``, ``radius``, ``direction``);
-    otherwise ``segments`` are given and ``v``, ``radius``, ``direction`` are unused.
+    The start heading is radians here (degrees in a file). With ``shape``, the segments
+    are built from it (``v``, ``radius``, ``direction``); otherwise ``segments`` are
+    given and ``v``, ``radius``, ``direction`` are unused.
     """
 
     start: Posture = Field(
@@ -263,7 +264,7 @@ class ReferenceConfig(_Config):
 
 
 class RobotConfig(_Config):
-    """TWR-A: start posture (m, m, rad) and initial forward speed (m/s)."""
+    """TWR-A: start posture (heading in radians here, degrees in a file) and initial speed."""
 
     start: Posture = Field(
         _PAPER_START,
