@@ -16,7 +16,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from twr.scenario import json_schema
+from twr.scenario import json_schema, range_text
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "scenario.md"
 
@@ -51,19 +51,12 @@ def toml_value(value: Any) -> str:
     return str(value)
 
 
+_BOUNDS = {"exclusiveMinimum": "gt", "minimum": "ge", "exclusiveMaximum": "lt", "maximum": "le"}
+
+
 def number_range(p: dict[str, Any]) -> str:
-    """Returns the range of a numeric schema, e.g. ``in [0.2, 5]`` or ``> 0`` ("" if none)."""
-    low = ("(", p["exclusiveMinimum"]) if "exclusiveMinimum" in p else None
-    low = ("[", p["minimum"]) if "minimum" in p else low
-    high = (")", p["exclusiveMaximum"]) if "exclusiveMaximum" in p else None
-    high = ("]", p["maximum"]) if "maximum" in p else high
-    if low and high:
-        return f"in {low[0]}{low[1]:g}, {high[1]:g}{high[0]}"
-    if low:
-        return f"{'>' if low[0] == '(' else '>='} {low[1]:g}"
-    if high:
-        return f"{'<' if high[0] == ')' else '<='} {high[1]:g}"
-    return ""
+    """Returns the range of a numeric schema in the words of the scenario's errors."""
+    return range_text({name: p[key] for key, name in _BOUNDS.items() if key in p})
 
 
 def allowed(p: dict[str, Any], defs: dict[str, Any]) -> str:

@@ -609,28 +609,31 @@ def _field_at(model: type[BaseModel], loc: tuple[str | int, ...]) -> FieldInfo |
     return field
 
 
-def _bounds(field: FieldInfo) -> str:
-    """Returns the numeric range of ``field``, e.g. ``in [0.2, 5]`` or ``> 0`` ('' if none)."""
-    limits = {k: getattr(m, k) for m in field.metadata for k in ("gt", "ge", "lt", "le")
-              if getattr(m, k, None) is not None}  # fmt: skip
-    low = ("(", limits["gt"]) if "gt" in limits else ("[", limits["ge"]) if "ge" in limits else None
-    high = (
-        (")", limits["lt"]) if "lt" in limits else ("]", limits["le"]) if "le" in limits else None
-    )
+def range_text(limits: Mapping[str, float]) -> str:
+    """Returns a range in words from its ``gt``, ``ge``, ``lt``, ``le`` bounds (any present),
+    e.g. ``in [0.2, 5]``, ``in (0, 90)``, ``> 0``; '' if there are none."""
+    low = next((k for k in ("gt", "ge") if k in limits), None)
+    high = next((k for k in ("lt", "le") if k in limits), None)
     if low and high:
-        return f"in {low[0]}{low[1]:g}, {high[1]:g}{high[0]}"
-    if low:
-        return f"{'>' if low[0] == '(' else '>='} {low[1]:g}"
-    if high:
-        return f"{'<' if high[0] == ')' else '<='} {high[1]:g}"
+        opening = "(" if low == "gt" else "["
+        closing = ")" if high == "lt" else "]"
+        return f"in {opening}{limits[low]:g}, {limits[high]:g}{closing}"
+    if low or high:
+        bound = low or high
+        return f"{_SYMBOLS[bound]} {limits[bound]:g}"
     return ""
 
 
+_SYMBOLS = {"gt": ">", "ge": ">=", "lt": "<", "le": "<="}
+
+
+def _limits(field: FieldInfo) -> dict[str, float]:
+    """Returns the numeric bounds of ``field`` by their pydantic names (gt, ge, lt, le)."""
+    return {k: getattr(m, k) for m in field.metadata for k in ("gt", "ge", "lt", "le")
+            if getattr(m, k, None) is not None}  # fmt: skip
+
+
 _MESSAGES = {
-    "greater_than": "must be > {gt:g}",
-    "greater_than_equal": "must be >= {ge:g}",
-    "less_than": "must be < {lt:g}",
-    "less_than_equal": "must be <= {le:g}",
     "finite_number": "must be finite",
     "float_type": "must be a number",
     "int_type": "must be an integer",
@@ -661,9 +664,9 @@ def _config_error(exc: ValidationError, model: type[BaseModel]) -> ConfigError:
         known = ", ".join(sorted(_keys(table))) if table is not None else ""
         return ConfigError(_location(loc), f"unknown key; known here: {known}")
     message = _MESSAGES[kind].format(**ctx) if kind in _MESSAGES else error["msg"]
-    field = _field_at(model, loc)
-    if kind in _RANGE_ERRORS and field is not None and not isinstance(loc[-1], int):
-        message = f"must be {_bounds(field)}"
+    if kind in _RANGE_ERRORS:  # the field's whole range; an item of a list: its broken bound
+        field = _field_at(model, loc) if not isinstance(loc[-1], int) else None
+        message = f"must be {range_text(_limits(field) if field is not None else ctx)}"
     if "input" in error and kind != "missing":
         message += f", got {error['input']!r}"
     return ConfigError(_location(loc), message)
