@@ -11,6 +11,7 @@ import pytest
 from twr import reference as ref
 from twr import scenario as sc
 from twr.errors import ConfigError
+from twr.tracking import KINDS
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -127,9 +128,9 @@ def test_messages_say_what_is_allowed():
     assert message({"mismatch": {"com_height_scale": 9.0}}) == (
         "mismatch.com_height_scale: must be in [0.2, 5], got 9.0"
     )
-    assert "'paper', 'feedforward', 'scheduled' or 'kanayama'" in message(
-        {"controller": {"kind": "pid"}}
-    )
+    kind = message({"controller": {"kind": "pid"}})
+    assert kind.startswith("controller.kind: unknown value; allowed: ") and "got 'pid'" in kind
+    assert all(repr(k) in kind for k in KINDS)
     assert message({"controller": {"gain": 3}}).endswith(
         "unknown key; known here: Q, R, gains, kind, rate_hz, v_max, w_max"
     )
