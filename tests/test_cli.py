@@ -433,3 +433,32 @@ def test_schema_prints_the_scenario_json_schema():
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout) == scenario.json_schema()
     assert proc.stdout == json.dumps(scenario.json_schema(), indent=2) + "\n"
+
+
+# -- the main job -------------------------------------------------------------------------
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def test_committed_media_metrics_leave_out_the_wall_clock():
+    from twr.media import WALL_CLOCK_KEYS
+
+    expected = tuple(k for k in METRIC_KEYS if k not in WALL_CLOCK_KEYS)
+    media = os.path.join(ROOT, "media")
+    names = [n for n in os.listdir(media) if n.endswith("-mujoco.json")]
+    assert len(names) == 3
+    for name in names:
+        with open(os.path.join(media, name)) as f:
+            assert tuple(json.load(f)) == expected, name
+
+
+def test_main_job_checks_its_folder_before_any_work(tmp_path):
+    script = os.path.join(ROOT, "scripts", "make_media.py")
+    proc = subprocess.run(
+        [sys.executable, script, "--out", str(tmp_path / "none")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    _one_line_exit_2(proc, "--out")
+    assert proc.stdout == "" and not (tmp_path / "none").exists()
