@@ -140,12 +140,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     # Every output is checked before the run: a bad one must not cost a simulation, nor
     # leave the others written beside a failure.
     outputs = check_outputs(
-        {
-            "--metrics": args.metrics,
-            "--log": args.log,
-            "--plot": args.plot,
-            "--video": args.video,
-        }  # fmt: skip
+        {"--metrics": args.metrics, "--log": args.log, "--plot": args.plot, "--video": args.video}
     )
     _video_options(args)
     scenario = sc.resolve(args.scenario)
@@ -178,22 +173,22 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 progress=progress,
                 on_update=recorder.on_update if recorder else None,
             )
+        print(_summary(result.metrics, result.extras.get("fall_reason", "")))
+        # Every requested output is written, fall or not.
+        if args.metrics:
+            write_json(args.metrics, result.metrics)
+        if args.log:
+            write_log_csv(result, args.log)
+        if args.plot:
+            from twr.plots import plot_run
+
+            plot_run(result, args.plot)
+        if recorder:
+            recorder.finish(result)
     except BaseException:
         if recorder:
-            recorder.abort()
+            recorder.abort()  # the partial video goes, whatever stopped the command
         raise
-    print(_summary(result.metrics, result.extras.get("fall_reason", "")))
-    # Every requested output is written, fall or not.
-    if args.metrics:
-        write_json(args.metrics, result.metrics)
-    if args.log:
-        write_log_csv(result, args.log)
-    if args.plot:
-        from twr.plots import plot_run
-
-        plot_run(result, args.plot)
-    if recorder:
-        recorder.finish(result)
     for _, path in outputs:
         print(f"wrote {path}")
     return EXIT_OK
