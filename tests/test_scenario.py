@@ -132,7 +132,7 @@ def test_messages_say_what_is_allowed():
     assert kind.startswith("controller.kind: unknown value; allowed: ") and "got 'pid'" in kind
     assert all(repr(k) in kind for k in KINDS)
     assert message({"controller": {"gain": 3}}).endswith(
-        "unknown key; known here: Q, R, gains, kind, rate_hz, v_max, w_max"
+        "unknown key; known here: Q, R, gains, kind, preview_s, rate_hz, v_max, w_max"
     )
     assert "\n" not in message({"sensors": {"gyro_noise": 0.01}})  # one line for the CLI
 
