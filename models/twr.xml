@@ -26,8 +26,12 @@
       <default class="collision">
         <geom group="3" density="0" condim="3"/>
         <default class="wheel_collision">
-          <!-- A sphere touches the floor at one point: no two-rim-point scrub in turns. -->
-          <geom type="sphere" size="0.09"/>
+          <!-- A sphere touches the floor at one point: no two-rim-point scrub in turns.
+            A 5 ms contact time constant (MuJoCo's default is 20 ms), taken over the floor's
+            by priority: with the default, the friction constraint lets the tyres creep
+            sideways under the centripetal force of a steady turn, about 1 % of the speed at
+            0.6 m/s^2, and the robot settles a few millimetres outside its path. -->
+          <geom type="sphere" size="0.09" priority="1" solref="0.005 1"/>
         </default>
       </default>
       <default class="wheel">
