@@ -38,7 +38,7 @@ from twr.jit import njit
 from twr.kinematics import Array, wrap_angle
 from twr.robot import DEFAULT_SCENE, Robot, balance_state_of
 from twr.scenario import Scenario
-from twr.shaping import CommandShaper, robot_limits, unstable_pole
+from twr.shaping import CommandShaper, response_delays, robot_limits, unstable_pole
 
 OK, FELL_NONFINITE, FELL_PITCH, FELL_WARNING, FELL_ESTIMATE = range(5)
 """Status of :func:`inner_update`: running, or why the robot is taken to have fallen."""
@@ -219,6 +219,11 @@ class BalancingPlant:
             [ctrl_left, ctrl_right, gear_left, gear_right, self._pitch_limit,
              float(self.estimator is not None)]
         )  # fmt: skip
+
+    def response_delays(self) -> tuple[float, float]:
+        """Returns the mean delays of the robot's speed and yaw-rate responses, s
+        (:func:`twr.shaping.response_delays` of the nominal design)."""
+        return response_delays(self.balance, self.shaper)
 
     @property
     def steps_per_inner(self) -> int:

@@ -32,3 +32,8 @@ class DesignError(TwrError, ValueError):
 class Terminated(KeyboardInterrupt):
     """SIGTERM reached one of twr's programs: it unwinds as Ctrl-C does, so every
     partial file is removed on the way (see :func:`twr.cli.program_environment`)."""
+
+
+class TwrWarning(UserWarning):
+    """Something a run did not do as asked, or cannot do well: an infeasible reference,
+    scenario tables a plant ignores. The run goes on; the CLI prints it as one line."""

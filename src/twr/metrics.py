@@ -15,6 +15,15 @@ SETTLING_POSITION_M = 0.05
 SETTLING_HEADING_DEG = 2.0
 """Heading error below which a run counts as settled, degrees."""
 
+LOST_MARGIN_M = 1.0
+"""Position error beyond the start's at which tracking counts as lost (with twice it), m."""
+
+LOST_HEADING_DEG = 90.0
+"""Heading error beyond which tracking counts as lost, degrees: driving away from B."""
+
+LOST_MIN_S = 2.0
+"""How long the error must stay beyond a lost bound, to the end of the run, s."""
+
 METRIC_KEYS = (
     "scenario",
     "plant",
@@ -31,6 +40,9 @@ METRIC_KEYS = (
     "max_heading_error_deg",
     "final_heading_error_deg",
     "settling_time_s",
+    "reference_feasible",
+    "tracking_lost",
+    "tracking_lost_time_s",
     "max_pitch_deg",
     "max_wheel_torque_nm",
     "torque_saturation_fraction",
@@ -56,6 +68,26 @@ def settling_time(t: Array, position_error: Array, heading_error_deg: Array) -> 
     return float(t[0] if len(outside) == 0 else t[outside[-1] + 1])
 
 
+def lost_time(t: Array, position_error: Array, heading_error_deg: Array) -> float | None:
+    """Returns when tracking was lost for good, s, or None if it was not.
+
+    Lost: from some time on, to the end of the run and for at least
+    :data:`LOST_MIN_S`, the position error stays beyond twice the start's plus
+    :data:`LOST_MARGIN_M`, or the heading error stays beyond :data:`LOST_HEADING_DEG`.
+    A transient that comes back, however large, is not lost.
+    """
+    if len(t) == 0:
+        return None
+    bound = 2.0 * position_error[0] + LOST_MARGIN_M
+    with np.errstate(invalid="ignore"):
+        away = (position_error > bound) | (np.abs(heading_error_deg) > LOST_HEADING_DEG)
+    if not away[-1]:
+        return None
+    inside = np.flatnonzero(~away)
+    start = float(t[0] if len(inside) == 0 else t[inside[-1] + 1])
+    return start if t[-1] - start >= LOST_MIN_S else None
+
+
 def _finite_max(values: Array) -> float:
     values = np.abs(values[np.isfinite(values)])
     return float(values.max()) if len(values) else 0.0
@@ -74,6 +106,7 @@ def compute(
     wall_time_s: float,
     peak_pitch_rad: float = 0.0,
     peak_torque_nm: float = 0.0,
+    reference_feasible: bool = True,
 ) -> dict[str, Any]:
     """Returns the metrics dictionary of a run from its log (see :data:`METRIC_KEYS`).
 
@@ -81,7 +114,9 @@ def compute(
     on a plant without one). ``log`` needs the columns ``t``, ``e_x``, ``e_y`` (m),
     ``e_psi`` (rad), ``pitch`` (rad), ``torque_left``, ``torque_right`` (N m), ``v_cmd``
     (m/s) and ``w_cmd`` (rad/s).
-    The log is sampled at the outer rate; a plant with a faster inner loop passes the
+    ``reference_feasible`` is the caller's verdict on the reference (see
+    :func:`twr.shaping.reference_violations`). The log is sampled at the outer rate; a
+    plant with a faster inner loop passes the
     peaks it saw there (``peak_pitch_rad``, ``peak_torque_nm``), which the maxima include.
     Final values are those of the last sample with a finite posture (after a physics
     failure the last state is not a posture).
@@ -100,6 +135,8 @@ def compute(
     else:
         rms = float(pos[0]) if len(pos) else 0.0
     torques = np.concatenate([log["torque_left"], log["torque_right"]])
+    ok = np.isfinite(pos) & np.isfinite(head_deg)
+    lost = lost_time(t[ok], pos[ok], head_deg[ok])
     metrics = {
         "scenario": scenario,
         "plant": plant,
@@ -116,6 +153,9 @@ def compute(
         "max_heading_error_deg": _finite_max(head_deg),
         "final_heading_error_deg": float(abs(head_deg[last])),
         "settling_time_s": settling_time(t, pos, head_deg),
+        "reference_feasible": bool(reference_feasible),
+        "tracking_lost": lost is not None,
+        "tracking_lost_time_s": lost,
         "max_pitch_deg": max(_finite_max(np.degrees(log["pitch"])), math.degrees(peak_pitch_rad)),
         "max_wheel_torque_nm": max(_finite_max(torques), peak_torque_nm),
         "torque_saturation_fraction": float(saturation_fraction),

@@ -81,6 +81,18 @@ class Reference:
         for d in durations[:-1]:
             self._t0.append(self._t0[-1] + d)
         self._vw = [(s.v, s.w) for s in self.segments]
+        # Signed distance travelled (the integral of v) and its integral, at segment starts.
+        self._d0, self._e0 = [0.0], [0.0]
+        for seg in self.segments[:-1]:
+            self._e0.append(
+                self._e0[-1] + self._d0[-1] * seg.duration + 0.5 * seg.v * seg.duration**2
+            )
+            self._d0.append(self._d0[-1] + seg.v * seg.duration)
+        last = self.segments[-1]
+        self._period_distance = self._d0[-1] + last.v * last.duration
+        self._period_integral = (
+            self._e0[-1] + self._d0[-1] * last.duration + 0.5 * last.v * last.duration**2
+        )
         postures = [tuple(float(p) for p in start)]
         for seg in self.segments:
             postures.append(unicycle_advance(postures[-1], seg.v, seg.w, seg.duration))
@@ -115,6 +127,31 @@ class Reference:
         v, w = self._vw[i]
         x, y, psi = unicycle_advance(start, v, w, tau)
         return np.array([x, y, wrap_angle(psi)])
+
+    def distance(self, t: float) -> tuple[float, float]:
+        """Returns the signed distance TWR-B has travelled by time ``t`` s (the integral of
+        v_b, m) and that distance's own integral from 0 to ``t`` (m s).
+
+        Before 0 the first segment's velocity is taken to have held, so windows that
+        reach back before the start are defined.
+        """
+        if t < 0.0:
+            v = self._vw[0][0]
+            return v * t, 0.5 * v * t * t
+        cycles = 0
+        if self.periodic and t >= self.period:
+            cycles, t = divmod(t, self.period)
+        i = max(0, bisect.bisect_right(self._t0, t) - 1)
+        tau, v = t - self._t0[i], self._vw[i][0]
+        d = self._d0[i] + v * tau
+        e = self._e0[i] + self._d0[i] * tau + 0.5 * v * tau * tau
+        if cycles:
+            # Each earlier cycle adds its own integral plus the distance already done then.
+            c, period = float(cycles), self.period
+            d_p, e_p = self._period_distance, self._period_integral
+            e += c * e_p + d_p * period * c * (c - 1.0) / 2.0 + c * d_p * t
+            d += c * d_p
+        return d, e
 
 
 def _repeat_start(start: Array, end: Array, cycles: int, p0: Array) -> Array:

@@ -290,7 +290,8 @@ class ControllerConfig(_Config):
         "paper",
         description="Tracking law: paper (the paper's LQR), feedforward (LQR plus the reference's "
         "velocities), scheduled (LQR redesigned along the reference), kanayama (Kanayama's "
-        "nonlinear law).",
+        "nonlinear law), preview (feedforward of the reference's future, planned for the "
+        "robot's delay and acceleration).",
     )
     Q: Annotated[tuple[NonNegative, NonNegative, NonNegative], _vector(3)] = Field(
         PAPER_Q,
@@ -312,6 +313,14 @@ class ControllerConfig(_Config):
         100.0,
         description="Outer loop rate, Hz; its period is a whole number of physics steps.",
         gt=0.0,
+    )
+    preview_s: Number | None = Field(
+        None,
+        description="preview only: the window over which the law spreads a speed change, s "
+        "(a step of dv becomes a ramp of dv / preview_s); default: v_max over the robot's "
+        "lean-limited acceleration. None on the kinematic plant, which has no such limit.",
+        gt=0.0,
+        le=60.0,
     )
 
 
@@ -821,6 +830,22 @@ BUILTIN: dict[str, tuple[str, Scenario]] = {
     ),
 }
 """Built-in scenarios: name -> (one-line description, scenario)."""
+
+
+def _shipped() -> None:
+    """Adds the scenario files shipped in ``twr/scenarios`` to :data:`BUILTIN`: the same
+    format users write, each described by its first comment line ``# name: what``."""
+    from importlib import resources
+
+    for entry in sorted(resources.files("twr.scenarios").iterdir(), key=lambda e: e.name):
+        if entry.name.endswith(".toml"):
+            text = entry.read_text(encoding="utf-8")
+            first = text.splitlines()[0].lstrip("# ")
+            scenario = from_dict(tomllib.loads(text))
+            BUILTIN[scenario.name] = (first.split(": ", 1)[-1], scenario)
+
+
+_shipped()
 
 
 def resolve(name_or_path: str) -> Scenario:

@@ -217,6 +217,48 @@ class CommandShaper:
         return shape_command(self._params, self._state, v_cmd, w_cmd)
 
 
+def reference_violations(
+    segments, duration: float, limits: CommandLimits, *, periodic: bool = False
+) -> list[str]:
+    """Returns what of a piecewise-constant reference the robot cannot follow, one line each.
+
+    A reference is feasible when, over the first ``duration`` s, every segment keeps
+    |v| <= v_max, |w| <= w_max and |v w| <= the rollover limit, and every speed change
+    Δv can be made at the lean-limited acceleration before the next change:
+    |Δv| / accel_max <= the duration of the segment it leads into (the last one is
+    taken to last to the end). ``segments`` are :class:`twr.reference.Segment`.
+    """
+    found: list[str] = []
+    t, i, previous = 0.0, 0, None
+    n = len(segments)
+    while t < duration and i < (10 * n + 1000 if periodic else n):
+        seg = segments[i % n]
+        last = not periodic and i == n - 1
+        length = duration - t if last else seg.duration
+        where = f"at {t:g} s"
+        if abs(seg.v) > limits.v_max:
+            found.append(f"{where}: speed {abs(seg.v):g} m/s beyond v_max {limits.v_max:g} m/s")
+        if abs(seg.w) > limits.w_max:
+            found.append(f"{where}: yaw rate {abs(seg.w):g} rad/s beyond w_max {limits.w_max:g}")
+        if abs(seg.v * seg.w) > limits.lateral_accel_max:
+            found.append(
+                f"{where}: lateral acceleration {abs(seg.v * seg.w):.3g} m/s^2 beyond the "
+                f"rollover limit {limits.lateral_accel_max:.3g} m/s^2"
+            )
+        if previous is not None and math.isfinite(limits.accel_max):
+            dv = abs(seg.v - previous)
+            if dv / limits.accel_max > length:
+                found.append(
+                    f"{where}: a speed change of {dv:g} m/s needs {dv / limits.accel_max:.2g} s "
+                    f"at the lean-limited {limits.accel_max:.3g} m/s^2, the segment lasts "
+                    f"{length:g} s"
+                )
+        previous = seg.v
+        t += seg.duration if not last else length
+        i += 1
+    return found
+
+
 def unstable_pole(a_discrete: np.ndarray, dt: float) -> float:
     """Returns the fastest unstable open-loop pole, rad/s, of a discrete model sampled at ``dt``.
 
@@ -274,3 +316,32 @@ def along_track_damping(
     poles = np.log(eig.astype(complex)) / dt
     poles = poles[np.abs(poles) > 1e-9]  # the integrators of the cyclic states
     return float(np.min(-poles.real / np.abs(poles)))
+
+
+def response_delays(
+    balance: _Loop, shaper: CommandShaper, horizon_s: float = 10.0
+) -> tuple[float, float]:
+    r"""Returns the mean delays (s) of the robot's speed and yaw-rate responses to a step.
+
+    The linearized cascade of :func:`along_track_damping` without the outer loop: a
+    unit step of the command through the shaper's lead (speed only) into the inner
+    closed loop. The mean delay of a response y to a unit step is the area between
+    them, :math:`\int_0^\infty (1 - y)\,dt`: the time shift of the best matching
+    delayed step (an undershoot, the balancing robot rolling back first, counts as
+    delay). Slew limits are left out.
+    """
+    a, b, k, dt = balance.A, balance.B, balance.command_gain, balance.dt
+    closed, drive = a - b @ k, b @ k
+    decay, gain = shaper._params[_DECAY], shaper._params[_GAIN]
+    delays = []
+    for channel, lead in ((2, True), (3, False)):
+        x, q, area = np.zeros(closed.shape[0]), 0.0, 0.0
+        for _ in range(round(horizon_s / dt)):
+            r = 1.0
+            if lead:
+                q = decay * q + (1.0 - decay) * r
+                r = q + (r - q) * gain
+            x = closed @ x + drive[:, channel] * r
+            area += (1.0 - x[channel]) * dt
+        delays.append(float(area))
+    return delays[0], delays[1]

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -22,12 +23,14 @@ from typing import Any, Protocol
 import numpy as np
 
 from twr import metrics as met
-from twr.errors import ConfigError
-from twr.kinematic_plant import KinematicPlant
+from twr import shaping
+from twr.errors import ConfigError, TwrWarning
+from twr.kinematic_plant import KinematicPlant, ignored_tables
 from twr.kinematics import Array
 from twr.runlog import LOG_COLUMNS, add_errors, record
 from twr.runlog import write_log_csv as _write_log
 from twr.scenario import PLANTS, Scenario
+from twr.shaping import CommandLimits
 from twr.tracking import make_controller
 
 __all__ = ["LOG_COLUMNS", "Controller", "Plant", "RunResult", "simulate", "write_log_csv"]
@@ -80,6 +83,13 @@ class RunResult:
 def make_plant(name: str, scenario: Scenario) -> Plant:
     """Returns a fresh plant of that name for the scenario."""
     if name == "kinematic":
+        ignored = ignored_tables(scenario)
+        if ignored:
+            warnings.warn(
+                f"the kinematic plant ignores {', '.join(ignored)}: it executes commands exactly",
+                TwrWarning,
+                stacklevel=3,
+            )
         return KinematicPlant(scenario.simulation.timestep)
     if name == "mujoco":
         from twr.balancing_plant import BalancingPlant  # imports MuJoCo only when used
@@ -88,20 +98,64 @@ def make_plant(name: str, scenario: Scenario) -> Plant:
     raise ConfigError("plant", f"unknown {name!r}; allowed: {', '.join(PLANTS)}")
 
 
-def tracking_controller(scenario: Scenario, *, accel_max: float = math.inf) -> Controller:
-    """Returns the scenario's tracking controller, for a plant that brakes at ``accel_max``."""
+def tracking_controller(
+    scenario: Scenario, plant: Plant | None = None, reference: Any = None
+) -> Controller:
+    """Returns the scenario's tracking controller for ``plant``.
+
+    A plant that cannot accelerate at will (one with ``limits``) gives the braking
+    bound; ``preview`` also takes the plant's response delays and, there only, a
+    window (``controller.preview_s``, or the time to reach ``v_max`` at the lean limit).
+    """
     c = scenario.controller
+    limits = getattr(plant, "limits", None)
+    accel = limits.braking_accel if limits is not None else math.inf
+    preview = {}
+    if c.kind == "preview":
+        delays = getattr(plant, "response_delays", None)
+        speed_delay, yaw_delay = delays() if delays is not None else (0.0, 0.0)
+        window = 0.0
+        if limits is not None:
+            window = c.preview_s if c.preview_s is not None else c.v_max / limits.accel_max
+        preview = {
+            "reference": reference if reference is not None else scenario.reference.build(),
+            "period": steps_per_update(scenario) * scenario.simulation.timestep,
+            "window": window,
+            "speed_delay": speed_delay,
+            "yaw_delay": yaw_delay,
+        }
     return make_controller(
-        c.kind, Q=c.Q, R=c.R, gains=c.gains, v_max=c.v_max, w_max=c.w_max, accel_max=accel_max
+        c.kind, Q=c.Q, R=c.R, gains=c.gains, v_max=c.v_max, w_max=c.w_max, accel_max=accel,
+        **preview,
+    )  # fmt: skip
+
+
+def reference_violations(scenario: Scenario, plant: Plant, reference: Any) -> list[str]:
+    """Returns what of the run's reference ``plant`` cannot follow (empty: feasible).
+
+    A plant with ``limits`` (the balancing robot) is held to all of them; another to
+    the scenario's ``v_max`` and ``w_max``.
+    """
+    c = scenario.controller
+    limits = getattr(plant, "limits", None)
+    if limits is None:
+        limits = CommandLimits(c.v_max, c.w_max, math.inf, math.inf, math.inf, math.inf)
+    return shaping.reference_violations(
+        reference.segments, scenario.duration, limits, periodic=reference.periodic
     )
+
+
+def steps_per_update(scenario: Scenario) -> int:
+    """Returns the physics steps per outer update."""
+    return round(1.0 / (scenario.controller.rate_hz * scenario.simulation.timestep))
 
 
 def update_grid(scenario: Scenario) -> tuple[int, int, int]:
     """Returns (physics steps per outer update, physics steps of the run, outer updates)."""
     dt = scenario.simulation.timestep
-    steps_per_update = round(1.0 / (scenario.controller.rate_hz * dt))
+    per_update = steps_per_update(scenario)
     total_steps = max(1, round(scenario.duration / dt))
-    return steps_per_update, total_steps, -(-total_steps // steps_per_update)  # ceiling
+    return per_update, total_steps, -(-total_steps // per_update)  # ceiling
 
 
 def simulate(
@@ -128,15 +182,14 @@ def simulate(
     """
     wall0 = time.perf_counter()  # the run's cost includes designing the plant's inner loop
     plant_obj = make_plant(plant, scenario) if isinstance(plant, str) else plant
+    reference = scenario.reference.build()
+    violations = reference_violations(scenario, plant_obj, reference)
+    for line in violations:
+        warnings.warn(f"reference infeasible {line}", TwrWarning, stacklevel=2)
     if controller is None:
-        # A plant that cannot accelerate at will says how fast it can brake.
-        limits = getattr(plant_obj, "limits", None)
-        controller = tracking_controller(
-            scenario, accel_max=limits.braking_accel if limits is not None else math.inf
-        )
+        controller = tracking_controller(scenario, plant_obj, reference)
     if not callable(getattr(controller, "command", None)):
         raise ConfigError("controller", "needs a method command(posture_a, posture_b, v_b, w_b)")
-    reference = scenario.reference.build()
     plant_obj.reset(np.asarray(scenario.robot.start, dtype=float), scenario.robot.speed)
     reset = getattr(controller, "reset", None)
     if callable(reset):
@@ -158,8 +211,9 @@ def simulate(
         # Peaks seen between log rows by a plant with a faster inner loop.
         peak_pitch_rad=getattr(plant_obj, "peak_pitch", 0.0),
         peak_torque_nm=getattr(plant_obj, "peak_torque", 0.0),
+        reference_feasible=not violations,
     )
-    extras = {"fall_reason": getattr(plant_obj, "fall_reason", "")}
+    extras = {"fall_reason": getattr(plant_obj, "fall_reason", ""), "infeasible": violations}
     return RunResult(
         scenario=scenario, plant=plant_obj.name, log=log, metrics=metrics, extras=extras
     )

@@ -41,7 +41,7 @@ import scipy.linalg
 from twr.errors import ConfigError, DesignError
 from twr.kinematics import Array, body_error, error_jacobians
 
-KINDS = ("paper", "feedforward", "scheduled", "kanayama")
+KINDS = ("paper", "feedforward", "scheduled", "kanayama", "preview")
 """Names of the tracking controllers."""
 
 PAPER_Q = (300.0, 500.0, 100.0)
@@ -152,7 +152,12 @@ class TrackingController:
         self, posture_a: Sequence[float], posture_b: Sequence[float], v_b: float, w_b: float
     ) -> tuple[float, float]:
         """Returns the limited command ``(v_a m/s, w_a rad/s)`` for TWR-A."""
-        z = body_error(posture_a, posture_b)
+        return self._limited(body_error(posture_a, posture_b), v_b, w_b)
+
+    def _limited(
+        self, z: tuple[float, float, float], v_b: float, w_b: float
+    ) -> tuple[float, float]:
+        """Returns :meth:`law` for the body-frame error ``z``, braking-bounded and clipped."""
         v, w = self.law(z, v_b, w_b)
         if math.isfinite(self.accel_max):
             # The part of v_a not due to z_1: the same law with the along-track error removed.
@@ -209,9 +214,23 @@ class PaperController(TrackingController):
 
 
 class FeedforwardController(PaperController):
-    """The paper's K with u_q = (v_b(t), w_b(t)), the equilibrium input of eqs. (23)-(25)."""
+    """The paper's K with u_q = (v_b(t), w_b(t)), the equilibrium input of eqs. (23)-(25).
+
+    K is designed at the design point's speed with the sign of v_b: driving backwards
+    flips the sign of the lateral error dynamics (eq. 28, the v_b cos z_3 term), and the
+    forward gain would then turn the robot round.
+    """
 
     kind = "feedforward"
+
+    def gain(self, v_b: float, w_b: float) -> Array:
+        """Returns K at the design point, mirrored to backwards when v_b < 0."""
+        if v_b >= 0.0:
+            return self.K
+        if not hasattr(self, "_K_reverse"):
+            v_q, w_q = self.design_point
+            self._K_reverse, _ = lqr_gain(-v_q, w_q, self.Q, self.R)
+        return self._K_reverse
 
     def feedforward(self, v_b: float, w_b: float) -> tuple[float, float]:
         """Returns u_q = (v_b, w_b): the reference's own velocities."""
@@ -234,6 +253,87 @@ class ScheduledController(FeedforwardController):
         """Returns K re-solved at (v_b, w_b), below 0.1 m/s at 0.1 m/s."""
         v = v_b if abs(v_b) >= _SCHEDULE_MIN_SPEED else math.copysign(_SCHEDULE_MIN_SPEED, v_b)
         return _cached_gain(v, w_b, self.Q, self.R)
+
+
+class PreviewController(FeedforwardController):
+    r"""Feedforward of what the reference is about to do, for a robot that lags and leans.
+
+    A balancing robot cannot step its speed: it leans first, and its speed follows the
+    reference after a delay :math:`D` (the mean delay of its closed-loop speed response,
+    from the same linearization as the inner loop). Along the path this law therefore
+    plans a speed the robot can follow, the reference's speed averaged over a window
+    :math:`T` centred :math:`D` ahead, and measures the along-track error to the point
+    that plan puts the robot at now. With :math:`d_b(t) = \int_0^t v_b` the reference's
+    signed distance travelled and :math:`ar d_b(t) = rac1T \int_{t-T/2}^{t+T/2} d_b`,
+
+    .. math::
+
+        v_p(t) = rac{d_b(t + D + T/2) - d_b(t + D - T/2)}{T}, \qquad
+                ilde z = (z_1 - (d_b(t) - ar d_b(t)),\ z_2,\ z_3),
+
+        u = (v_p(t),\ w_b(t + D_\omega)) - K 	ilde z,
+
+    with :math:`K` the paper's gain designed at the sign of :math:`v_p` (as
+    ``feedforward``) and :math:`D_\omega` the yaw loop's own delay. A speed step
+    :math:`\Delta v` becomes a ramp of slope :math:`\Delta v / T` centred on it, the
+    plan with the least along-track error for that slope: :math:`|\Delta v| T / 8` at
+    the most. Choose :math:`T` (``controller.preview_s``) at least :math:`|\Delta v| /
+    a` for the steps expected, ``a`` the robot's acceleration limit. On a plant
+    without an acceleration limit (the kinematic one) :math:`T = D = D_\omega = 0`
+    and the law is ``feedforward``.
+
+    The law looks :math:`D + T/2` s into the reference's future, which it needs whole:
+    it is built with the run's ``reference`` and counts its own time in outer periods
+    from :meth:`reset` (the loop calls it once per period).
+    """
+
+    kind = "preview"
+
+    def __init__(
+        self,
+        *,
+        reference,
+        period: float,
+        window: float = 0.0,
+        speed_delay: float = 0.0,
+        yaw_delay: float = 0.0,
+        **kw,
+    ):
+        super().__init__(**kw)
+        for name, value in (("window", window), ("speed_delay", speed_delay),
+                            ("yaw_delay", yaw_delay)):  # fmt: skip
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ConfigError(
+                    f"controller.{name}", f"must be a finite number >= 0 s, got {value}"
+                )
+        self.reference = reference
+        self.period = float(period)
+        self.window, self.speed_delay, self.yaw_delay = window, speed_delay, yaw_delay
+        self._updates = 0
+
+    def reset(self) -> None:
+        """Starts the law's clock at t = 0."""
+        self._updates = 0
+
+    def plan(self, t: float) -> tuple[float, float]:
+        """Returns the planned speed v_p (m/s) and the along-track offset d_b - bar d_b (m)."""
+        ref, half = self.reference, 0.5 * self.window
+        if half == 0.0:
+            return ref.velocity(t + self.speed_delay)[0], 0.0
+        ahead = t + self.speed_delay
+        v_p = (ref.distance(ahead + half)[0] - ref.distance(ahead - half)[0]) / self.window
+        mean = (ref.distance(t + half)[1] - ref.distance(t - half)[1]) / self.window
+        return v_p, ref.distance(t)[0] - mean
+
+    def command(
+        self, posture_a: Sequence[float], posture_b: Sequence[float], v_b: float, w_b: float
+    ) -> tuple[float, float]:
+        t = self._updates * self.period
+        self._updates += 1
+        v_p, offset = self.plan(t)
+        w_p = self.reference.velocity(t + self.yaw_delay)[1]
+        z1, z2, z3 = body_error(posture_a, posture_b)
+        return self._limited((z1 - offset, z2, z3), v_p, w_p)
 
 
 @lru_cache(maxsize=4096)
@@ -277,6 +377,7 @@ _CLASSES = {
     "feedforward": FeedforwardController,
     "scheduled": ScheduledController,
     "kanayama": KanayamaController,
+    "preview": PreviewController,
 }
 
 
@@ -289,12 +390,20 @@ def make_controller(
     v_max: float = math.inf,
     w_max: float = math.inf,
     accel_max: float = math.inf,
+    **preview,
 ) -> TrackingController:
-    """Returns the tracking controller named ``kind`` (one of :data:`KINDS`)."""
+    """Returns the tracking controller named ``kind`` (one of :data:`KINDS`).
+
+    ``preview`` holds :class:`PreviewController`'s own arguments (``reference``,
+    ``period``, ``window``, ``speed_delay``, ``yaw_delay``); other kinds ignore them.
+    """
     if kind not in _CLASSES:
         raise ConfigError("controller.kind", f"unknown {kind!r}; allowed: {', '.join(KINDS)}")
     if kind == "kanayama":
         # Q and R still validated: a bad value given is an error whatever the kind.
         _check_weights(Q, R)
         return KanayamaController(gains=gains, v_max=v_max, w_max=w_max, accel_max=accel_max)
-    return _CLASSES[kind](Q=Q, R=R, v_max=v_max, w_max=w_max, accel_max=accel_max)
+    limits = {"v_max": v_max, "w_max": w_max, "accel_max": accel_max}
+    if kind == "preview":
+        return PreviewController(Q=Q, R=R, **limits, **preview)
+    return _CLASSES[kind](Q=Q, R=R, **limits)
