@@ -12,9 +12,12 @@ period it
    non-finite state, or a MuJoCo warning (which means the physics is no longer
    trustworthy). A fall stops the plant; it is reported, never raised.
 
-The loop is Python: it calls ``mujoco.mj_step`` once per inner period, the shaper's
-``step`` and one compiled function, :func:`inner_update`, which reads the state,
-checks for a fall and sets the torques of :func:`twr.balance.lqi_torques`. Pushes
+The loop is Python: it calls ``mujoco.mj_step`` once per inner period and one compiled
+function, :func:`inner_update`, which reads the state, checks for a fall, shapes the
+command (:func:`twr.shaping.shape_command`) and sets the torques of
+:func:`twr.balance.lqi_torques`. A shaper of another class than
+:class:`~twr.shaping.CommandShaper` (a subclass, say) is called as Python instead, so
+whatever it overrides takes effect. Pushes
 split the physics steps at their start and end; a state estimator replaces the true
 state the LQR sees (never the one the fall check sees).
 
@@ -36,29 +39,39 @@ from twr.balance import LQI_SATURATED, BalanceController, balance_controller_for
 from twr.errors import ConfigError
 from twr.jit import njit
 from twr.kinematics import Array, wrap_angle
-from twr.robot import DEFAULT_SCENE, Robot, balance_state_of
+from twr.robot import Robot, balance_state_of, load_robot, scene_spec
 from twr.scenario import Scenario
-from twr.shaping import CommandShaper, response_delays, robot_limits, unstable_pole
+from twr.shaping import (
+    CommandShaper,
+    response_delays,
+    robot_limits,
+    shape_command,
+    unstable_pole,
+)
 
 OK, FELL_NONFINITE, FELL_PITCH, FELL_WARNING, FELL_ESTIMATE = range(5)
 """Status of :func:`inner_update`: running, or why the robot is taken to have fallen."""
 
-# Layout of the plant's arrays for inner_update.
-_CTRL_LEFT, _CTRL_RIGHT, _GEAR_LEFT, _GEAR_RIGHT, _PITCH_LIMIT, _USE_MEASURED = range(6)
-_PEAK_PITCH, _PEAK_TORQUE, _UPDATES, _SATURATED, _LEFT, _RIGHT, _FALL_PITCH = range(7)
+# Layout of the plant's array for inner_update: constants, the estimate, the statistics.
+_CTRL_LEFT, _CTRL_RIGHT, _GEAR_LEFT, _GEAR_RIGHT, _PITCH_LIMIT, _USE_MEASURED, _SHAPED = range(7)
+_MEASURED = 7  # 4 entries: the estimated BALANCE_STATE
+_PEAK_PITCH, _PEAK_TORQUE, _UPDATES, _SATURATED, _LEFT, _RIGHT, _FALL_PITCH = range(11, 18)
+_N_IO = 18
 
 
 @njit
 def inner_update(
-    xmat, qvel, warnings, ctrl, plant, measured, gains, model, params, state, v_ref, w_ref, stats
+    xmat, qvel, warnings, ctrl, io, shaper, shaper_state, gains, model, params, state, v, w
 ):
-    """One inner-loop update: checks for a fall, then sets the LQR torques in ``ctrl``.
+    """One inner-loop update: checks for a fall, shapes the command, sets the LQR torques.
 
-    Reads the true state (:func:`twr.robot.balance_state_of`); the LQR sees it, or
-    ``measured`` when ``plant`` says so. Returns :data:`OK` or the reason of a fall,
-    with the fallen pitch in ``stats``. ``gains`` to ``state`` are the LQI's
-    (:attr:`twr.balance.BalanceController.kernel_inputs`); ``stats`` collects the
-    peaks and the saturation count.
+    Reads the true state (:func:`twr.robot.balance_state_of`); the LQR sees it, or the
+    estimate in ``io`` when ``io`` says so. ``(v, w)`` is the held outer command, shaped
+    here by :func:`twr.shaping.shape_command` (``shaper``, ``shaper_state``), or
+    already shaped when ``io`` says so (a shaper of the user's own, called in Python).
+    Returns :data:`OK` or the reason of a fall, with the fallen pitch in ``io``.
+    ``gains`` to ``state`` are the LQI's (:attr:`twr.balance.BalanceController.
+    kernel_inputs`); ``io`` also collects the peaks and the saturation count.
     """
     for n in warnings:
         if n > 0:
@@ -67,21 +80,23 @@ def inner_update(
     # One float sum is non-finite if any term is.
     if not math.isfinite(s0 + s1 + s2 + s3):
         return FELL_NONFINITE
-    if abs(s0) > plant[_PITCH_LIMIT]:
-        stats[_FALL_PITCH] = s0
+    if abs(s0) > io[_PITCH_LIMIT]:
+        io[_FALL_PITCH] = s0
         return FELL_PITCH
-    stats[_PEAK_PITCH] = max(stats[_PEAK_PITCH], abs(s0))
-    if plant[_USE_MEASURED] != 0.0:
-        s0, s1, s2, s3 = measured[0], measured[1], measured[2], measured[3]
+    io[_PEAK_PITCH] = max(io[_PEAK_PITCH], abs(s0))
+    if io[_USE_MEASURED] != 0.0:
+        s0, s1, s2, s3 = io[_MEASURED], io[_MEASURED + 1], io[_MEASURED + 2], io[_MEASURED + 3]
         if not math.isfinite(s0 + s1 + s2 + s3):
             return FELL_ESTIMATE
-    left, right = lqi_torques(gains, model, params, state, s0, s1, s2, s3, v_ref, w_ref)
-    stats[_PEAK_TORQUE] = max(stats[_PEAK_TORQUE], abs(left), abs(right))
-    stats[_UPDATES] += 1.0
-    stats[_SATURATED] += state[LQI_SATURATED]
-    stats[_LEFT], stats[_RIGHT] = left, right
-    ctrl[int(plant[_CTRL_LEFT])] = left / plant[_GEAR_LEFT]
-    ctrl[int(plant[_CTRL_RIGHT])] = right / plant[_GEAR_RIGHT]
+    if io[_SHAPED] == 0.0:
+        v, w = shape_command(shaper, shaper_state, v, w)
+    left, right = lqi_torques(gains, model, params, state, s0, s1, s2, s3, v, w)
+    io[_PEAK_TORQUE] = max(io[_PEAK_TORQUE], abs(left), abs(right))
+    io[_UPDATES] += 1.0
+    io[_SATURATED] += state[LQI_SATURATED]
+    io[_LEFT], io[_RIGHT] = left, right
+    ctrl[int(io[_CTRL_LEFT])] = left / io[_GEAR_LEFT]
+    ctrl[int(io[_CTRL_RIGHT])] = right / io[_GEAR_RIGHT]
     return OK
 
 
@@ -106,10 +121,12 @@ class BalancingPlant:
     scenario
         The run's scenario: its robot, simulation, balance and fault tables.
     robot
-        The nominal robot to design on (default: the package's ``models/scene.xml``).
+        The nominal robot to design on (default: the scenario's ``[robot] model`` on
+        twr's stage, :func:`twr.robot.load_robot`; without one, ``models/scene.xml``).
 
     The plant reads :attr:`shaper`, :attr:`balance` and their parameters at every
-    :meth:`advance`, so replacing or editing them between calls takes effect.
+    :meth:`advance`, so replacing or editing them between calls takes effect; a shaper
+    that is not a plain :class:`~twr.shaping.CommandShaper` has its ``step`` called.
     :attr:`engine` tells whether the inner control functions run compiled
     (``"jit"``) or as Python (``"python"``, under ``NUMBA_DISABLE_JIT=1``).
     """
@@ -125,7 +142,7 @@ class BalancingPlant:
                 "inf is allowed only on the kinematic plant; the balancing robot needs a limit",
             )
         # The controllers' robot: the balance gains and limits are designed on it.
-        self.nominal = robot if robot is not None else Robot()
+        self.nominal = robot if robot is not None else load_robot(scenario.robot.model)
         self._configure(self.nominal, scenario)
         # LQI: the integral of the speed error holds slopes and model error.
         self.balance: BalanceController = balance_controller_for(
@@ -139,10 +156,11 @@ class BalancingPlant:
             if robot is not None:
                 raise ConfigError(
                     "mismatch" if not scenario.mismatch.nominal else "ground",
-                    "needs the plant to build the simulated robot from models/scene.xml; "
-                    "a robot passed in cannot be edited",
+                    "needs the plant to build the simulated robot from the scenario's robot "
+                    "model; a robot passed in cannot be edited",
                 )
-            model = faults.simulated_model(DEFAULT_SCENE, scenario.mismatch, scenario.ground)
+            spec = scene_spec(scenario.robot.model)
+            model = faults.simulated_model(spec, scenario.mismatch, scenario.ground)
             self.robot = Robot(model)
             self._configure(self.robot, scenario)
         dt_inner = self._steps_per_inner * sim.timestep
@@ -152,8 +170,7 @@ class BalancingPlant:
         self.engine = jit.ENGINE
         self._pitch_limit = math.radians(sim.pitch_limit_deg)
         self._timestep = sim.timestep
-        self._stats = np.zeros(7)
-        self._measured = np.zeros(4)
+        self._io = np.zeros(_N_IO)
         self._steps_until_inner = 0
         self._physics_steps = 0
         self._step = 0
@@ -161,6 +178,7 @@ class BalancingPlant:
         self.fall_time: float | None = None
         self.fall_reason = ""
         self._init_faults(scenario, dt_inner)
+        self._set_constants()
         jit.warm_up(self._warm_up)
 
     @staticmethod
@@ -197,33 +215,39 @@ class BalancingPlant:
         self._pose_std = np.array(
             [sen.pose_noise_m, sen.pose_noise_m, math.radians(sen.pose_noise_deg)]
         )
+        self._pose_noise = bool(self._pose_std.any())
 
     def _warm_up(self) -> None:
         """Calls each compiled function once, on scratch copies, so that the first run
         does not pay for compiling (or loading) them."""
         gains, model, params, state = (a.copy() for a in self.balance.kernel_inputs)
+        shaper, shaper_state = (a.copy() for a in self.shaper.kernel_inputs)
         data = self.robot.data
         inner_update(
             *self.robot.state_views, data.warning.number, np.zeros_like(data.ctrl),
-            self._plant_params(),
-            self._measured.copy(), gains, model, params, state, 0.0, 0.0, self._stats.copy(),
+            self._io.copy(), shaper, shaper_state, gains, model, params, state, 0.0, 0.0,
         )  # fmt: skip
-        shaper = CommandShaper(self.limits, self.shaper.dt)
-        shaper.step(0.0, 0.0)
+        CommandShaper(self.limits, self.shaper.dt).step(0.0, 0.0)
 
-    def _plant_params(self) -> np.ndarray:
-        """Returns the plant's inputs of :func:`inner_update`: the robot's motor controls
-        (read at every reset), the pitch limit and whether the LQR sees an estimate."""
+    def _set_constants(self) -> None:
+        """Writes the plant's constants of :func:`inner_update` into its ``io`` array: the
+        robot's motor controls (read at every reset), the pitch limit and whether the
+        LQR sees an estimate."""
         (ctrl_left, gear_left), (ctrl_right, gear_right) = self.robot.motor_controls
-        return np.array(
-            [ctrl_left, ctrl_right, gear_left, gear_right, self._pitch_limit,
-             float(self.estimator is not None)]
+        self._io[:_USE_MEASURED + 1] = (
+            ctrl_left, ctrl_right, gear_left, gear_right, self._pitch_limit,
+            float(self.estimator is not None),
         )  # fmt: skip
 
     def response_delays(self) -> tuple[float, float]:
         """Returns the mean delays of the robot's speed and yaw-rate responses, s
         (:func:`twr.shaping.response_delays` of the nominal design)."""
         return response_delays(self.balance, self.shaper)
+
+    @property
+    def pose_noise(self) -> bool:
+        """Returns whether the tracking law sees a noisy posture (:meth:`measured_posture`)."""
+        return self._pose_noise
 
     @property
     def steps_per_inner(self) -> int:
@@ -233,12 +257,12 @@ class BalancingPlant:
     @property
     def peak_pitch(self) -> float:
         """Returns the largest |pitch| seen by the inner loop, rad."""
-        return float(self._stats[_PEAK_PITCH])
+        return float(self._io[_PEAK_PITCH])
 
     @property
     def peak_torque(self) -> float:
         """Returns the largest |wheel torque| commanded, N m."""
-        return float(self._stats[_PEAK_TORQUE])
+        return float(self._io[_PEAK_TORQUE])
 
     def reset(self, posture: Array, speed: float) -> None:
         x, y, heading = (float(p) for p in posture)
@@ -254,8 +278,8 @@ class BalancingPlant:
         self.robot.data.xfrc_applied[:] = 0.0
         self.balance.reset()
         self.shaper.reset(speed, 0.0)
-        self._plant = self._plant_params()
-        self._stats[:] = 0.0
+        self._io[:] = 0.0
+        self._set_constants()
         self._steps_until_inner = 0
         self._physics_steps = 0
         self.fell = False
@@ -272,10 +296,14 @@ class BalancingPlant:
         robot = self.robot
         model, data = robot.model, robot.data
         xmat, qvel = robot.state_views
-        warnings, ctrl = data.warning.number, data.ctrl
-        plant, measured, stats = self._plant, self._measured, self._stats
+        warnings, ctrl, io = data.warning.number, data.ctrl, self._io
         gains, lqi_model, params, state = self.balance.kernel_inputs
-        shape = self.shaper.step
+        shaper = self.shaper
+        shaper_params, shaper_state = shaper.kernel_inputs
+        # The stock shaper runs inside the kernel; any other is called here, as Python.
+        own_shaper = type(shaper) is not CommandShaper
+        io[_SHAPED] = float(own_shaper)
+        v_ref, w_ref = v, w
         estimator, sensors = self.estimator, self.sensors
         per_inner, step_fn = self._steps_per_inner, mujoco.mj_step
         # Counters in locals: this loop runs at the inner rate.
@@ -288,11 +316,13 @@ class BalancingPlant:
                 event = self._next_event
             if until_inner == 0:
                 if estimator is not None:
-                    measured[:] = estimator.update(sensors.read(), (stats[_LEFT], stats[_RIGHT]))
-                v_ref, w_ref = shape(v, w)
+                    torques = (io[_LEFT], io[_RIGHT])
+                    io[_MEASURED : _MEASURED + 4] = estimator.update(sensors.read(), torques)
+                if own_shaper:
+                    v_ref, w_ref = shaper.step(v, w)
                 status = inner_update(
-                    xmat, qvel, warnings, ctrl, plant, measured, gains, lqi_model, params,
-                    state, v_ref, w_ref, stats,
+                    xmat, qvel, warnings, ctrl, io, shaper_params, shaper_state, gains,
+                    lqi_model, params, state, v_ref, w_ref,
                 )  # fmt: skip
                 if status != OK:
                     self._physics_steps += step - start
@@ -317,9 +347,7 @@ class BalancingPlant:
             self._fall_status(FELL_WARNING)
 
     def _fall_status(self, status: int) -> None:
-        self._fall(
-            fall_reason(status, float(self._stats[_FALL_PITCH]), tuple(self.robot.warnings()))
-        )
+        self._fall(fall_reason(status, float(self._io[_FALL_PITCH]), tuple(self.robot.warnings())))
 
     def _switch_pushes(self) -> None:
         """Sets the chassis force of the pushes active from this step on."""
@@ -333,7 +361,7 @@ class BalancingPlant:
         """Returns the posture the tracking law sees: the true one (``true``, if the
         caller has just read it) plus the pose noise."""
         p = self.robot.posture() if true is None else true
-        if self._pose_std.any():
+        if self._pose_noise:
             p = p + self._pose_std * self.rng.standard_normal(3)
             p[2] = wrap_angle(p[2])
         return p
@@ -347,9 +375,9 @@ class BalancingPlant:
     def readings(self) -> tuple[float, float, float, float, float]:
         """Returns (v_a m/s, w_a rad/s, pitch rad, torque_left N m, torque_right N m)."""
         pitch, _, speed, yaw_rate = self.robot.balance_floats()
-        return speed, yaw_rate, pitch, float(self._stats[_LEFT]), float(self._stats[_RIGHT])
+        return speed, yaw_rate, pitch, float(self._io[_LEFT]), float(self._io[_RIGHT])
 
     def saturation_fraction(self) -> float:
         """Returns the share of inner updates in which a wheel hit its torque limit."""
-        updates = self._stats[_UPDATES]
-        return float(self._stats[_SATURATED] / updates) if updates else 0.0
+        updates = self._io[_UPDATES]
+        return float(self._io[_SATURATED] / updates) if updates else 0.0

@@ -123,10 +123,14 @@ class Reference:
 
     def posture(self, t: float) -> Array:
         """Returns TWR-B's posture ``(x, y, psi)`` at time ``t`` s, heading wrapped."""
+        return np.array(self.state(t)[:3])
+
+    def state(self, t: float) -> tuple[float, float, float, float, float]:
+        """Returns ``(x m, y m, psi rad, v_b m/s, w_b rad/s)`` at time ``t`` s, heading wrapped."""
         i, tau, start = self._locate(t)
         v, w = self._vw[i]
         x, y, psi = unicycle_advance(start, v, w, tau)
-        return np.array([x, y, wrap_angle(psi)])
+        return x, y, wrap_angle(psi), v, w
 
     def distance(self, t: float) -> tuple[float, float]:
         """Returns the signed distance TWR-B has travelled by time ``t`` s (the integral of

@@ -216,6 +216,11 @@ class CommandShaper:
         """Returns the next (v_ref m/s, w_ref rad/s) toward the command."""
         return shape_command(self._params, self._state, v_cmd, w_cmd)
 
+    @property
+    def kernel_inputs(self) -> tuple[np.ndarray, np.ndarray]:
+        """Returns the arrays :func:`shape_command` takes: parameters and state."""
+        return self._params, self._state
+
 
 def reference_violations(
     segments, duration: float, limits: CommandLimits, *, periodic: bool = False

@@ -234,13 +234,14 @@ def _run(
     report_every = max(1, n_updates // 100)
     # What the tracking law sees of TWR-A: the true posture, or a plant's noisy
     # measurement. The log and the metrics always use the true one.
-    measured = getattr(plant, "measured_posture", None)
+    noisy = getattr(plant, "pose_noise", hasattr(plant, "measured_posture"))
+    measured = plant.measured_posture if noisy else None
     step = k = 0
     while True:
         t = round(step * dt, 9)  # snap to the step grid so segment ends land exactly
         pa = plant.posture().tolist()
-        pb = reference.posture(t).tolist()
-        vb, wb = reference.velocity(t)
+        xb, yb, psib, vb, wb = reference.state(t)
+        pb = [xb, yb, psib]
         done = step >= total_steps or plant.fell
         if done:
             u = (math.nan, math.nan)
