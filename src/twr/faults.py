@@ -20,6 +20,7 @@ import mujoco
 import numpy as np
 
 from twr.errors import ModelError
+from twr.robot import compile_spec
 from twr.scenario import GroundConfig, MismatchConfig, PushConfig
 
 _CHASSIS = "chassis"
@@ -42,21 +43,26 @@ def gravity_vector(ground: GroundConfig, g: float) -> np.ndarray:
 
 
 def simulated_model(
-    path: str | Path, mismatch: MismatchConfig, ground: GroundConfig
+    scene: str | Path | mujoco.MjSpec, mismatch: MismatchConfig, ground: GroundConfig
 ) -> mujoco.MjModel:
-    """Returns the scene at ``path`` with the mismatch and ground applied.
+    """Returns the scene (a scene file, or a spec such as :func:`twr.robot.scene_spec`'s)
+    with the mismatch and ground applied.
 
     - ``chassis_mass_scale``: chassis mass and its inertia about the COM scale alike
       (same shape, denser);
     - ``com_height_scale``: the chassis COM height above the axle scales (inertia
       about the COM unchanged: the payload moved up or down);
-    - ``wheel_radius_scale``: collision spheres (and tyre visuals) scale; wheel mass
-      and inertia are unchanged.
+    - ``wheel_radius_scale``: collision spheres (and the tyre visuals, if the model
+      has geoms of those names) scale; wheel mass and inertia are unchanged.
     """
-    try:
-        spec = mujoco.MjSpec.from_file(str(path))
-    except ValueError as exc:
-        raise ModelError(f"cannot load model {path}: {str(exc).strip().splitlines()[0]}") from None
+    if isinstance(scene, mujoco.MjSpec):
+        spec = scene
+    else:
+        try:
+            spec = mujoco.MjSpec.from_file(str(scene))
+        except ValueError as exc:
+            first = str(exc).strip().splitlines()[0]
+            raise ModelError(f"cannot load model {scene}: {first}") from None
     body = spec.body(_CHASSIS)
     if body is None:
         raise ModelError(f"model has no body named '{_CHASSIS}'")
@@ -68,11 +74,13 @@ def simulated_model(
     for name in _WHEEL_GEOMS + _TYRE_VISUALS:
         geom = spec.geom(name)
         if geom is None:
+            if name in _TYRE_VISUALS:
+                continue  # visual only: the physics does not need it
             raise ModelError(f"model has no geom named '{name}'")
         size = np.array(geom.size, dtype=float)
         size[0] *= mismatch.wheel_radius_scale
         geom.size = size
-    model = spec.compile()
+    model = compile_spec(spec)
     apply_ground(model, ground)
     return model
 

@@ -31,6 +31,11 @@ from twr.kinematics import wrap_angle
 DEFAULT_SCENE = model_path("scene.xml")
 """The scene the package ships: robot, floor, light and the ``track`` camera."""
 
+STAGE = model_path("stage.xml")
+"""twr's stage without a robot: floor, light, sky and offscreen buffer (:func:`scene_spec`)."""
+
+_STAGE_PREFIX = "stage_"  # names of the stage's elements in a scene built by scene_spec
+
 _default_timer: int | None = None  # the bindings' mjcb_time, kept to restore it
 _timer_setting_read = False
 
@@ -111,6 +116,14 @@ _CHASSIS_BODY = "chassis"
 _WHEEL_BODIES = ("left_wheel_body", "right_wheel_body")
 _WHEEL_GEOMS = ("left_wheel_collision", "right_wheel_collision")
 _IMU_SITE = "imu"
+_SENS, _SITE, _JOINT = mujoco.mjtSensor, mujoco.mjtObj.mjOBJ_SITE, mujoco.mjtObj.mjOBJ_JOINT
+_SENSORS = (  # name, type, what it measures (the estimator's inputs, twr.estimator)
+    ("imu_gyro", _SENS.mjSENS_GYRO, _SITE, _IMU_SITE),
+    ("imu_accel", _SENS.mjSENS_ACCELEROMETER, _SITE, _IMU_SITE),
+    ("left_wheel_pos", _SENS.mjSENS_JOINTPOS, _JOINT, _WHEEL_JOINTS[0]),
+    ("right_wheel_pos", _SENS.mjSENS_JOINTPOS, _JOINT, _WHEEL_JOINTS[1]),
+)
+_HOME_KEY = "home"
 _FD_EPS = 1e-6  # finite-difference step of mjd_transitionFD (tangent units)
 
 
@@ -118,6 +131,84 @@ def warning_counts(data: mujoco.MjData) -> dict[str, int]:
     """Returns the non-zero MuJoCo warning counters of ``data`` by name."""
     counts = data.warning.number.tolist()
     return {mujoco.mjtWarning(i).name: n for i, n in enumerate(counts) if n > 0}
+
+
+def _load_spec(path: Path) -> mujoco.MjSpec:
+    if not path.is_file():
+        raise ModelError(f"model file not found: {path}")
+    try:
+        return mujoco.MjSpec.from_file(str(path))
+    except ValueError as exc:  # mujoco reports XML errors this way
+        raise ModelError(f"cannot load model {path}: {_first_line(exc)}") from None
+
+
+def _first_line(exc: Exception) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else "?"
+
+
+def scene_spec(robot_file: str | Path | None = None) -> mujoco.MjSpec:
+    """Returns the MJCF spec of a scene: a robot file on twr's stage (:data:`STAGE`).
+
+    ``robot_file`` is an MJCF of the robot alone (models/README.md, "Model contract"):
+    its options, defaults, assets (relative to its own folder), keyframes and names are
+    kept; the stage's floor, light and textures are attached to its world body (their
+    names prefixed ``stage_``) and the stage's visual settings replace the robot's.
+    None gives the shipped scene, :data:`DEFAULT_SCENE` (``twr.xml`` on the same stage).
+
+    Raises
+    ------
+    ModelError
+        Missing or unreadable file, or a robot file that brings its own floor.
+    """
+    if robot_file is None:
+        return _load_spec(DEFAULT_SCENE)
+    path = Path(robot_file)
+    spec = _load_spec(path)
+    for geom in spec.worldbody.geoms:
+        if geom.type == mujoco.mjtGeom.mjGEOM_PLANE:
+            name = f"'{geom.name}'" if geom.name else "without a name"
+            raise ModelError(
+                f"{path}: the robot file has its own floor (plane geom {name}); twr adds the floor"
+            )
+    stage = _load_spec(STAGE)
+    spec.attach(stage, prefix=_STAGE_PREFIX, frame=spec.worldbody.add_frame())
+    for group in ("global_", "headlight", "rgba"):
+        src, dst = getattr(stage.visual, group), getattr(spec.visual, group)
+        for attr in dir(src):
+            if not attr.startswith("_"):
+                setattr(dst, attr, getattr(src, attr))
+    return spec
+
+
+def compile_spec(spec: mujoco.MjSpec, what: str = "model") -> mujoco.MjModel:
+    """Returns the compiled ``spec``; a compile error is a one-line :class:`ModelError`."""
+    try:
+        return spec.compile()
+    except ValueError as exc:
+        raise ModelError(f"cannot compile {what}: {_first_line(exc)}") from None
+
+
+def load_scene(robot_file: str | Path | None = None) -> mujoco.MjModel:
+    """Returns the compiled :func:`scene_spec` of ``robot_file`` (None: :data:`DEFAULT_SCENE`)."""
+    return compile_spec(scene_spec(robot_file), str(robot_file or DEFAULT_SCENE))
+
+
+def load_robot(robot_file: str | Path | None = None) -> Robot:
+    """Returns the :class:`Robot` of a robot file on twr's stage (None: the shipped TWR-A).
+
+    Raises
+    ------
+    ModelError
+        The file breaks the model contract; the message starts with its path.
+    """
+    if robot_file is None:
+        return Robot()
+    model = load_scene(robot_file)
+    try:
+        return Robot(model)
+    except ModelError as exc:
+        raise ModelError(f"{robot_file}: {exc}") from None
 
 
 def _quat_from_heading_pitch(heading: float, pitch: float) -> np.ndarray:
@@ -188,27 +279,56 @@ class Robot:
         return index
 
     def _bind_names(self) -> None:
+        """Binds the named elements of the model contract (models/README.md) and checks
+        their kinds; the first element missing or of the wrong kind raises ModelError."""
         m = self._model
+        self._chassis = self._id(mujoco.mjtObj.mjOBJ_BODY, _CHASSIS_BODY, "body")
+        if m.body_parentid[self._chassis] != 0:
+            raise ModelError(f"body '{_CHASSIS_BODY}' must be a child of the world body")
         root = self._id(mujoco.mjtObj.mjOBJ_JOINT, _ROOT_JOINT, "joint")
         if m.jnt_type[root] != mujoco.mjtJoint.mjJNT_FREE:
             raise ModelError(f"joint '{_ROOT_JOINT}' must be a free joint")
+        if m.jnt_bodyid[root] != self._chassis:
+            raise ModelError(f"joint '{_ROOT_JOINT}' must be the joint of body '{_CHASSIS_BODY}'")
         self._root_qadr = int(m.jnt_qposadr[root])
         self._root_dadr = int(m.jnt_dofadr[root])
+        self._wheel_bodies = [self._id(mujoco.mjtObj.mjOBJ_BODY, n, "body") for n in _WHEEL_BODIES]
+        for body, name in zip(self._wheel_bodies, _WHEEL_BODIES, strict=True):
+            if m.body_parentid[body] != self._chassis:
+                raise ModelError(f"body '{name}' must be a child of body '{_CHASSIS_BODY}'")
+            x, _, z = m.body_pos[body]
+            if not (np.isclose(x, 0.0, atol=1e-9) and np.isclose(z, 0.0, atol=1e-9)):
+                raise ModelError(
+                    f"body '{name}' must sit on the chassis y axis (pos 0 y 0: the chassis "
+                    f"frame origin is the axle midpoint), got x = {x:g} m, z = {z:g} m"
+                )
         wheels = [self._id(mujoco.mjtObj.mjOBJ_JOINT, n, "joint") for n in _WHEEL_JOINTS]
-        for j, name in zip(wheels, _WHEEL_JOINTS, strict=True):
+        for j, name, body in zip(wheels, _WHEEL_JOINTS, _WHEEL_BODIES, strict=True):
             if m.jnt_type[j] != mujoco.mjtJoint.mjJNT_HINGE:
                 raise ModelError(f"joint '{name}' must be a hinge")
             if not np.allclose(m.jnt_axis[j], [0.0, 1.0, 0.0]):
                 raise ModelError(f"joint '{name}' must turn about the chassis +y axis (0 1 0)")
+            if m.jnt_bodyid[j] != self._id(mujoco.mjtObj.mjOBJ_BODY, body, "body"):
+                raise ModelError(f"joint '{name}' must be the joint of body '{body}'")
+            if not np.allclose(m.jnt_pos[j], 0.0, atol=1e-9):
+                raise ModelError(f"joint '{name}' must sit at its body's origin (pos 0 0 0)")
         self._wheel_qadr = np.array([m.jnt_qposadr[j] for j in wheels])
         self._wheel_dadr = np.array([m.jnt_dofadr[j] for j in wheels])
         self._actuators = np.array(
             [self._id(mujoco.mjtObj.mjOBJ_ACTUATOR, n, "actuator") for n in _MOTORS]
         )
-        for a, j, name in zip(self._actuators, wheels, _MOTORS, strict=True):
-            if m.actuator_trnid[a, 0] != j:
+        for a, j, name, joint in zip(self._actuators, wheels, _MOTORS, _WHEEL_JOINTS, strict=True):
+            if m.actuator_trntype[a] != mujoco.mjtTrn.mjTRN_JOINT or m.actuator_trnid[a, 0] != j:
+                raise ModelError(f"actuator '{name}' must drive joint '{joint}'")
+            if (
+                m.actuator_gaintype[a] != mujoco.mjtGain.mjGAIN_FIXED
+                or m.actuator_gainprm[a, 0] != 1.0
+                or m.actuator_biastype[a] != mujoco.mjtBias.mjBIAS_NONE
+                or m.actuator_dyntype[a] != mujoco.mjtDyn.mjDYN_NONE
+            ):
                 raise ModelError(
-                    f"actuator '{name}' must drive joint '{_WHEEL_JOINTS[list(wheels).index(j)]}'"
+                    f"actuator '{name}' must be a torque motor (<motor>: fixed gain 1, no bias, "
+                    "no dynamics; position, velocity and other servos are not)"
                 )
             if not m.actuator_ctrllimited[a]:
                 raise ModelError(f"actuator '{name}' must be ctrllimited (torque limit in N m)")
@@ -216,12 +336,14 @@ class Robot:
             if not np.isclose(lo, -hi) or hi <= 0:
                 raise ModelError(f"actuator '{name}' ctrlrange must be symmetric, got [{lo}, {hi}]")
         self._gear = m.actuator_gear[self._actuators, 0].copy()
-        self._chassis = self._id(mujoco.mjtObj.mjOBJ_BODY, _CHASSIS_BODY, "body")
-        self._wheel_bodies = [self._id(mujoco.mjtObj.mjOBJ_BODY, n, "body") for n in _WHEEL_BODIES]
         geoms = [self._id(mujoco.mjtObj.mjOBJ_GEOM, n, "geom") for n in _WHEEL_GEOMS]
-        for g, name in zip(geoms, _WHEEL_GEOMS, strict=True):
+        for g, name, body in zip(geoms, _WHEEL_GEOMS, self._wheel_bodies, strict=True):
             if m.geom_type[g] != mujoco.mjtGeom.mjGEOM_SPHERE:
                 raise ModelError(f"geom '{name}' must be a sphere (a cylinder scrubs in turns)")
+            if m.geom_bodyid[g] != body or not np.allclose(m.geom_pos[g], 0.0, atol=1e-9):
+                raise ModelError(
+                    f"geom '{name}' must be centred on body '{_WHEEL_BODIES[geoms.index(g)]}'"
+                )
         radii = m.geom_size[geoms, 0]
         if not np.isclose(radii[0], radii[1]):
             raise ModelError(f"wheel radii differ: {radii[0]} m and {radii[1]} m")
@@ -230,7 +352,24 @@ class Robot:
         self._track_width = float(offsets[0, 1] - offsets[1, 1])
         if self._track_width <= 0:
             raise ModelError("the left wheel must sit at +y of the right wheel (track width > 0)")
+        if not np.isclose(offsets[0, 1], -offsets[1, 1], atol=1e-9):
+            raise ModelError(
+                f"bodies '{_WHEEL_BODIES[0]}' and '{_WHEEL_BODIES[1]}' must sit at +-y alike "
+                f"(the chassis frame origin is the axle midpoint), got y = {offsets[0, 1]:g} "
+                f"and {offsets[1, 1]:g} m"
+            )
         self._imu = self._id(mujoco.mjtObj.mjOBJ_SITE, _IMU_SITE, "site")
+        if m.site_bodyid[self._imu] != self._chassis:
+            raise ModelError(f"site '{_IMU_SITE}' must be on body '{_CHASSIS_BODY}'")
+        for name, kind, obj, target in _SENSORS:
+            i = self._id(mujoco.mjtObj.mjOBJ_SENSOR, name, "sensor")
+            target_id = mujoco.mj_name2id(m, obj, target)
+            if m.sensor_type[i] != kind or m.sensor_objid[i] != target_id:
+                raise ModelError(
+                    f"sensor '{name}' must be a {kind.name[len('mjSENS_') :].lower()} of "
+                    f"{'site' if obj == mujoco.mjtObj.mjOBJ_SITE else 'joint'} '{target}'"
+                )
+        self._id(mujoco.mjtObj.mjOBJ_KEY, _HOME_KEY, "keyframe")
 
     def _bind_views(self) -> None:
         # The loop reads the state and writes the torques thousands of times per
@@ -404,7 +543,7 @@ class Robot:
         mujoco.mj_comPos(self._model, scratch)
         return float(scratch.subtree_com[self._chassis][2])
 
-    def reset_to_keyframe(self, name: str = "home") -> None:
+    def reset_to_keyframe(self, name: str = _HOME_KEY) -> None:
         """Resets to a named keyframe of the model (``home``: standing at the origin)."""
         key = self._id(mujoco.mjtObj.mjOBJ_KEY, name, "keyframe")
         mujoco.mj_resetDataKeyframe(self._model, self._data, key)

@@ -73,6 +73,9 @@ MAX_SLOPE_DEG = 45.0
 PAPER_TURN_RADIUS = 1.27
 """Turning radius of the paper's reference, m (section IV)."""
 
+SHIPPED_MODELS = ("twr", "mini")
+"""Robot models shipped in ``models/`` that ``[robot] model`` may name without a path."""
+
 _MIN_TIMESTEP = 1e-5  # s: below it MuJoCo's contacts gain nothing and a run never ends
 _MAX_TIMESTEP = 0.01  # s
 _MAX_STEPS = 1e7  # physics steps in one run: 2.8 h at 1 ms, a 150 MB log at 100 Hz
@@ -277,6 +280,19 @@ class RobotConfig(_Config):
         description="Torque limit of each wheel motor, N m; absent: the model's actuator limit.",
         gt=0.0,
     )
+    model: str | None = Field(
+        None,
+        description="MJCF file of the robot alone, which twr places on its own floor "
+        "(models/README.md: the model contract), or the name of a shipped model: "
+        f"{', '.join(SHIPPED_MODELS)}. A relative path is relative to the scenario file; the "
+        "absolute path is kept. Absent: twr (TWR-A).",
+        strict=True,
+    )
+
+    @field_validator("model")
+    @classmethod
+    def _model_file(cls, value: str | None) -> str | None:
+        return None if value is None else str(model_file(value))
 
 
 NonNegative = Annotated[float, Strict(), Field(ge=0.0)]
@@ -687,6 +703,34 @@ _RANGE_ERRORS = ("greater_than", "greater_than_equal", "less_than", "less_than_e
 # --- reading and writing --------------------------------------------------------------------
 
 
+def model_file(value: str | Path, base: str | Path | None = None) -> Path:
+    """Returns the absolute path of a ``[robot] model`` value: a shipped model's name
+    (:data:`SHIPPED_MODELS`), or a file path, relative to ``base`` (default: the working
+    directory). Raises ValueError if there is no such file."""
+    text = str(value)
+    if text in SHIPPED_MODELS:
+        from twr._models import model_path
+
+        return model_path(f"{text}.xml")
+    path = Path(text).expanduser()
+    if not path.is_absolute() and base is not None:
+        path = Path(base) / path
+    path = path.resolve()
+    if not path.is_file():
+        raise ValueError(f"no model file {path} (nor a shipped model: {', '.join(SHIPPED_MODELS)})")
+    return path
+
+
+def with_model(scenario: Scenario, path: str | Path) -> Scenario:
+    """Returns ``scenario`` with the robot model ``path`` (``--model``: relative to the
+    working directory) or a shipped model's name; a bad one is a ConfigError of robot.model."""
+    try:
+        robot = scenario.robot.replace(model=str(path))
+    except ConfigError as exc:
+        raise _within("robot", exc) from None
+    return scenario.replace(robot=robot)
+
+
 def from_dict(data: Mapping[str, Any]) -> Scenario:
     """Returns the scenario described by a parsed TOML document."""
     if not isinstance(data, Mapping):
@@ -711,6 +755,12 @@ def load(path: str | Path) -> Scenario:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError("scenario", f"{path} is not valid TOML: {exc}") from None
+    robot = data.get("robot")
+    if isinstance(robot, dict) and isinstance(robot.get("model"), str):
+        try:  # relative to the file, not to the working directory
+            robot["model"] = str(model_file(robot["model"], path.resolve().parent))
+        except ValueError as exc:
+            raise ConfigError("robot.model", str(exc)) from None
     return from_dict(data)
 
 
