@@ -14,15 +14,61 @@ Use from Python::
 
 ``simulate(..., controller=obj)`` runs any object with
 ``command(posture_a, posture_b, v_b, w_b) -> (v, w)`` as the tracking law.
+
+Importing twr registers the Gymnasium environment ``twr/Tracking-v0``
+(:class:`twr.env.TrackingEnv`, docs/env.md) without importing Gymnasium, which
+costs a hundred times the rest of ``import twr``: at once if Gymnasium is already
+imported, else as Gymnasium's own import ends.
 """
 
 import os as _os
+import sys as _sys
 
 # MuJoCo picks its GL backend when it is first imported: off-screen EGL unless told
 # otherwise, so rendering works on a headless machine whatever imports mujoco first.
 _os.environ.setdefault("MUJOCO_GL", "egl")
 
 __version__ = "0.1.0"
+
+ENV_ID = "twr/Tracking-v0"
+"""Gymnasium id of :class:`twr.env.TrackingEnv`: ``gymnasium.make(twr.ENV_ID, scenario=...)``."""
+
+
+def _register_env() -> None:
+    import gymnasium
+
+    if ENV_ID not in gymnasium.registry:
+        gymnasium.register(id=ENV_ID, entry_point="twr.env:TrackingEnv")
+
+
+class _RegisterOnGymnasiumImport:
+    """A ``sys.meta_path`` finder that, once, has Gymnasium's import end in
+    :func:`_register_env`; it finds nothing itself."""
+
+    @classmethod
+    def find_spec(cls, name, path=None, target=None):
+        if name != "gymnasium":
+            return None
+        _sys.meta_path.remove(cls)
+        from importlib.util import find_spec
+
+        spec = find_spec(name)
+        loader = getattr(spec, "loader", None)
+        if loader is not None and hasattr(loader, "exec_module"):
+            exec_module = loader.exec_module
+
+            def exec_and_register(module):
+                exec_module(module)
+                _register_env()
+
+            loader.exec_module = exec_and_register
+        return spec
+
+
+if "gymnasium" in _sys.modules:
+    _register_env()
+elif _RegisterOnGymnasiumImport not in _sys.meta_path:
+    _sys.meta_path.insert(0, _RegisterOnGymnasiumImport)
 
 __all__ = ["RunResult", "Scenario", "__version__", "load_scenario", "simulate"]
 

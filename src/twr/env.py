@@ -1,0 +1,280 @@
+"""``twr/Tracking-v0``: the tracking task as a Gymnasium environment.
+
+The agent is the outer (tracking) loop: at each outer update it commands the forward
+speed and yaw rate of TWR-A, which the balancing plant (:class:`twr.balancing_plant.
+BalancingPlant`: command shaping, inner LQI, MuJoCo physics) holds for one outer
+period, exactly as :func:`twr.simulate` does with a tracking law. The episode runs on
+the same step grid (:func:`twr.sim.update_grid`), logs the same rows
+(:mod:`twr.runlog`) and ends with the same metrics (:func:`twr.metrics.compute`, in
+``info["metrics"]`` of the last step); ``tests/test_env.py`` drives it with the paper's
+law and checks that the metrics equal ``twr.simulate``'s.
+
+Action, ``Box(-1, 1, (2,))``: the command ``(v, w)`` over the robot's limits
+(``plant.limits.v_max`` m/s, ``plant.limits.w_max`` rad/s, the scenario's
+``controller.v_max`` and ``w_max``); values outside [-1, 1] are clipped.
+
+Observation, ``Box(-inf, inf, (9,), float64)``:
+
+=====  ===========  =====  ================================================================
+index  name         unit   meaning
+=====  ===========  =====  ================================================================
+0      ``e_1``      m      posture error B - A along TWR-A's heading (body frame)
+1      ``e_2``      m      posture error B - A to TWR-A's left (body frame)
+2      ``e_3``      rad    heading error psi_B - psi_A, wrapped to (-pi, pi]
+3      ``v_b``      m/s    reference forward speed
+4      ``w_b``      rad/s  reference yaw rate
+5      ``pitch``    rad    chassis pitch, positive leaning forward
+6      ``pitch_rate`` rad/s  its rate
+7      ``v_a``      m/s    TWR-A's forward velocity (axle midpoint, along its heading)
+8      ``w_a``      rad/s  TWR-A's yaw rate
+=====  ===========  =====  ================================================================
+
+The posture errors use the posture the tracking law would see (with the scenario's
+``[sensors]`` pose noise, if any); pitch and velocities are the true ones.
+
+Reward, per outer period ``dt``: ``-dt (|e_xy|^2 / d^2 + e_3^2 / h^2 + effort_weight
+|a|^2)`` with ``d`` = :data:`twr.metrics.SETTLING_POSITION_M` and ``h`` =
+:data:`twr.metrics.SETTLING_HEADING_DEG` (in rad): one second at the settling bounds
+costs 1 each. A fall or lost tracking also costs ``FAIL_COST`` per second left.
+
+Termination: a fall (the plant's pitch limit, a non-finite state, a MuJoCo warning) or
+tracking lost as :func:`twr.metrics.lost_time` defines it (beyond its bounds for
+:data:`twr.metrics.LOST_MIN_S`). Truncation: the scenario's duration.
+
+``info``: ``t`` (s), ``posture_a`` (as the law sees it), ``posture_b``, ``v_b``, ``w_b``
+(what :meth:`twr.sim.Controller.command` takes), and at the end ``metrics``, ``log``
+and ``fall_reason``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from twr import metrics as met
+from twr.errors import ConfigError, TwrWarning
+from twr.kinematics import body_error, posture_error
+from twr.runlog import LOG_COLUMNS, add_errors, record
+from twr.scenario import Scenario, resolve
+from twr.sim import reference_violations, update_grid
+
+FAIL_COST = (1.0 / met.SETTLING_POSITION_M) ** 2 * 0.25
+"""Cost per second left of a fall or lost tracking, 1/s: that of a 0.5 m error
+((0.5 / d)^2 with d the settling radius, 100 for d = 5 cm)."""
+
+OBSERVATION = ("e_1", "e_2", "e_3", "v_b", "w_b", "pitch", "pitch_rate", "v_a", "w_a")
+"""Names of the observation's entries, in order (units in the module docstring)."""
+
+
+class TrackingEnv(gym.Env):
+    """TWR-A tracking TWR-B, the agent commanding (v, w) at the outer rate.
+
+    See the module docstring for the action, observation (table with units), reward,
+    termination and ``info``.
+
+    Parameters
+    ----------
+    scenario : str or Scenario
+        A built-in name, a TOML path or a :class:`~twr.scenario.Scenario`; its robot
+        model, faults, rates and duration make the episode.
+    start_box : (dx m, dy m, dpsi deg) or None
+        Half-widths of a uniform box around the scenario's start posture of TWR-A,
+        drawn at every :meth:`reset` from the generator seeded by ``reset(seed=)``;
+        None starts at the scenario's posture.
+    effort_weight : float
+        Weight of ``|action|^2`` in the reward.
+    render_mode : None or "rgb_array"
+        ``"rgb_array"``: :meth:`render` returns the frame of
+        :class:`twr.render.FrameRenderer`, as in the videos.
+    render_size : (int, int)
+        Frame (width, height), pixels.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
+
+    def __init__(
+        self,
+        scenario: str | Scenario = "paper-1",
+        *,
+        start_box: tuple[float, float, float] | None = None,
+        effort_weight: float = 0.01,
+        render_mode: str | None = None,
+        render_size: tuple[int, int] = (640, 480),
+    ):
+        from twr.balancing_plant import BalancingPlant
+
+        self.scenario = scenario if isinstance(scenario, Scenario) else resolve(str(scenario))
+        if render_mode not in (None, "rgb_array"):
+            raise ConfigError("render_mode", f"must be None or 'rgb_array', got {render_mode!r}")
+        if start_box is not None:
+            box = np.asarray(start_box, dtype=float)
+            if box.shape != (3,) or not np.all(np.isfinite(box)) or np.any(box < 0):
+                raise ConfigError("start_box", f"needs 3 finite numbers >= 0, got {start_box!r}")
+            self._box = box * (1.0, 1.0, math.pi / 180.0)
+        else:
+            self._box = None
+        if not (math.isfinite(effort_weight) and effort_weight >= 0):
+            raise ConfigError("effort_weight", f"must be a finite number >= 0, got {effort_weight}")
+        self.effort_weight = float(effort_weight)
+        self.render_mode = render_mode
+        self._render_size = render_size
+        self._renderer = None
+        self.plant = BalancingPlant(self.scenario)
+        self.reference = self.scenario.reference.build()
+        self._violations = reference_violations(self.scenario, self.plant, self.reference)
+        for line in self._violations:
+            warnings.warn(f"reference infeasible {line}", TwrWarning, stacklevel=2)
+        self._scale = np.array([self.plant.limits.v_max, self.plant.limits.w_max])
+        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float64)
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(9,), dtype=np.float64)
+        self._dt = self.scenario.simulation.timestep
+        self._per_update, self._total_steps, n_updates = update_grid(self.scenario)
+        self._rows = np.full((n_updates + 1, len(LOG_COLUMNS)), np.nan)
+        self._pos_d2 = 1.0 / met.SETTLING_POSITION_M**2
+        self._head_d2 = 1.0 / math.radians(met.SETTLING_HEADING_DEG) ** 2
+        self._period = self._per_update * self._dt
+        self._k = self._step = 0
+        self._done = True
+
+    # -- the loop of twr.sim._run, one outer update per step ------------------------------
+
+    def _snapshot(self) -> None:
+        """Reads the state at the current step: the row to log and the observation."""
+        plant, t = self.plant, round(self._step * self._dt, 9)
+        pa = plant.posture().tolist()
+        xb, yb, psib, vb, wb = self.reference.state(t)
+        pb = [xb, yb, psib]
+        self._t, self._pa, self._pb, self._vb, self._wb = t, pa, pb, vb, wb
+        self._readings = plant.readings()
+        self._finished = self._step >= self._total_steps or plant.fell
+        seen = pa
+        if not self._finished and plant.pose_noise:
+            seen = plant.measured_posture(np.array(pa)).tolist()
+        self._seen = seen
+        e = body_error(seen, pb)
+        v_a, w_a, pitch = self._readings[:3]
+        pitch_rate = plant.robot.pitch_rate()
+        self._obs = np.array([*e, vb, wb, pitch, pitch_rate, v_a, w_a], dtype=np.float64)
+        ex, ey, epsi = posture_error(pa, pb)
+        self._errors.append((t, math.hypot(ex, ey), math.degrees(epsi)))
+
+    def _info(self) -> dict[str, Any]:
+        return {
+            "t": self._t,
+            "posture_a": list(self._seen),
+            "posture_b": list(self._pb),
+            "v_b": self._vb,
+            "w_b": self._wb,
+        }
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        start = np.asarray(self.scenario.robot.start, dtype=float)
+        if self._box is not None:
+            start = start + self.np_random.uniform(-self._box, self._box)
+        self.plant.reset(start, self.scenario.robot.speed)
+        self._rows[:] = np.nan
+        self._k = self._step = 0
+        self._errors: list[tuple[float, float, float]] = []
+        self._wall0 = time.perf_counter()
+        self._snapshot()
+        self._done = False
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        return self._obs.copy(), self._info()
+
+    def step(self, action):
+        if self._done:
+            raise RuntimeError("the episode has ended: call reset()")
+        a = np.clip(np.asarray(action, dtype=np.float64).reshape(2), -1.0, 1.0)
+        v, w = (a * self._scale).tolist()
+        record(
+            self._rows[self._k], self._t, self._pa, self._pb, self._vb, self._wb, (v, w),
+            self._readings,
+        )  # fmt: skip
+        plant = self.plant
+        n = min(self._per_update, self._total_steps - self._step)
+        plant.advance(v, w, n)
+        self._step += n
+        if plant.fell and plant.fall_time is not None:
+            self._step = round(plant.fall_time / self._dt)
+        self._k += 1
+        self._snapshot()
+        _, pos, head = self._errors[-1]
+        reward = -self._period * (
+            pos * pos * self._pos_d2
+            + math.radians(head) ** 2 * self._head_d2
+            + self.effort_weight * float(a @ a)
+        )
+        lost = self._lost()
+        terminated = bool(plant.fell or lost)
+        truncated = not terminated and self._step >= self._total_steps
+        if terminated:
+            left = max(0.0, self.scenario.duration - self._t)
+            reward -= FAIL_COST * left
+        info = self._info()
+        if terminated or truncated:
+            self._done = True
+            info.update(self._finish())
+        return self._obs.copy(), float(reward), terminated, truncated, info
+
+    def _lost(self) -> bool:
+        """Returns True if tracking is lost now: :func:`twr.metrics.lost_time` of the run so far."""
+        t, pos, head = self._errors[-1]
+        bound = 2.0 * self._errors[0][1] + met.LOST_MARGIN_M
+        if not (pos > bound or abs(head) > met.LOST_HEADING_DEG):
+            return False
+        t, pos, head = (np.array(c) for c in zip(*self._errors, strict=True))
+        return met.lost_time(t, pos, head) is not None
+
+    def _finish(self) -> dict[str, Any]:
+        """Logs the last row and returns the run's metrics, log and fall reason."""
+        k = self._k
+        record(
+            self._rows[k], self._t, self._pa, self._pb, self._vb, self._wb,
+            (math.nan, math.nan), self._readings,
+        )  # fmt: skip
+        rows = self._rows[: k + 1].copy()
+        add_errors(rows)
+        log = {name: rows[:, i] for i, name in enumerate(LOG_COLUMNS)}
+        plant = self.plant
+        metrics = met.compute(
+            log,
+            scenario=self.scenario.name,
+            plant=plant.name,
+            controller="agent",
+            engine=plant.engine,
+            fell=plant.fell,
+            fall_time_s=plant.fall_time,
+            saturation_fraction=plant.saturation_fraction(),
+            wall_time_s=time.perf_counter() - self._wall0,
+            peak_pitch_rad=plant.peak_pitch,
+            peak_torque_nm=plant.peak_torque,
+            reference_feasible=not self._violations,
+        )
+        return {"metrics": metrics, "log": log, "fall_reason": plant.fall_reason}
+
+    # -- rendering --------------------------------------------------------------------------
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        from twr.render import FrameRenderer
+
+        if self._renderer is None:
+            self._renderer = FrameRenderer(self.plant.robot.model, self._render_size)
+        pa = np.array(self._pa)
+        pb = np.array(self._pb)
+        self._renderer.add_trace_points(pa, pb)
+        return self._renderer.render(self._t, self.plant.robot.data, pa, pb)
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
