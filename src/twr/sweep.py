@@ -1,27 +1,26 @@
-"""``twr sweep``: Monte Carlo over initial postures of TWR-A and scenario parameters.
+"""``twr sweep``: Monte Carlo over initial postures of TWR-A and scenario parameters, on Dask.
 
 Each run is the base scenario with
 
 - TWR-A's start drawn uniformly in a ``--box X Y`` (m) centred on TWR-B's start,
   with a uniform heading in [-180, 180) deg (the initial speed stays the base's);
-- each ``--vary FIELD=LOW:HIGH`` drawn uniformly in [LOW, HIGH] (``FIELD`` a
-  dotted scenario field such as ``mismatch.chassis_mass_scale`` or
-  ``push[0].force_n``; integer fields are rounded);
+- each ``--vary FIELD=LOW:HIGH`` drawn uniformly in [LOW, HIGH] (``FIELD`` a dotted
+  scenario field such as ``mismatch.chassis_mass_scale`` or ``push.0.force_n``), then
+  put on the field's grid (:func:`quantize`);
 - its own ``seed`` (for sensor noise).
 
-Everything a run needs is drawn in the parent from ``numpy.random.default_rng(seed)``
-before the run starts, so the rows do not depend on the number of workers.
+Run ``i`` draws from ``numpy.random.default_rng([seed, i])`` alone (:func:`draw_run`),
+so its row depends on the sweep seed and its index, never on the cluster, the worker
+count or the chunking. The runs go to a Dask cluster as tasks of contiguous runs
+(:func:`run_chunk`); each run is :func:`run_row`, which never raises: a fall, an
+exception or a run longer than ``--run-timeout`` is a row with its reason.
 
-Each run is one call of :func:`run_row` on the run's scenario document, which
-returns its row; a run that falls, or raises, is a row with its reason. The runs go
-in chunks to a pool of worker processes (``--workers``; 1 runs them in this process),
-which return rows, never logs. A worker that dies marks its chunk's runs as errors
-and the pool is rebuilt.
-
-Outputs in ``--out DIR``: ``sweep.csv`` (one row per run: start posture, varied
-values, seed, success, error and every metrics key), ``summary.json``,
-``sweep.png`` and ``failures/run-NNNN.toml`` for every failed run, which
-``twr run DIR/failures/run-NNNN.toml --plant mujoco`` reproduces alone.
+The client keeps a bounded window of tasks in flight and appends each finished
+chunk's rows to ``sweep.csv`` in run order (flushed and fsync'd per chunk), so that
+the CSV is always the runs 0..k-1, whole; ``--resume`` continues from there once
+``sweep.json`` shows the command is the same. A worker that dies has its tasks run
+again elsewhere by the scheduler; a row whose run was written already is not written
+again. See docs/sweep.md.
 """
 
 from __future__ import annotations
@@ -29,17 +28,22 @@ from __future__ import annotations
 import argparse
 import contextlib
 import copy
-import functools
-import itertools
+import csv
+import ctypes
+import hashlib
+import json
+import logging
 import math
 import multiprocessing as mp
 import os
 import re
+import threading
 import time
+import typing
+import warnings
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -48,15 +52,29 @@ import numpy as np
 from twr import scenario as sc
 from twr.errors import ConfigError
 from twr.metrics import METRIC_KEYS
-from twr.sweep_report import OUTPUT_FILES, format_summary, is_success, summarize, write_outputs
+from twr.sweep_report import OUTPUT_FILES, format_summary, is_success, read_rows, write_outputs
 
-_FIELD = re.compile(
-    r"^(?:(?P<list>push)\[(?P<index>\d+)\]\.|(?P<table>[a-z_]+)\.)?(?P<key>[A-Za-z_]+)$"
-)
+STATE_FILE = "sweep.json"
+"""Beside sweep.csv: the sweep's command in canonical form and its sha256 (``--resume``)."""
+
+TASK_OVERHEAD_S = 0.005
+"""Client-to-result cost of one task on a local cluster, s: 2-5 ms measured by
+scripts/bench_dask.py on 2 cores (trivial tasks, the sweep's window in flight)."""
+
+TASK_TARGET_S = 50 * TASK_OVERHEAD_S
+"""Work per task the chunking aims at, s: the task overhead stays near 2 %."""
+
+CONNECT_TIMEOUT_S = 5.0
+"""How long ``--scheduler`` may take to answer."""
+
+WORKER_WAIT_S = 60.0
+"""How long a ``--scheduler`` cluster may take to have its first worker."""
+
 _NOT_VARIABLE = {"name", "seed"}  # the sweep sets these itself
-# Workers forked from the parent inherit its imports and what its warm-up built (they
-# start in milliseconds); where fork is not offered, the platform's default.
-_FORK = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
+_KINEMATIC_IGNORES = ("push", "ground", "mismatch", "sensors", "estimator", "balance")
+_RATES = ("controller.rate_hz", "simulation.inner_rate_hz")
+_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+_FORK = "fork" in mp.get_all_start_methods()
 
 
 @dataclass(frozen=True)
@@ -68,14 +86,56 @@ class Vary:
     high: float
 
 
+@dataclass(frozen=True)
+class Plan:
+    """What every run of a sweep is made from; with an index, a run (:func:`draw_run`)."""
+
+    base: dict[str, Any]
+    n: int
+    seed: int
+    box: tuple[float, float] | None
+    vary: tuple[Vary, ...]
+    plant: str
+    run_timeout: float | None
+
+    def canonical(self) -> dict[str, Any]:
+        """Returns the command in the form ``sweep.json`` stores: what the rows depend on."""
+        return {
+            "scenario": self.base,
+            "n": self.n,
+            "seed": self.seed,
+            "box_m": list(self.box) if self.box is not None else None,
+            "vary": [[v.field, v.low, v.high] for v in self.vary],
+            "plant": self.plant,
+            "run_timeout_s": self.run_timeout,
+        }
+
+    @cached_property
+    def sha256(self) -> str:
+        """Returns the sha256 of :meth:`canonical` as sorted, compact JSON."""
+        text = json.dumps(self.canonical(), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode()).hexdigest()
+
+    @property
+    def columns(self) -> list[str]:
+        """Returns the CSV columns, in order."""
+        head = ["run", "seed", "x0_m", "y0_m", "heading0_deg"]
+        return [*head, *(v.field for v in self.vary), "success", "error", *METRIC_KEYS]
+
+
 @dataclass
 class SweepResult:
-    """A finished sweep: one row per run (in run order), its summary and where it was written."""
+    """A finished sweep: its summary and where it was written; rows are read from its CSV."""
 
-    rows: list[dict[str, Any]]
     summary: dict[str, Any]
-    out: Path | None = None
+    out: Path
     files: list[Path] = field(default_factory=list)
+    _keep: Any = None  # the temporary folder of a sweep run without ``out``
+
+    @cached_property
+    def rows(self) -> list[dict[str, Any]]:
+        """Returns every row, in run order (all at once: for small sweeps and tests)."""
+        return list(read_rows(self.out / "sweep.csv"))
 
     @property
     def success_rate(self) -> float:
@@ -83,7 +143,7 @@ class SweepResult:
         return float(self.summary["success_rate"])
 
 
-# --- parsing and validation -----------------------------------------------------------------
+# --- fields that can be varied ----------------------------------------------------------------
 
 
 def parse_vary(text: str) -> Vary:
@@ -98,71 +158,154 @@ def parse_vary(text: str) -> Vary:
         raise ConfigError(
             f"--vary {name}", f"LOW and HIGH must be numbers, got {bounds!r}"
         ) from None
-    return Vary(name.strip(), low, high)
+    return Vary(re.sub(r"\[(\d+)\]", r".\1", name.strip()), low, high)
 
 
-def _leaf(doc: dict[str, Any], dotted: str) -> tuple[dict, str]:
-    """Returns (container, key) of a dotted field in a scenario document."""
-    m = _FIELD.match(dotted)
-    if m is None:
-        raise ConfigError(
-            f"--vary {dotted}", "is not a dotted scenario field (e.g. ground.slope_deg)"
-        )
-    key = m["key"]
-    if m["list"]:
-        pushes = doc.get("push", [])
-        i = int(m["index"])
-        if i >= len(pushes):
+def _numeric_kind(annotation: Any) -> str | None:
+    """Returns "int" or "float" if a field's annotation admits that number, else None."""
+    origin = typing.get_origin(annotation)
+    if origin is typing.Annotated:
+        return _numeric_kind(typing.get_args(annotation)[0])
+    if origin in (typing.Union, getattr(__import__("types"), "UnionType", None)):
+        kinds = {_numeric_kind(a) for a in typing.get_args(annotation)} - {None}
+        return "float" if "float" in kinds else ("int" if kinds else None)
+    if annotation is bool:
+        return None
+    if annotation is int:
+        return "int"
+    if annotation is float:
+        return "float"
+    return None
+
+
+def field_kind(dotted: str) -> str:
+    """Returns "int" or "float": the kind of number the scenario field ``dotted`` holds.
+
+    ``dotted`` is a path of the scenario document: ``table.key``, ``push.I.key``,
+    ``reference.segments.I.key``. Raises ConfigError naming ``--vary FIELD`` for a path
+    that is not a numeric field.
+    """
+    option = f"--vary {dotted}"
+    cls: Any = sc.Scenario
+    tokens = dotted.split(".")
+    i = 0
+    while i < len(tokens):
+        token = tokens[i]
+        fields = {(f.alias or name): f for name, f in cls.model_fields.items()}
+        if token not in fields or (i == 0 and token in _NOT_VARIABLE):
+            known = ", ".join(k for k in fields if k not in _NOT_VARIABLE)
+            where = ".".join(tokens[:i]) or "the scenario"
+            raise ConfigError(option, f"unknown field {token!r} of {where}; fields: {known}")
+        annotation = fields[token].annotation
+        if typing.get_origin(annotation) is tuple:  # a list of tables, or a vector
+            if i + 1 == len(tokens) or not tokens[i + 1].isdigit():
+                raise ConfigError(option, f"{token} is a list: name an element, {token}.0.KEY")
+            args = typing.get_args(annotation)
+            annotation = args[0] if args[-1] is Ellipsis else args[int(tokens[i + 1]) % len(args)]
+            i += 1
+        if isinstance(annotation, type) and issubclass(annotation, sc._Config):
+            cls = annotation
+            i += 1
+            continue
+        kind = _numeric_kind(annotation)
+        if kind is None or i + 1 != len(tokens):
+            raise ConfigError(option, "is not a number; cannot be varied")
+        return kind
+    raise ConfigError(option, "is a table, not a number; name one of its fields")
+
+
+def _set(doc: dict[str, Any], dotted: str, value: Any) -> None:
+    """Sets the field ``dotted`` of a scenario document (raises ConfigError if absent)."""
+    where: Any = doc
+    tokens = dotted.split(".")
+    for token in tokens[:-1]:
+        if isinstance(where, list):
+            index = int(token)
+            if index >= len(where):
+                raise ConfigError(
+                    f"--vary {dotted}", f"the scenario has {len(where)} element(s) there; add one"
+                )
+            where = where[index]
+        else:
+            where = where.setdefault(token, {})
+    if isinstance(where, list):
+        where[int(tokens[-1])] = value
+    else:
+        where[tokens[-1]] = value
+
+
+def _get(doc: dict[str, Any], dotted: str) -> Any:
+    where: Any = doc
+    for token in dotted.split("."):
+        where = where[int(token)] if isinstance(where, list) else where.get(token)
+    return where
+
+
+def quantize(doc: dict[str, Any], dotted: str, value: float) -> float | int:
+    """Returns ``value`` on the grid the field ``dotted`` of run ``doc`` allows.
+
+    Integer fields (``sensors.encoder_counts``) are rounded; ``sensors.latency_ms`` is
+    rounded to whole inner-loop periods (1000 / ``simulation.inner_rate_hz`` ms);
+    ``controller.rate_hz`` and ``simulation.inner_rate_hz`` to rates whose period is a
+    whole number (>= 1) of physics steps. Other fields are left as drawn.
+    """
+    if field_kind(dotted) == "int":
+        return round(value)
+    if dotted == "sensors.latency_ms":
+        period_ms = 1000.0 / doc["simulation"]["inner_rate_hz"]
+        return round(value / period_ms) * period_ms
+    if dotted in _RATES:
+        dt = doc["simulation"]["timestep"]
+        return 1.0 / (max(1, round(1.0 / (value * dt))) * dt) if value > 0 else value
+    return value
+
+
+def _order(dotted: str) -> int:
+    """Fields are set in this order, so that a grid is that of the run's own values."""
+    if dotted == "simulation.timestep":
+        return 0
+    return 1 if dotted in _RATES else (3 if dotted == "sensors.latency_ms" else 2)
+
+
+def _apply(doc: dict[str, Any], vary: Sequence[Vary], values: Sequence[float]) -> dict:
+    drawn = {}
+    for v, value in sorted(zip(vary, values, strict=True), key=lambda p: _order(p[0].field)):
+        drawn[v.field] = quantize(doc, v.field, value)
+        _set(doc, v.field, drawn[v.field])
+    return {v.field: drawn[v.field] for v in vary}
+
+
+def _check_vary(base_doc: dict[str, Any], vary: Sequence[Vary], plant: str) -> None:
+    seen = set()
+    for v in vary:
+        option = f"--vary {v.field}"
+        if v.field in seen:
+            raise ConfigError(option, "given twice")
+        seen.add(v.field)
+        field_kind(v.field)
+        if plant == "kinematic" and v.field.split(".")[0] in _KINEMATIC_IGNORES:
+            table = v.field.split(".")[0]
             raise ConfigError(
-                f"--vary {dotted}", f"the scenario has {len(pushes)} push(es); add [[push]] first"
+                option, f"the kinematic plant ignores [{table}]; vary it with --plant mujoco"
             )
-        return pushes[i], key
-    if m["table"]:
-        table = doc.get(m["table"])
-        if not isinstance(table, dict):
-            raise ConfigError(f"--vary {dotted}", f"unknown table {m['table']!r}")
-        return table, key
-    return doc, key
-
-
-def _check_vary(doc: dict[str, Any], vary: Vary) -> None:
-    where, key = _leaf(doc, vary.field)
-    value = where.get(key)
-    if key not in where or vary.field in _NOT_VARIABLE:
-        known = ", ".join(_variable_fields(doc))
-        raise ConfigError(f"--vary {vary.field}", f"unknown field; numeric fields: {known}")
-    if not _is_number(value):
-        raise ConfigError(f"--vary {vary.field}", f"is not a number ({value!r}); cannot be varied")
-    if not (math.isfinite(vary.low) and math.isfinite(vary.high) and vary.low <= vary.high):
-        raise ConfigError(
-            f"--vary {vary.field}", f"needs finite LOW <= HIGH, got {vary.low}:{vary.high}"
-        )
-    for bound in (vary.low, vary.high):  # both ends must make a valid scenario
-        trial = copy.deepcopy(doc)
-        w, k = _leaf(trial, vary.field)
-        w[k] = round(bound) if isinstance(value, int) else bound
-        try:
-            sc.from_dict(trial)
-        except ConfigError as exc:
+        if not (math.isfinite(v.low) and math.isfinite(v.high) and v.low <= v.high):
+            raise ConfigError(option, f"needs finite LOW <= HIGH, got {v.low:g}:{v.high:g}")
+        if v.field == "sensors.encoder_counts" and v.low < sc._MIN_ENCODER_COUNTS and v.high >= 0.5:
             raise ConfigError(
-                f"--vary {vary.field}", f"bound {bound:g} is invalid: {exc}"
-            ) from None
+                option,
+                f"must lie within 0:0 or at or above {sc._MIN_ENCODER_COUNTS} (fewer counts "
+                f"are not a valid encoder), got {v.low:g}:{v.high:g}",
+            )
+        for bound in (v.low, v.high):  # both ends, on their grid, must make a valid scenario
+            trial = copy.deepcopy(base_doc)
+            _apply(trial, [v], [bound])
+            try:
+                sc.from_dict(trial)
+            except ConfigError as exc:
+                raise ConfigError(option, f"bound {bound:g} is invalid: {exc}") from None
 
 
-def _variable_fields(doc: dict[str, Any]) -> list[str]:
-    out = []
-    for k, v in doc.items():
-        if isinstance(v, dict):
-            out += [f"{k}.{kk}" for kk, vv in v.items() if _is_number(vv)]
-        elif _is_number(v) and k not in _NOT_VARIABLE:
-            out.append(k)
-    for i, push in enumerate(doc.get("push", [])):
-        out += [f"push[{i}].{kk}" for kk, vv in push.items() if _is_number(vv)]
-    return out
-
-
-def _is_number(v: Any) -> bool:
-    return isinstance(v, int | float) and not isinstance(v, bool)
+# --- other checks -----------------------------------------------------------------------------
 
 
 def _check_int(option: str, value: Any, low: int) -> int:
@@ -182,51 +325,50 @@ def _check_box(box: Sequence[float] | None) -> tuple[float, float] | None:
     return x, y
 
 
+def _check_timeout(timeout: float | None) -> float | None:
+    if timeout is not None and not (math.isfinite(timeout) and timeout > 0):
+        raise ConfigError("--run-timeout", f"must be a number of seconds > 0, got {timeout!r}")
+    return None if timeout is None else float(timeout)
+
+
+def _check_scheduler(address: str | None) -> str | None:
+    if address is not None and not re.fullmatch(r"(tcp|tls|inproc|ucx)://\S+", address):
+        raise ConfigError(
+            "--scheduler", f"must be an address such as tcp://HOST:8786, got {address!r}"
+        )
+    return address
+
+
 def _check_out_dir(out: Path) -> None:
     """Raises ConfigError naming ``--out`` unless the sweep can write its files there
-    (``out`` is made if its parent folder exists). Checked before any run: a sweep
-    must not be lost to its output folder."""
+    (``out`` is made if its parent folder exists). Checked before any run."""
     from twr.io import check_folder, check_outputs
 
     if not out.exists():
         check_folder("--out", out.parent)
         return
     check_folder("--out", out)
-    check_outputs([("--out", out / name) for name in OUTPUT_FILES])
+    check_outputs([("--out", out / name) for name in (*OUTPUT_FILES, STATE_FILE)])
 
 
-# --- the runs ---------------------------------------------------------------------------------
-
-Run = tuple[int, dict[str, Any], dict[str, Any]]
-"""(index, scenario document, drawn values) of one run."""
+# --- one run ----------------------------------------------------------------------------------
 
 
-def _draw_runs(
-    base_doc: dict[str, Any],
-    n: int,
-    seed: int,
-    box: tuple[float, float] | None,
-    vary: list[Vary],
-) -> Iterator[Run]:
-    """Yields each run, in order, all drawn from one generator seeded with ``seed``."""
-    rng = np.random.default_rng(seed)
-    ref_x, ref_y = base_doc["reference"]["start"][:2]
-    for i in range(n):
-        doc = copy.deepcopy(base_doc)
-        drawn: dict[str, Any] = {}
-        if box is not None:
-            x = ref_x + float(rng.uniform(-0.5, 0.5)) * box[0]
-            y = ref_y + float(rng.uniform(-0.5, 0.5)) * box[1]
-            heading = float(rng.uniform(-180.0, 180.0))
-            doc["robot"]["start"] = [x, y, heading]
-        for v in vary:
-            where, key = _leaf(doc, v.field)
-            value = float(rng.uniform(v.low, v.high))
-            where[key] = round(value) if isinstance(where[key], int) else value
-            drawn[v.field] = where[key]
-        doc["seed"] = int(rng.integers(0, 2**31 - 1))
-        doc["name"] = f"{base_doc['name']}-run-{i:04d}"
-        yield i, doc, drawn
+def draw_run(plan: Plan, index: int) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Returns (scenario document, drawn values) of run ``index``, drawn from
+    ``default_rng([plan.seed, index])`` alone."""
+    rng = np.random.default_rng([plan.seed, index])
+    doc = copy.deepcopy(plan.base)
+    if plan.box is not None:
+        ref_x, ref_y = plan.base["reference"]["start"][:2]
+        x = ref_x + float(rng.uniform(-0.5, 0.5)) * plan.box[0]
+        y = ref_y + float(rng.uniform(-0.5, 0.5)) * plan.box[1]
+        doc["robot"]["start"] = [x, y, float(rng.uniform(-180.0, 180.0))]
+    values = [float(rng.uniform(v.low, v.high)) for v in plan.vary]
+    drawn = _apply(doc, plan.vary, values)
+    doc["seed"] = int(rng.integers(0, 2**31 - 1))
+    doc["name"] = f"{plan.base['name']}-run-{index:04d}"
+    return doc, drawn
 
 
 def _row(
@@ -241,27 +383,79 @@ def _row(
     row: dict[str, Any] = {"run": index, "seed": doc["seed"], "x0_m": x0, "y0_m": y0}
     row["heading0_deg"] = h0
     row.update(drawn)
-    row["error"] = error
-    row.update(metrics if metrics is not None else {k: None for k in METRIC_KEYS})
+    row["error"] = " ".join(error.split())  # one CSV line per row
+    row.update(metrics if metrics is not None else dict.fromkeys(METRIC_KEYS))
     row["success"] = is_success(row)
     return row
 
 
+class RunTimeout(Exception):
+    """A run went on past ``--run-timeout``."""
+
+
+_set_async_exc = ctypes.pythonapi.PyThreadState_SetAsyncExc
+_set_async_exc.argtypes = (ctypes.c_ulong, ctypes.py_object)
+
+
+def call_with_timeout(fn: Callable[[], Any], timeout: float | None) -> Any:
+    """Returns ``fn()``; raises RunTimeout if it runs longer than ``timeout`` s.
+
+    A watchdog thread raises RunTimeout in the calling thread
+    (``PyThreadState_SetAsyncExc``), which works in any thread, as a Dask worker's
+    task thread is (a signal alarm reaches only a process's main thread). The
+    exception lands at the run's next Python instruction: a run stuck inside one
+    C call (a single ``mj_step``) is stopped when that call returns.
+    """
+    if timeout is None:
+        return fn()
+    thread = threading.get_ident()
+    lock = threading.Lock()
+    state = {"armed": True, "fired": False}
+
+    def fire() -> None:
+        with lock:
+            if state["armed"]:
+                state["armed"], state["fired"] = False, True
+                _set_async_exc(thread, RunTimeout)
+
+    timer = threading.Timer(timeout, fire)
+    timer.daemon = True
+    try:
+        timer.start()
+        try:
+            return fn()
+        finally:
+            with lock:
+                state["armed"] = False
+                if state["fired"]:
+                    _set_async_exc(thread, None)  # clears it if it has not landed yet
+            timer.cancel()
+    except RunTimeout:
+        pass
+    raise RunTimeout(f"run exceeded --run-timeout {timeout:g} s")
+
+
 def run_row(
-    doc: dict[str, Any], plant: str, index: int = 0, drawn: dict[str, Any] | None = None
+    doc: dict[str, Any],
+    plant: str,
+    index: int = 0,
+    drawn: dict[str, Any] | None = None,
+    timeout: float | None = None,
 ) -> dict[str, Any]:
     """Runs one scenario document on ``plant`` and returns its row; never raises.
 
     The row is flat: ``run`` (``index``), ``seed``, the start posture, the ``drawn``
-    values, ``error`` ("" or why the run failed: ``fell: REASON`` or the exception),
-    every key of :data:`twr.metrics.METRIC_KEYS` (None if the run raised) and
-    ``success``.
+    values, ``error`` ("" or why the run failed: ``fell: REASON``, ``timeout: ...`` or
+    the exception), every key of :data:`twr.metrics.METRIC_KEYS` (None if the run did
+    not finish) and ``success``. ``timeout`` (s) bounds the run's wall time.
     """
     from twr import sim  # at call time: the command line starts without the simulator
 
     drawn = drawn or {}
     try:
-        result = sim.simulate(sc.from_dict(doc), plant=plant)
+        result = call_with_timeout(lambda: sim.simulate(sc.from_dict(doc), plant=plant), timeout)
+    except RunTimeout as exc:
+        return _row(index, doc, drawn, None, f"timeout: {exc}")
     except Exception as exc:  # a failed run is a result of the sweep, not its end
         return _row(index, doc, drawn, None, f"{type(exc).__name__}: {exc}")
     m = result.metrics
@@ -270,71 +464,174 @@ def run_row(
     return _row(index, doc, drawn, m, error)
 
 
-def _run_chunk(chunk: list[Run], plant: str) -> list[dict[str, Any]]:
-    return [run_row(doc, plant, i, drawn) for i, doc, drawn in chunk]
+def run_chunk(plan: Plan, start: int, stop: int) -> list[dict[str, Any]]:
+    """The sweep's task: returns the rows of runs ``start`` .. ``stop - 1``."""
+    from twr.errors import TwrWarning
+
+    rows = []
+    with warnings.catch_warnings():  # a run's warnings are its row's business
+        warnings.simplefilter("ignore", TwrWarning)
+        for i in range(start, stop):
+            doc, drawn = draw_run(plan, i)
+            rows.append(run_row(doc, plan.plant, i, drawn, plan.run_timeout))
+    return rows
 
 
-def _chunks(runs: Iterator[Run], size: int) -> Iterator[list[Run]]:
-    return iter(lambda: list(itertools.islice(runs, size)), [])
+# --- the cluster ------------------------------------------------------------------------------
 
 
-def _warm_up(base: sc.Scenario, plant: str) -> None:
-    """Builds the base's plant here, so that the forked workers inherit the modules and
-    compiled code a plant needs instead of each loading them again."""
+def _warm_up(plan: Plan) -> None:
+    """Builds the base's plant here, so that forked local workers inherit the modules
+    and compiled code a plant needs instead of each loading them again."""
     from twr import sim
 
     with contextlib.suppress(Exception):  # the runs meet it again and report it
-        sim.make_plant(plant, base)
+        sim.make_plant(plan.plant, sc.from_dict(plan.base))
 
 
-def _pool_map(
-    chunks: Iterator[list[Run]],
-    plant: str,
-    workers: int,
-    collect: Callable[[list[dict[str, Any]], list[Run]], None],
-) -> None:
-    """Runs each chunk on a process pool, at most 2 chunks per worker in flight, and
-    passes its rows to ``collect``; a chunk whose worker could not return is error rows."""
+@contextlib.contextmanager
+def _client(scheduler: str | None, workers: int, plan: Plan) -> Iterator[Any]:
+    """Yields a Dask client: of ``scheduler``, or of a local cluster of ``workers``
+    processes of one thread each (forked from this one where the platform can)."""
+    import dask
+    from distributed import Client, LocalCluster
 
-    def failed(chunk: list[Run], message: str) -> None:
-        collect([_row(i, doc, drawn, None, message) for i, doc, drawn in chunk], chunk)
-
-    job = functools.partial(_run_chunk, plant=plant)
-    pending: dict = {}
-
-    def fill(pool: ProcessPoolExecutor) -> None:
-        for chunk in itertools.islice(chunks, 2 * workers - len(pending)):
-            pending[pool.submit(job, chunk)] = chunk
-
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=_FORK)
+    quiet = logging.getLogger("distributed")
+    level = quiet.level
+    quiet.setLevel(logging.ERROR)  # a lost worker is handled here, not printed
     try:
-        fill(pool)
-        while pending:
-            done, _ = wait(pending, return_when=FIRST_COMPLETED)
-            broken = False
-            for fut in done:
-                chunk = pending.pop(fut)
+        if scheduler is not None:
+            try:
+                client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s")
+            except (OSError, TimeoutError) as exc:
+                raise ConfigError(
+                    "--scheduler", f"cannot reach {scheduler} within {CONNECT_TIMEOUT_S:g} s: {exc}"
+                ) from None
+            with client:
                 try:
-                    rows = fut.result()
-                except BrokenProcessPool:
-                    broken = True
-                    failed(chunk, "worker process died")
-                except Exception as exc:  # e.g. a result that could not be pickled
-                    failed(chunk, f"{type(exc).__name__}: {exc}")
+                    client.wait_for_workers(1, timeout=WORKER_WAIT_S)
+                except TimeoutError:
+                    raise ConfigError(
+                        "--scheduler", f"{scheduler} has no worker after {WORKER_WAIT_S:g} s"
+                    ) from None
+                yield client
+            return
+        workers = min(workers, plan.n)
+        if _FORK:
+            _warm_up(plan)
+        method = "fork" if _FORK else "spawn"
+        saved = {k: os.environ.get(k) for k in _THREAD_ENV}
+        os.environ.update(_THREAD_ENV)  # forked workers read them as they start
+        try:
+            with (
+                dask.config.set({"distributed.worker.multiprocessing-method": method}),
+                warnings.catch_warnings(),
+            ):
+                # another program's dashboard on the default port: this cluster has none
+                warnings.filterwarnings("ignore", "Port .* is already in use")
+                cluster = LocalCluster(
+                    n_workers=workers,
+                    threads_per_worker=1,
+                    processes=True,
+                    host="127.0.0.1",
+                    dashboard_address=None,
+                    silence_logs=logging.ERROR,
+                    env=dict(_THREAD_ENV),
+                )
+        finally:
+            for k, v in saved.items():
+                if v is None:
+                    os.environ.pop(k, None)
                 else:
-                    collect(rows, chunk)
-            if broken:  # the pool is unusable: its other chunks are lost too; start again
-                for chunk in pending.values():
-                    failed(chunk, "worker process died")
-                pending.clear()
-                pool.shutdown(wait=False, cancel_futures=True)
-                pool = ProcessPoolExecutor(max_workers=workers, mp_context=_FORK)
-            fill(pool)
+                    os.environ[k] = v
+        with cluster, Client(cluster) as client:
+            yield client
     finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+        quiet.setLevel(level)
 
 
 # --- the sweep --------------------------------------------------------------------------------
+
+
+class _Csv:
+    """sweep.csv held for appending rows, locked against a second sweep in the same
+    folder; each batch of rows is flushed and fsync'd."""
+
+    def __init__(self, path: Path) -> None:
+        import fcntl
+
+        self._file = path.open("a", newline="", encoding="utf-8")
+        try:
+            fcntl.flock(self._file, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            self._file.close()
+            raise ConfigError("--out", f"another sweep is writing {path}") from None
+        self._writer: Any = None
+
+    def start(self, columns: list[str], fresh: bool) -> None:
+        """Begins writing rows of ``columns``: after a new header, or after the rows there."""
+        self._writer = csv.DictWriter(
+            self._file, fieldnames=columns, extrasaction="ignore", lineterminator="\n"
+        )
+        self._file.seek(0, os.SEEK_END)
+        if fresh:
+            self._file.truncate(0)
+            self._writer.writeheader()
+            self._sync()
+
+    def write(self, rows: list[dict[str, Any]]) -> None:
+        self._writer.writerows(rows)
+        self._sync()
+
+    def _sync(self) -> None:
+        self._file.flush()
+        os.fsync(self._file.fileno())
+
+    def close(self) -> None:
+        self._file.close()
+
+
+def _resume_point(out: Path, plan: Plan, cut: bool = False) -> tuple[int, int]:
+    """Returns (runs done, failures among them) of the interrupted sweep in ``out``
+    (with ``cut``, after cutting a torn last line off its CSV); raises ConfigError
+    naming ``--resume`` unless ``sweep.json`` records this very command."""
+    state, path = out / STATE_FILE, out / "sweep.csv"
+    if not state.is_file() or not path.is_file():
+        raise ConfigError(
+            "--resume", f"no interrupted sweep in {out} (needs {STATE_FILE} and sweep.csv)"
+        )
+    try:
+        recorded = json.loads(state.read_text())["sha256"]
+    except (OSError, ValueError, KeyError, TypeError):
+        raise ConfigError("--resume", f"{state} is not a sweep's state file") from None
+    if recorded != plan.sha256:
+        raise ConfigError(
+            "--resume",
+            f"{state} records another command (sha256 {recorded[:12]}, this one "
+            f"{plan.sha256[:12]}): same scenario, --n, --seed, --box, --vary, --plant, "
+            "--controller, --duration and --run-timeout needed",
+        )
+    columns = plan.columns
+    done = failed = 0
+    good = 0  # bytes of whole, expected lines
+    with path.open("rb") as f:
+        header = f.readline()
+        if header.decode("utf-8", "replace").rstrip("\n").split(",") != columns:
+            raise ConfigError("--resume", f"{path} does not have this sweep's columns")
+        good = len(header)
+        for line in f:
+            if not line.endswith(b"\n"):
+                break  # torn by the interruption
+            values = next(csv.reader([line.decode("utf-8", "replace")]))
+            if len(values) != len(columns) or values[0] != str(done):
+                break
+            done += 1
+            failed += values[columns.index("success")] != "True"
+            good += len(line)
+    if cut:
+        with path.open("r+b") as f:
+            f.truncate(good)
+    return done, failed
 
 
 def run_sweep(
@@ -345,11 +642,14 @@ def run_sweep(
     vary: Sequence[Vary | str] = (),
     out: str | Path | None = None,
     workers: int | None = None,
-    progress: Callable[[float], None] | None = None,
+    progress: Callable[[int, int], None] | None = None,
     *,
     plant: str = "mujoco",
+    scheduler: str | None = None,
+    run_timeout: float | None = None,
+    resume: bool = False,
 ) -> SweepResult:
-    """Runs the Monte Carlo sweep (module docstring) and returns its rows and summary.
+    """Runs the Monte Carlo sweep (module docstring) and returns its summary.
 
     Parameters
     ----------
@@ -365,13 +665,20 @@ def run_sweep(
     vary
         Fields drawn uniformly per run (:class:`Vary` or ``"FIELD=LOW:HIGH"``).
     out
-        Directory for the CSV, summary, plot and failure TOMLs; None writes nothing.
+        Directory for sweep.csv, sweep.json, the summary, plot and TOMLs; None: a
+        temporary one, kept as long as the result.
     workers
-        Worker processes; default all cores; 1 runs everything in this process.
+        Processes of the local cluster, >= 1; default all cores. Not with ``scheduler``.
     progress
-        Called with the fraction of runs done.
+        Called with (runs done, failed runs so far) as rows are written.
     plant
         ``"mujoco"`` or ``"kinematic"``.
+    scheduler
+        Address of a Dask scheduler (``tcp://HOST:8786``) whose workers run the sweep.
+    run_timeout
+        Wall time a run may take, s; a longer run is a failure row. None: no bound.
+    resume
+        Continue the interrupted sweep in ``out`` (same command, see ``sweep.json``).
     """
     base = sc.resolve(scenario) if isinstance(scenario, str) else scenario
     _check_int("--n", n, 1)
@@ -381,59 +688,129 @@ def run_sweep(
         raise ConfigError("--plant", f"unknown {plant!r}; allowed: {', '.join(sc.PLANTS)}")
     base_doc = sc.to_dict(base)
     sc.from_dict(base_doc)  # the document form of the base must itself be valid
-    varies = [parse_vary(v) if isinstance(v, str) else v for v in vary]
-    seen = set()
-    for v in varies:
-        if v.field in seen:
-            raise ConfigError(f"--vary {v.field}", "given twice")
-        seen.add(v.field)
-        _check_vary(base_doc, v)
-    if workers is None:
-        workers = os.cpu_count() or 1
-    workers = min(_check_int("--workers", workers, 1), n)
-    out_dir = Path(out) if out is not None else None
-    if out_dir is not None:
-        _check_out_dir(out_dir)
+    varies = tuple(parse_vary(v) if isinstance(v, str) else v for v in vary)
+    _check_vary(base_doc, varies, plant)
+    timeout = _check_timeout(run_timeout)
+    scheduler = _check_scheduler(scheduler)
+    if scheduler is not None and workers is not None:
+        raise ConfigError("--workers", "sizes the local cluster; a --scheduler has its own workers")
+    workers = _check_int("--workers", os.cpu_count() or 1 if workers is None else workers, 1)
+    plan = Plan(base_doc, n, seed, box_m, varies, plant, timeout)
+    keep = None
+    if out is None:
+        if resume:
+            raise ConfigError("--resume", "needs the --out folder of the interrupted sweep")
+        import tempfile
 
-    runs = _draw_runs(base_doc, n, seed, box_m, varies)
-    docs: dict[int, dict] = {}  # only the failures' documents are kept, for their TOMLs
-    rows: list[dict[str, Any]] = []
-
-    def collect(chunk_rows: list[dict[str, Any]], chunk: list[Run]) -> None:
-        for row, (i, doc, _) in zip(chunk_rows, chunk, strict=True):
-            rows.append(row)
-            if not row["success"]:
-                docs[i] = doc
-        if progress is not None:
-            progress(len(rows) / n)
-
+        keep = tempfile.TemporaryDirectory(prefix="twr-sweep-")
+        out = keep.name
+    out_dir = Path(out)
+    _check_out_dir(out_dir)
+    done, failed = _resume_point(out_dir, plan) if resume else (0, 0)  # refused: no change
     wall0 = time.perf_counter()
-    if workers == 1:
-        for one in runs:
-            collect(_run_chunk([one], plant), [one])
-    else:
-        _warm_up(base, plant)
-        # Small chunks balance the workers; up to 8 runs a chunk keep the pool's
-        # round trips few next to runs of a second or more.
-        size = max(1, min(8, math.ceil(n / (4 * workers))))
-        _pool_map(_chunks(runs, size), plant, workers, collect)
-    wall = time.perf_counter() - wall0
-    rows.sort(key=lambda r: r["run"])
+    runs_left = contextlib.nullcontext() if done == n else _client(scheduler, workers, plan)
+    with runs_left as client:  # connected before anything is written
+        out_dir.mkdir(exist_ok=True)
+        csv_file = _Csv(out_dir / "sweep.csv")
+        try:
+            if resume:
+                done, failed = _resume_point(out_dir, plan, cut=True)
+            else:
+                from twr.io import write_json
 
-    summary = summarize(
-        rows,
-        base=base,
-        plant=plant,
-        seed=seed,
-        box=box_m,
-        vary={v.field: [v.low, v.high] for v in varies},
+                state = {"command": plan.canonical(), "sha256": plan.sha256}
+                write_json(out_dir / STATE_FILE, state)
+            csv_file.start(plan.columns, fresh=not resume)
+            if progress is not None:
+                progress(done, failed)
+            if client is not None:
+                _stream(client, plan, done, failed, csv_file, progress)
+        finally:
+            csv_file.close()
+    wall = time.perf_counter() - wall0
+
+    result = SweepResult(summary={}, out=out_dir, _keep=keep)
+    write_outputs(
+        result,
+        plan=plan,
+        doc_of=lambda i: draw_run(plan, i)[0],
+        extra={
+            "wall_time_s": wall,
+            "workers": scheduler or f"{workers} local worker(s)",
+            "resumed_at": done if resume else None,
+        },
     )
-    summary["wall_time_s"] = wall
-    summary["workers"] = workers
-    result = SweepResult(rows=rows, summary=summary, out=out_dir)
-    if out_dir is not None:
-        write_outputs(result, docs, [v.field for v in varies])
     return result
+
+
+def _stream(
+    client: Any,
+    plan: Plan,
+    done: int,
+    failed: int,
+    csv_file: _Csv,
+    progress: Callable[[int, int], None] | None,
+) -> None:
+    """Runs runs ``done`` .. ``plan.n - 1`` on ``client`` and appends their rows in run
+    order: at most 2 tasks per worker thread in flight, finished chunks that wait for
+    an earlier one held until it comes (the window bounds them too)."""
+    from distributed import as_completed
+
+    threads = max(1, sum(client.nthreads().values()))
+    window = 2 * threads
+    held: dict[int, list[dict[str, Any]]] = {}  # start -> rows, finished out of order
+    tasks = as_completed()
+    in_flight: dict[Any, tuple[int, int]] = {}
+    next_start = done  # the first run not yet submitted
+    run_s: list[float] = [0.0, 0]  # wall time of finished runs, and their number
+
+    def size() -> int:
+        balanced = math.ceil((plan.n - next_start) / (4 * threads))  # even at the tail
+        if not run_s[1]:
+            return 1  # until a run has said how long runs take
+        return max(1, min(balanced, round(TASK_TARGET_S / max(run_s[0] / run_s[1], 1e-6))))
+
+    def submit(start: int, stop: int) -> None:
+        from twr.sweep import run_chunk  # by reference: the workers import it
+
+        fut = client.submit(run_chunk, plan, start, stop, pure=False)
+        in_flight[fut] = (start, stop)
+        tasks.add(fut)
+
+    def fill() -> None:
+        nonlocal next_start
+        while next_start < plan.n and len(in_flight) + len(held) < window:
+            stop = min(plan.n, next_start + size())
+            submit(next_start, stop)
+            next_start = stop
+
+    fill()
+    for fut in tasks:
+        start, stop = in_flight.pop(fut)
+        try:
+            rows = fut.result()
+        except Exception as exc:  # the task itself failed: its workers died running it
+            if stop - start > 1:  # alone, the innocent runs of the chunk come back
+                for i in range(start, stop):
+                    submit(i, i + 1)
+                continue
+            doc, drawn = draw_run(plan, start)
+            rows = [_row(start, doc, drawn, None, f"worker lost: {type(exc).__name__}: {exc}")]
+        fut.release()
+        if start >= done:  # a run written already is not written again
+            held[start] = rows
+        while done in held:
+            rows = held.pop(done)
+            csv_file.write(rows)
+            done += len(rows)
+            failed += sum(not r["success"] for r in rows)
+            for r in rows:
+                if r.get("wall_time_s") is not None:
+                    run_s[0] += r["wall_time_s"]
+                    run_s[1] += 1
+            if progress is not None:
+                progress(done, failed)
+        fill()
 
 
 # --- command line -----------------------------------------------------------------------------
@@ -454,15 +831,16 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
     p = subparsers.add_parser(
         "sweep",
-        help="Monte Carlo over start postures and scenario parameters",
-        description="Monte Carlo over start postures of TWR-A and scenario parameters; writes "
-        "sweep.csv, summary.json, sweep.png and failures/run-NNNN.toml into --out.",
+        help="Monte Carlo over start postures and scenario parameters, on a Dask cluster",
+        description="Monte Carlo over start postures of TWR-A and scenario parameters, on a "
+        "local Dask cluster or a --scheduler's; writes sweep.csv (row by row), sweep.json, "
+        "summary.json, sweep.png and failures/run-NNNN.toml into --out. See docs/sweep.md.",
     )
     p.add_argument("scenario", help="built-in scenario or FILE.toml (the base of every run)")
     p.add_argument("--n", default="100", metavar="N", help="number of runs, > 0 (default 100)")
     p.add_argument(
         "--seed", default="0", metavar="S",
-        help="seed of every draw (start postures, varied values, noise seeds), >= 0 (default 0)",
+        help="seed of every draw; run I draws from numpy default_rng([S, I]), >= 0 (default 0)",
     )  # fmt: skip
     p.add_argument(
         "--box", nargs=2, metavar=("X", "Y"),
@@ -471,16 +849,30 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     )  # fmt: skip
     p.add_argument(
         "--vary", action="append", default=[], metavar="FIELD=LOW:HIGH",
-        help="dotted scenario field drawn uniformly in [LOW, HIGH] per run, in the field's "
-        "own unit (e.g. push[0].force_n=0:200, in N); repeatable",
+        help="numeric scenario field drawn uniformly in [LOW, HIGH] per run, in the field's "
+        "own unit (e.g. push.0.force_n=0:200, in N); integer and gridded fields are rounded "
+        "to their grid (docs/sweep.md); repeatable",
     )  # fmt: skip
     p.add_argument(
         "--out", default="sweep", metavar="DIR",
-        help="output directory: sweep.csv, summary.json, sweep.png, failures/ (default sweep/)",
+        help="output directory: sweep.csv, sweep.json, summary.json, sweep.png, failures/ "
+        "(default sweep/)",
+    )  # fmt: skip
+    p.add_argument(
+        "--resume", action="store_true",
+        help="continue the interrupted sweep in --out; the command must be the same",
+    )  # fmt: skip
+    p.add_argument(
+        "--scheduler", default=None, metavar="ADDRESS",
+        help="Dask scheduler to run on, e.g. tcp://HOST:8786 (default: a local cluster)",
     )  # fmt: skip
     p.add_argument(
         "--workers", default=None, metavar="W",
-        help="worker processes, >= 1 (default: all cores; 1 runs in this process)",
+        help="processes of the local cluster, one thread each, >= 1 (default: all cores)",
+    )  # fmt: skip
+    p.add_argument(
+        "--run-timeout", default=None, metavar="S",
+        help="wall time a run may take, s, > 0; a longer run is a failure row (default: none)",
     )  # fmt: skip
     p.add_argument(
         "--plant", choices=sc.PLANTS, default="mujoco",
@@ -504,6 +896,7 @@ def run(args: argparse.Namespace) -> int:
     n = _parse("--n", args.n)
     seed = _parse("--seed", args.seed)
     workers = None if args.workers is None else _parse("--workers", args.workers)
+    timeout = None if args.run_timeout is None else _parse("--run-timeout", args.run_timeout, float)
     box = None if args.box is None else [_parse("--box", b, float) for b in args.box]
     doc = sc.to_dict(sc.resolve(args.scenario))
     if args.controller is not None:
@@ -511,18 +904,23 @@ def run(args: argparse.Namespace) -> int:
     if args.duration is not None:  # its bounds are the scenario's own
         doc["duration"] = _parse("--duration", args.duration, float)
     base = sc.from_dict(doc)
-    bars: list = []  # made at the first finished run: a refused option draws no bar
+    bars: list = []  # made at the first report: a refused option draws no bar
 
-    def progress(done: float) -> None:
+    def progress(done: int, failed: int) -> None:
         if not bars:
             bars.append(progress_bar(n, "sweep", "run"))
-        if bars[0] is not None:
-            bars[0].update(round(done * n) - bars[0].n)
+            if bars[0] is not None:
+                bars[0].update(done)  # a resumed sweep starts part-way
+        bar = bars[0]
+        if bar is not None:
+            bar.set_postfix(failed=failed, refresh=False)
+            bar.update(done - bar.n)
 
     try:
         result = run_sweep(
-            base, n, seed, box, args.vary, args.out, workers, progress, plant=args.plant
-        )
+            base, n, seed, box, args.vary, args.out, workers, progress,
+            plant=args.plant, scheduler=args.scheduler, run_timeout=timeout, resume=args.resume,
+        )  # fmt: skip
     finally:
         if bars and bars[0] is not None:
             bars[0].close()

@@ -3,17 +3,19 @@
 from __future__ import annotations
 
 import csv
+import heapq
 import math
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from twr import scenario as sc
-from twr.metrics import METRIC_KEYS, SETTLING_POSITION_M
+from twr.metrics import SETTLING_POSITION_M
 
 if TYPE_CHECKING:
-    from twr.sweep import SweepResult
+    from twr.sweep import Plan, SweepResult
 
 SUCCESS_POSITION_M = SETTLING_POSITION_M
 """A run succeeds if it neither falls nor raises and ends within this position error, m."""
@@ -30,6 +32,7 @@ _SUMMARY_METRICS = (
     "max_pitch_deg",
 )
 _WORST = 10
+_LISTED = 20  # failures listed in the printed summary; summary.json has them all
 
 
 def is_success(row: dict[str, Any]) -> bool:
@@ -43,9 +46,22 @@ def is_success(row: dict[str, Any]) -> bool:
     )
 
 
-def reproduce_command(out: Path | str, index: int) -> str:
-    """Returns the ``twr run`` command that reproduces run ``index`` of a sweep in ``out``."""
-    return f"twr run {Path(out) / 'failures' / f'run-{index:04d}.toml'} --plant mujoco"
+def reproduce_command(out: Path | str, index: int, plant: str = "mujoco") -> str:
+    """Returns the ``twr run`` command that reproduces failed run ``index`` of sweep ``out``."""
+    return f"twr run {Path(out) / 'failures' / f'run-{index:04d}.toml'} --plant {plant}"
+
+
+_Z95 = 1.959963984540054  # two-sided 95 % normal quantile
+
+
+def wilson_interval(successes: int, n: int, z: float = _Z95) -> tuple[float, float]:
+    """Returns the Wilson score interval of a success rate (95 % by default)."""
+    if n == 0:
+        return 0.0, 1.0
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return max(0.0, centre - half), min(1.0, centre + half)
 
 
 def _percentiles(values: list[float]) -> dict[str, float] | None:
@@ -57,59 +73,93 @@ def _percentiles(values: list[float]) -> dict[str, float] | None:
     return out
 
 
+_TEXT = ("error", "scenario", "plant", "controller", "engine")
+
+
+def _value(column: str, text: str) -> Any:
+    """Returns the value of a CSV cell as it was in the row (the CSV holds repr's)."""
+    if column in _TEXT:
+        return text
+    if text == "":
+        return None
+    if text in ("True", "False"):
+        return text == "True"
+    try:
+        return int(text)
+    except ValueError:
+        return float(text)
+
+
+def read_rows(path: Path) -> Iterator[dict[str, Any]]:
+    """Yields the rows of a sweep.csv one by one, with the values they were written with."""
+    with Path(path).open(newline="", encoding="utf-8") as f:
+        for row in csv.DictReader(f):
+            yield {k: _value(k, v) for k, v in row.items()}
+
+
 def summarize(
-    rows: list[dict[str, Any]],
+    rows: Iterable[dict[str, Any]],
     *,
-    base: sc.Scenario,
+    base: dict[str, Any],
     plant: str,
     seed: int,
     box: tuple[float, float] | None,
     vary: dict[str, list[float]],
 ) -> dict[str, Any]:
-    """Returns the summary of a sweep's rows (success rate, percentiles, worst runs).
+    """Returns the summary of a sweep's rows in one pass (success rate with its Wilson
+    95 % interval, percentiles, the worst runs, the failures).
 
-    ``vary`` maps each varied field to its [low, high].
+    ``base`` is the base scenario's document, ``vary`` maps each varied field to its
+    [low, high]. Only the summarized metrics' values and the worst runs are kept.
     """
-    n = len(rows)
-    ok = [r for r in rows if r["error"] == "" or r.get("fell") is not None]
-    n_success = sum(r["success"] for r in rows)
-    pct = {k: _percentiles([r[k] for r in ok if r.get(k) is not None]) for k in _SUMMARY_METRICS}
-    pct["settling_time_s"] = _percentiles(
-        [r["settling_time_s"] for r in ok if r.get("settling_time_s") is not None]
-    )
-
-    def badness(r: dict[str, Any]) -> tuple:
-        final = r.get("final_position_error_m")
-        return (r["success"], -(final if final is not None else math.inf))
-
-    worst = sorted(rows, key=badness)[:_WORST]
+    n = n_success = n_fell = n_error = n_never = 0
+    values: dict[str, list[float]] = {k: [] for k in (*_SUMMARY_METRICS, "settling_time_s")}
+    drawn: dict[str, list[float]] = {k: [math.inf, -math.inf] for k in vary}
+    worst: list[tuple] = []  # heap of the _WORST worst, the least bad on top
+    failures = []
     keys = ("run", "success", "error", "final_position_error_m", "x0_m", "y0_m", "heading0_deg")
+    for r in rows:
+        n += 1
+        n_success += r["success"]
+        n_fell += bool(r.get("fell"))
+        n_error += r.get("fell") is None
+        n_never += r.get("settling_time_s") is None
+        if r.get("fell") is not None:
+            for k, vals in values.items():
+                if r.get(k) is not None:
+                    vals.append(r[k])
+        for k, lohi in drawn.items():
+            lohi[0], lohi[1] = min(lohi[0], r[k]), max(lohi[1], r[k])
+        final = r.get("final_position_error_m")
+        badness = (not r["success"], final if final is not None else math.inf, -r["run"])
+        entry = (badness, {k: r.get(k) for k in keys})
+        if len(worst) < _WORST:
+            heapq.heappush(worst, entry)
+        elif badness > worst[0][0]:
+            heapq.heapreplace(worst, entry)
+        if not r["success"]:
+            failures.append({"run": r["run"], "error": r["error"], "final_position_error_m": final})
+    low, high = wilson_interval(n_success, n)
     return {
-        "scenario": base.name,
+        "scenario": base["name"],
         "plant": plant,
-        "controller": base.controller.kind,
-        "duration_s": base.duration,
+        "controller": base["controller"]["kind"],
+        "duration_s": base["duration"],
         "n": n,
         "seed": seed,
         "box_m": list(box) if box is not None else None,
         "vary": dict(vary),
+        "vary_drawn": {k: v if n else None for k, v in drawn.items()},
         "success_criterion": f"no fall, no error, final_position_error_m <= {SUCCESS_POSITION_M}",
         "n_success": n_success,
         "success_rate": n_success / n if n else 0.0,
-        "n_fell": sum(bool(r.get("fell")) for r in rows),
-        "n_error": sum(r.get("fell") is None for r in rows),
-        "n_never_settled": sum(r.get("settling_time_s") is None for r in rows),
-        "percentiles": pct,
-        "worst_runs": [{k: r.get(k) for k in keys} for r in worst],
-        "failures": [
-            {
-                "run": r["run"],
-                "error": r["error"],
-                "final_position_error_m": r.get("final_position_error_m"),
-            }
-            for r in rows
-            if not r["success"]
-        ],
+        "success_rate_ci95": [low, high],
+        "n_fell": n_fell,
+        "n_error": n_error,
+        "n_never_settled": n_never,
+        "percentiles": {k: _percentiles(v) for k, v in values.items()},
+        "worst_runs": [e[1] for e in sorted(worst, reverse=True)],
+        "failures": failures,
     }
 
 
@@ -118,12 +168,14 @@ def format_summary(result: SweepResult) -> str:
     s = result.summary
     box = s["box_m"]
     start = f"box {box[0]:g} x {box[1]:g} m" if box is not None else "fixed start"
+    varied = ", ".join(f"{k} in [{lo:g}, {hi:g}]" for k, (lo, hi) in s["vary"].items())
+    low, high = s["success_rate_ci95"]
     lines = [
         f"sweep of {s['scenario']} ({s['controller']} on {s['plant']}, {s['duration_s']:g} s): "
-        f"{s['n']} runs, seed {s['seed']}, {start}, vary {s['vary'] or 'nothing'}",
+        f"{s['n']} runs, seed {s['seed']}, {start}, vary {varied or 'nothing'}",
         f"  success {s['n_success']}/{s['n']} = {100 * s['success_rate']:.1f} % "
-        f"({s['success_criterion']}); fell {s['n_fell']}, errors {s['n_error']}, "
-        f"never settled {s['n_never_settled']}",
+        f"(95 % CI {100 * low:.1f}-{100 * high:.1f} %; {s['success_criterion']}); "
+        f"fell {s['n_fell']}, errors {s['n_error']}, never settled {s['n_never_settled']}",
     ]
     for key, p in s["percentiles"].items():
         if p is not None:
@@ -131,44 +183,67 @@ def format_summary(result: SweepResult) -> str:
                 f"  {key:<24} p50 {p['p50']:.4g}  p90 {p['p90']:.4g}  p95 {p['p95']:.4g}  "
                 f"p99 {p['p99']:.4g}  max {p['max']:.4g}"
             )
-    lines.append(f"  wall {s['wall_time_s']:.1f} s on {s['workers']} worker(s)")
-    for f in s["failures"]:
-        where = f"  -> {reproduce_command(result.out, f['run'])}" if result.out else ""
+    resumed = f", resumed at run {s['resumed_at']}" if s.get("resumed_at") is not None else ""
+    lines.append(f"  wall {s['wall_time_s']:.1f} s on {s['workers']}{resumed}")
+    for w in [w for w in s["worst_runs"] if w["success"]][:3]:
+        final = w["final_position_error_m"]
+        lines.append(f"  worst run {w['run']:04d}: final error {final:.3g} m  -> {w['command']}")
+    for f in s["failures"][:_LISTED]:
         err = f["error"] or f"final error {f['final_position_error_m']:.3f} m"
-        lines.append(f"  FAILED run {f['run']:04d}: {err}{where}")
+        lines.append(f"  FAILED run {f['run']:04d}: {err}  -> {f['command']}")
+    if len(s["failures"]) > _LISTED:
+        lines.append(f"  ... {len(s['failures']) - _LISTED} more failures in summary.json")
     return "\n".join(lines)
 
 
-def write_outputs(result: SweepResult, docs: dict[int, dict], varied: list[str]) -> None:
-    """Writes sweep.csv, failures/run-NNNN.toml (from ``docs``, by run), summary.json and
-    sweep.png into ``result.out``, and lists the first three in ``result.files``."""
+def write_outputs(
+    result: SweepResult,
+    *,
+    plan: Plan,
+    doc_of: Callable[[int], dict[str, Any]],
+    extra: dict[str, Any],
+) -> None:
+    """Reads ``result.out``'s sweep.csv back (streaming) and writes summary.json,
+    sweep.png, failures/run-NNNN.toml for every failed run and worst/run-NNNN.toml
+    for the worst runs that did not fail (documents from ``doc_of(run)``); sets
+    ``result.summary`` (``extra`` added) and lists the CSV, summary and plot in
+    ``result.files``."""
     from twr.io import atomic_write, write_json
 
     out = result.out
-    assert out is not None
-    out.mkdir(parents=True, exist_ok=True)
-    columns = ["run", "seed", "x0_m", "y0_m", "heading0_deg", *varied, "success", "error"]
-    columns += list(METRIC_KEYS)
-
-    def write_csv(f) -> None:
-        w = csv.DictWriter(f, fieldnames=columns, extrasaction="ignore", lineterminator="\n")
-        w.writeheader()
-        w.writerows(result.rows)
-
     csv_path, summary_path, plot_path = (out / name for name in OUTPUT_FILES)
-    atomic_write(csv_path, write_csv, binary=False)
-    failures = out / "failures"
-    if failures.exists():
-        for old in failures.glob("run-*.toml"):  # a previous sweep's failures are not ours
-            old.unlink()
-    for f in result.summary["failures"]:
-        path = failures / f"run-{f['run']:04d}.toml"
-        text = sc.to_toml(docs[f["run"]])
-        atomic_write(path, lambda fh, text=text: fh.write(text), binary=False)
-        f["toml"] = str(path)
-        f["command"] = reproduce_command(out, f["run"])
-    write_json(summary_path, _jsonable(result.summary))
-    plot_sweep(result, plot_path, varied)
+    summary = summarize(
+        read_rows(csv_path),
+        base=plan.base,
+        plant=plan.plant,
+        seed=plan.seed,
+        box=plan.box,
+        vary={v.field: [v.low, v.high] for v in plan.vary},
+    )
+    summary.update(extra)
+    for folder in ("failures", "worst"):
+        if (out / folder).exists():
+            for old in (out / folder).glob("run-*.toml"):  # a previous sweep's are not ours
+                old.unlink()
+
+    def write_toml(folder: str, entry: dict[str, Any]) -> None:
+        path = out / folder / f"run-{entry['run']:04d}.toml"
+        text = sc.to_toml(doc_of(entry["run"]))
+        atomic_write(path, lambda fh: fh.write(text), binary=False)
+        entry["toml"] = str(path)
+        entry["command"] = f"twr run {path} --plant {plan.plant}"
+
+    for f in summary["failures"]:
+        write_toml("failures", f)
+    commands = {f["run"]: f for f in summary["failures"]}
+    for w in summary["worst_runs"]:
+        if w["run"] in commands:
+            w["toml"], w["command"] = commands[w["run"]]["toml"], commands[w["run"]]["command"]
+        else:
+            write_toml("worst", w)
+    result.summary = summary
+    write_json(summary_path, _jsonable(summary))
+    plot_sweep(result, plot_path, [v.field for v in plan.vary])
     result.files = [csv_path, summary_path, plot_path]
 
 
@@ -191,7 +266,8 @@ def plot_sweep(result: SweepResult, path: Path, varied: list[str]) -> None:
     import matplotlib.pyplot as plt
     from matplotlib.ticker import MaxNLocator
 
-    rows = result.rows
+    keep = ("success", "x0_m", "y0_m", "heading0_deg", "final_position_error_m", *varied[:1])
+    rows = [{k: r[k] for k in keep} for r in read_rows(path.parent / "sweep.csv")]
     ncols = 3 if varied else 2
     fig, axes = plt.subplots(1, ncols, figsize=(5.2 * ncols, 4.6))
     ax = axes[0]
