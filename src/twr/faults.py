@@ -62,7 +62,7 @@ def simulated_model(
             spec = mujoco.MjSpec.from_file(str(scene))
         except ValueError as exc:
             first = str(exc).strip().splitlines()[0]
-            raise ModelError(f"cannot load model {scene}: {first}") from None
+            raise ModelError(f"{scene}: cannot load: {first}") from None
     body = spec.body(_CHASSIS)
     if body is None:
         raise ModelError(f"model has no body named '{_CHASSIS}'")

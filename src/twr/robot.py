@@ -139,7 +139,7 @@ def _load_spec(path: Path) -> mujoco.MjSpec:
     try:
         return mujoco.MjSpec.from_file(str(path))
     except ValueError as exc:  # mujoco reports XML errors this way
-        raise ModelError(f"cannot load model {path}: {_first_line(exc)}") from None
+        raise ModelError(f"{path}: cannot load: {_first_line(exc)}") from None
 
 
 def _first_line(exc: Exception) -> str:
@@ -182,11 +182,12 @@ def scene_spec(robot_file: str | Path | None = None) -> mujoco.MjSpec:
 
 
 def compile_spec(spec: mujoco.MjSpec, what: str = "model") -> mujoco.MjModel:
-    """Returns the compiled ``spec``; a compile error is a one-line :class:`ModelError`."""
+    """Returns the compiled ``spec``; a compile error is a one-line :class:`ModelError`
+    that starts with ``what`` (the file)."""
     try:
         return spec.compile()
     except ValueError as exc:
-        raise ModelError(f"cannot compile {what}: {_first_line(exc)}") from None
+        raise ModelError(f"{what}: cannot compile: {_first_line(exc)}") from None
 
 
 def load_scene(robot_file: str | Path | None = None) -> mujoco.MjModel:
@@ -330,6 +331,8 @@ class Robot:
                     f"actuator '{name}' must be a torque motor (<motor>: fixed gain 1, no bias, "
                     "no dynamics; position, velocity and other servos are not)"
                 )
+            if m.actuator_gear[a, 0] == 0.0:
+                raise ModelError(f"actuator '{name}' must have a non-zero gear")
             if not m.actuator_ctrllimited[a]:
                 raise ModelError(f"actuator '{name}' must be ctrllimited (torque limit in N m)")
             lo, hi = m.actuator_ctrlrange[a]
