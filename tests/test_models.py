@@ -238,3 +238,15 @@ def test_a_sweep_row_runs_a_scenario_with_a_model():
     row = sweep.run_row(sc.to_dict(s), "mujoco")
     assert row["error"] == "" and row["max_position_error_m"] is not None
     assert math.isfinite(row["max_position_error_m"])
+
+
+def test_twr_balance_takes_a_model(capsys):
+    from twr.cli import main
+
+    assert main(["balance", "--model", "mini", "--duration", "1.5"]) == 0
+    table = capsys.readouterr().out
+    # The mini robot's torques stay within its own 0.2 N m (the table's torque column).
+    torques = [float(line.split()[-2]) for line in table.splitlines()[2:]]
+    assert torques and max(torques) <= 0.2 + 1e-9
+    assert main(["balance", "--model", "absent.xml"]) == 2
+    assert capsys.readouterr().err.strip().count("\n") == 0

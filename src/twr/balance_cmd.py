@@ -1,7 +1,8 @@
 """``twr balance``: step responses of the inner (balance) loop on the MuJoCo robot.
 
 Three experiments, each from rest at the origin with the LQR of
-:mod:`twr.balance` designed on the loaded model:
+:mod:`twr.balance` designed on the loaded model (``--model``: a robot MJCF on twr's
+stage, default the shipped TWR-A):
 
 - ``tilt``: released at ``--tilt`` degrees of pitch, commands (0, 0); the
   response is the pitch, in degrees.
@@ -27,8 +28,8 @@ import numpy as np
 
 from twr.balance import BalanceController, balance_controller_for
 from twr.errors import ConfigError
-from twr.robot import BALANCE_STATE, Robot
-from twr.scenario import SimulationConfig
+from twr.robot import BALANCE_STATE, Robot, load_robot
+from twr.scenario import SimulationConfig, model_file
 
 _PITCH = BALANCE_STATE.index("pitch")
 _FORWARD = BALANCE_STATE.index("forward_velocity")
@@ -309,6 +310,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         default=None,
         help="write a plot of the runs: responses, pitch, torques (.png, .svg or .pdf)",
     )
+    p.add_argument(
+        "--model",
+        metavar="PATH.xml",
+        default=None,
+        help="robot MJCF to run (models/README.md, the model contract) or a shipped model's "
+        "name (mini, twr); default: twr",
+    )
     p.set_defaults(func=run)
     return p
 
@@ -319,12 +327,19 @@ def run(args: argparse.Namespace) -> int:
 
     check_outputs({"--plot": args.plot})
     _check(args.tilt, args.v_step, args.w_step, args.duration, args.rate)
+    robot = None
+    if args.model is not None:
+        try:
+            robot = load_robot(model_file(args.model))
+        except ValueError as exc:
+            raise ConfigError("--model", str(exc)) from None
     responses = run_balance(
         tilt_deg=args.tilt,
         v_step=args.v_step,
         w_step=args.w_step,
         duration=args.duration,
         rate_hz=args.rate,
+        robot=robot,
     )
     print(format_table(responses))
     if args.plot:
