@@ -393,8 +393,10 @@ class RunTimeout(Exception):
     """A run went on past ``--run-timeout``."""
 
 
-_set_async_exc = ctypes.pythonapi.PyThreadState_SetAsyncExc
-_set_async_exc.argtypes = (ctypes.c_ulong, ctypes.py_object)
+def _set_async_exc(thread: int, exc: type[BaseException] | None) -> None:
+    """Makes ``exc`` pending in ``thread``; None clears a pending one."""
+    arg = ctypes.py_object(exc) if exc is not None else None  # None: NULL
+    ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(thread), arg)
 
 
 def call_with_timeout(fn: Callable[[], Any], timeout: float | None) -> Any:

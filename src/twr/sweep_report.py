@@ -78,10 +78,12 @@ _TEXT = ("error", "scenario", "plant", "controller", "engine")
 
 def _value(column: str, text: str) -> Any:
     """Returns the value of a CSV cell as it was in the row (the CSV holds repr's)."""
-    if column in _TEXT:
-        return text
+    if column == "error":
+        return text  # "" for a run without one
     if text == "":
         return None
+    if column in _TEXT:
+        return text
     if text in ("True", "False"):
         return text == "True"
     try:
