@@ -95,7 +95,8 @@ class TrackingEnv(gym.Env):
         Frame (width, height), pixels.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 100}
+    """``render_fps`` is the instance's outer rate (one frame per step); 100 Hz by default."""
 
     def __init__(
         self,
@@ -122,6 +123,7 @@ class TrackingEnv(gym.Env):
             raise ConfigError("effort_weight", f"must be a finite number >= 0, got {effort_weight}")
         self.effort_weight = float(effort_weight)
         self.render_mode = render_mode
+        self.metadata = {**self.metadata, "render_fps": self.scenario.controller.rate_hz}
         self._render_size = render_size
         self._renderer = None
         self.plant = BalancingPlant(self.scenario)
@@ -135,6 +137,7 @@ class TrackingEnv(gym.Env):
         self._dt = self.scenario.simulation.timestep
         self._per_update, self._total_steps, n_updates = update_grid(self.scenario)
         self._rows = np.full((n_updates + 1, len(LOG_COLUMNS)), np.nan)
+        self._errors = np.full((n_updates + 1, 3), np.nan)  # t s, |e_xy| m, e_psi deg per row
         self._pos_d2 = 1.0 / met.SETTLING_POSITION_M**2
         self._head_d2 = 1.0 / math.radians(met.SETTLING_HEADING_DEG) ** 2
         self._period = self._per_update * self._dt
@@ -161,7 +164,7 @@ class TrackingEnv(gym.Env):
         pitch_rate = plant.robot.pitch_rate()
         self._obs = np.array([*e, vb, wb, pitch, pitch_rate, v_a, w_a], dtype=np.float64)
         ex, ey, epsi = posture_error(pa, pb)
-        self._errors.append((t, math.hypot(ex, ey), math.degrees(epsi)))
+        self._errors[self._k] = (t, math.hypot(ex, ey), math.degrees(epsi))
 
     def _info(self) -> dict[str, Any]:
         return {
@@ -180,7 +183,7 @@ class TrackingEnv(gym.Env):
         self.plant.reset(start, self.scenario.robot.speed)
         self._rows[:] = np.nan
         self._k = self._step = 0
-        self._errors: list[tuple[float, float, float]] = []
+        self._errors[:] = np.nan
         self._wall0 = time.perf_counter()
         self._snapshot()
         self._done = False
@@ -206,7 +209,7 @@ class TrackingEnv(gym.Env):
             self._step = round(plant.fall_time / self._dt)
         self._k += 1
         self._snapshot()
-        _, pos, head = self._errors[-1]
+        _, pos, head = self._errors[self._k]
         reward = -self._period * (
             pos * pos * self._pos_d2
             + math.radians(head) ** 2 * self._head_d2
@@ -226,11 +229,12 @@ class TrackingEnv(gym.Env):
 
     def _lost(self) -> bool:
         """Returns True if tracking is lost now: :func:`twr.metrics.lost_time` of the run so far."""
-        t, pos, head = self._errors[-1]
-        bound = 2.0 * self._errors[0][1] + met.LOST_MARGIN_M
+        # lost_time's own first test (away from B at the last sample), without its cost.
+        _, pos, head = self._errors[self._k]
+        bound = 2.0 * self._errors[0, 1] + met.LOST_MARGIN_M
         if not (pos > bound or abs(head) > met.LOST_HEADING_DEG):
             return False
-        t, pos, head = (np.array(c) for c in zip(*self._errors, strict=True))
+        t, pos, head = self._errors[: self._k + 1].T
         return met.lost_time(t, pos, head) is not None
 
     def _finish(self) -> dict[str, Any]:
