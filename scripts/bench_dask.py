@@ -1,0 +1,190 @@
+"""Figures of ``twr sweep`` on Dask (BENCHMARKS.md), all measured in one run:
+
+- local cluster start (2 forked workers, the parent's warm-up included), s;
+- per-task overhead: trivial tasks through the sweep's window of 2 per thread, ms;
+- sweep throughput, physics steps/s of paper-1 runs (feedforward, 20 s at 1 ms) on the
+  local cluster without its start, over single-thread bare ``mj_step``
+  (``twr.bench.bare_steps_per_second``) and, with ``--baseline``, over the process pool
+  ``twr sweep`` had before Dask (its sweep.py saved to a file, see below);
+- client peak RSS of a 1,000- and a 10,000-run sweep of 0.5 s kinematic runs, each in a
+  fresh process (scripts/bench_sweep_memory.py);
+- rows lost and duplicated when one of two ``dask worker`` processes is killed mid-sweep.
+
+    git show COMMIT:src/twr/sweep.py > /tmp/old_sweep.py
+    git show COMMIT:src/twr/sweep_report.py > /tmp/old_sweep_report.py
+    sed -i 's/from twr.sweep_report import/from old_sweep_report import/' /tmp/old_sweep.py
+    .venv/bin/python scripts/bench_dask.py [--runs 16] [--baseline /tmp/old_sweep.py]
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import importlib.util
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from twr import scenario as sc
+from twr import sweep
+from twr.bench import bare_steps_per_second
+
+HERE = Path(__file__).resolve().parent
+BIN = Path(sys.executable).parent
+
+
+def _base(duration: float) -> sc.Scenario:
+    doc = sc.to_dict(sc.resolve("paper-1"))
+    doc["controller"]["kind"] = "feedforward"
+    doc["duration"] = duration
+    return sc.from_dict(doc)
+
+
+def _noop(x: int) -> int:
+    return x
+
+
+def cluster_figures(runs: int, workers: int) -> tuple[float, float, float, float]:
+    """Returns (cluster start s, task overhead s, sweep wall s without the start, steps)."""
+    from distributed import as_completed
+
+    base = _base(20.0)
+    plan = sweep.Plan(sc.to_dict(base), runs, 0, (1.0, 1.0), (), "mujoco", None)
+    t0 = time.perf_counter()
+    with sweep._client(None, workers, plan) as client:
+        start = time.perf_counter() - t0
+        client.gather(client.map(_noop, range(2 * workers), pure=False))  # tasks warm
+        tasks, window, count = as_completed(), 2 * workers, 1000
+        t0 = time.perf_counter()
+        for i in range(window):
+            tasks.add(client.submit(_noop, i, pure=False))
+        submitted = window
+        for _ in tasks:
+            if submitted < count:
+                tasks.add(client.submit(_noop, submitted, pure=False))
+                submitted += 1
+        overhead = (time.perf_counter() - t0) / count * workers  # per task, per worker
+        with tempfile.TemporaryDirectory() as tmp:
+            out = sweep._Csv(Path(tmp) / "sweep.csv")
+            out.start(plan.columns, fresh=True)
+            t0 = time.perf_counter()
+            sweep._stream(client, plan, 0, 0, out, None)
+            wall = time.perf_counter() - t0
+            out.close()
+    return start, overhead, wall, runs * round(base.duration / base.simulation.timestep)
+
+
+def baseline_steps_per_second(path: Path, runs: int, workers: int) -> float:
+    """Returns steps/s of the same sweep on the process pool of the sweep.py at ``path``."""
+    sys.path.insert(0, str(path.parent))
+    spec = importlib.util.spec_from_file_location("old_sweep", path)
+    old = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(old)
+    base = _base(20.0)
+    old.run_sweep(base.replace(duration=0.5), workers, box=(1.0, 1.0), workers=workers)
+    t0 = time.perf_counter()
+    old.run_sweep(base, runs, box=(1.0, 1.0), workers=workers)
+    return runs * round(base.duration / base.simulation.timestep) / (time.perf_counter() - t0)
+
+
+def memory_mib(n: int) -> float:
+    """Returns the client's peak RSS, MiB, of an n-run kinematic sweep in a fresh process."""
+    with tempfile.TemporaryDirectory() as tmp:
+        proc = subprocess.run(
+            [sys.executable, HERE / "bench_sweep_memory.py", str(n), tmp, "--plant",
+             "kinematic", "--duration", "0.5"],
+            capture_output=True, text=True, check=True,
+        )  # fmt: skip
+    field = [w for w in proc.stdout.split() if w.startswith("parent_peak_rss=")][0]
+    return float(field.split("=")[1].removesuffix("MiB"))
+
+
+def killed_worker_rows(n: int = 40) -> tuple[int, int]:
+    """Returns (rows lost, rows duplicated) of a --scheduler sweep of n 0.5 s MuJoCo runs
+    when one of its two ``dask worker`` processes is killed after some rows arrived."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    address = f"tcp://127.0.0.1:{port}"
+    procs = []
+
+    def start(*args: str) -> subprocess.Popen:
+        proc = subprocess.Popen(
+            [str(BIN / "dask"), *args], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+            start_new_session=True,
+        )  # fmt: skip
+        procs.append(proc)
+        return proc
+
+    try:
+        start("scheduler", "--host", "127.0.0.1", "--port", str(port), "--dashboard-address", ":0")
+        workers = [
+            start("worker", address, "--nthreads", "1", "--dashboard-address", ":0")
+            for _ in range(2)
+        ]
+        from distributed import Client
+
+        time.sleep(1.0)
+        with Client(address, timeout="30s") as client:
+            client.wait_for_workers(2, timeout=60)
+        with tempfile.TemporaryDirectory() as tmp:
+            out = Path(tmp)
+            cmd = [sys.executable, "-m", "twr", "sweep", "paper-1", "--n", str(n), "--box", "4",
+                   "4", "--duration", "0.5", "--out", str(out), "--scheduler", address]  # fmt: skip
+            sweep_proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+            path = out / "sweep.csv"
+            while sweep_proc.poll() is None and not (
+                path.exists() and path.read_text().count("\n") > 5
+            ):
+                time.sleep(0.05)
+            os.killpg(workers[0].pid, signal.SIGKILL)
+            if sweep_proc.wait(120) != 0:
+                raise RuntimeError(sweep_proc.stderr.read().decode())
+            runs = [int(r["run"]) for r in csv.DictReader(path.open())]
+    finally:
+        for proc in procs:
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    return len(set(range(n)) - set(runs)), len(runs) - len(set(runs))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=16, help="paper-1 runs of the throughput sweep")
+    parser.add_argument("--baseline", type=Path, help="sweep.py of the process pool to compare")
+    parser.add_argument("--no-memory", action="store_true", help="skip the 10,000-run sweeps")
+    args = parser.parse_args()
+    workers = os.cpu_count() or 1
+    bare = bare_steps_per_second()
+    start, overhead, wall, steps = cluster_figures(args.runs, workers)
+    dask_rate = steps / wall
+    print(
+        f"{workers} cores; {args.runs} runs of paper-1 (feedforward, 20 s at 1 ms): {steps} steps"
+    )
+    print(f"local cluster start             {start:.2f} s (goal <= 3 s)")
+    print(f"task overhead                   {1000 * overhead:.1f} ms a task")
+    print(f"Dask sweep                      {dask_rate:,.0f} steps/s (cluster start excluded)")
+    print(f"bare mj_step, one thread        {bare:,.0f} steps/s")
+    print(f"Dask sweep / bare mj_step       {dask_rate / bare:.2f} (goal >= 1.5)")
+    if args.baseline is not None:
+        pool = baseline_steps_per_second(args.baseline, args.runs, workers)
+        print(f"process pool sweep              {pool:,.0f} steps/s (its start included)")
+        print(f"Dask sweep / process pool       {dask_rate / pool:.2f} (goal >= 0.9)")
+        with_start = steps / (wall + start) / pool
+        print(f"  the same, cluster start in    {with_start:.2f}")
+    if not args.no_memory:
+        small, large = memory_mib(1000), memory_mib(10000)
+        print(f"client peak RSS, 1,000 runs     {small:.0f} MiB")
+        print(f"client peak RSS, 10,000 runs    {large:.0f} MiB (goal <= 300, flat)")
+    lost, duplicated = killed_worker_rows()
+    print(f"killed worker: rows lost {lost}, duplicated {duplicated} (goal 0, 0)")
+
+
+if __name__ == "__main__":
+    main()
