@@ -1,8 +1,9 @@
 """Figures of ``twr sweep`` on Dask (BENCHMARKS.md), all measured in one run:
 
 - local cluster start (2 forked workers, the parent's warm-up included), s;
-- per-task overhead: trivial tasks through the sweep's window of 2 per thread, ms;
-- sweep throughput, physics steps/s of paper-1 runs (feedforward, 20 s at 1 ms) on the
+- per-task overhead: trivial tasks through the sweep's window of 2 per thread, ms of a
+  worker's time (the wall time per task times the workers);
+- sweep throughput, physics steps/s of paper-1 runs (the paper's law, 20 s at 1 ms) on the
   local cluster without its start, over single-thread bare ``mj_step``
   (``twr.bench.bare_steps_per_second``) and, with ``--baseline``, over the process pool
   ``twr sweep`` had before Dask (its sweep.py saved to a file, see below);
@@ -39,10 +40,7 @@ BIN = Path(sys.executable).parent
 
 
 def _base(duration: float) -> sc.Scenario:
-    doc = sc.to_dict(sc.resolve("paper-1"))
-    doc["controller"]["kind"] = "feedforward"
-    doc["duration"] = duration
-    return sc.from_dict(doc)
+    return sc.resolve("paper-1").replace(duration=duration)
 
 
 def _noop(x: int) -> int:
@@ -68,7 +66,8 @@ def cluster_figures(runs: int, workers: int) -> tuple[float, float, float, float
             if submitted < count:
                 tasks.add(client.submit(_noop, submitted, pure=False))
                 submitted += 1
-        overhead = (time.perf_counter() - t0) / count * workers  # per task, per worker
+        # what a task costs a worker's timeline: the wall time per task times the workers
+        overhead = (time.perf_counter() - t0) / count * workers
         with tempfile.TemporaryDirectory() as tmp:
             out = sweep._Csv(Path(tmp) / "sweep.csv")
             out.start(plan.columns, fresh=True)
@@ -84,6 +83,7 @@ def baseline_steps_per_second(path: Path, runs: int, workers: int) -> float:
     sys.path.insert(0, str(path.parent))
     spec = importlib.util.spec_from_file_location("old_sweep", path)
     old = importlib.util.module_from_spec(spec)
+    sys.modules["old_sweep"] = old
     spec.loader.exec_module(old)
     base = _base(20.0)
     old.run_sweep(base.replace(duration=0.5), workers, box=(1.0, 1.0), workers=workers)
@@ -161,19 +161,21 @@ def main() -> None:
     parser.add_argument("--no-memory", action="store_true", help="skip the 10,000-run sweeps")
     args = parser.parse_args()
     workers = os.cpu_count() or 1
-    bare = bare_steps_per_second()
+    bares = [bare_steps_per_second()]
     start, overhead, wall, steps = cluster_figures(args.runs, workers)
+    bares.append(bare_steps_per_second())
     dask_rate = steps / wall
-    print(
-        f"{workers} cores; {args.runs} runs of paper-1 (feedforward, 20 s at 1 ms): {steps} steps"
-    )
+    print(f"{workers} cores; {args.runs} runs of paper-1 (20 s at 1 ms): {steps} steps")
     print(f"local cluster start             {start:.2f} s (goal <= 3 s)")
     print(f"task overhead                   {1000 * overhead:.1f} ms a task")
     print(f"Dask sweep                      {dask_rate:,.0f} steps/s (cluster start excluded)")
-    print(f"bare mj_step, one thread        {bare:,.0f} steps/s")
-    print(f"Dask sweep / bare mj_step       {dask_rate / bare:.2f} (goal >= 1.5)")
     if args.baseline is not None:
         pool = baseline_steps_per_second(args.baseline, args.runs, workers)
+    bares.append(bare_steps_per_second())
+    bare = sorted(bares)[1]  # the median of one before, one between and one after
+    print(f"bare mj_step, one thread        {bare:,.0f} steps/s (median of 3)")
+    print(f"Dask sweep / bare mj_step       {dask_rate / bare:.2f} (goal >= 1.5)")
+    if args.baseline is not None:
         print(f"process pool sweep              {pool:,.0f} steps/s (its start included)")
         print(f"Dask sweep / process pool       {dask_rate / pool:.2f} (goal >= 0.9)")
         with_start = steps / (wall + start) / pool

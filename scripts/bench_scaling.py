@@ -1,8 +1,8 @@
-"""How ``twr sweep`` scales over the cores: the same sweep on 1, 2, ... worker processes.
+"""How ``twr sweep`` scales over the cores: the same sweep on 1, 2, ... local Dask workers.
 
 Runs ``run_sweep('paper-1', N, box=(1, 1))`` (20 s runs at 1 ms) once per worker
 count, and prints physics steps per second of each (all runs' steps over the sweep's
-wall time, the pool's start-up included) and the speed-up over one worker.
+wall time, the local cluster's start included) and the speed-up over one worker.
 
     .venv/bin/python scripts/bench_scaling.py [--robots 64]
 """

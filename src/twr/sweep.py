@@ -57,9 +57,10 @@ from twr.sweep_report import OUTPUT_FILES, format_summary, is_success, read_rows
 STATE_FILE = "sweep.json"
 """Beside sweep.csv: the sweep's command in canonical form and its sha256 (``--resume``)."""
 
-TASK_OVERHEAD_S = 0.005
-"""Client-to-result cost of one task on a local cluster, s: 2-5 ms measured by
-scripts/bench_dask.py on 2 cores (trivial tasks, the sweep's window in flight)."""
+TASK_OVERHEAD_S = 0.010
+"""What one task costs a worker on a local cluster, s: 9-17 ms measured by
+scripts/bench_dask.py on 2 busy cores (trivial tasks, the sweep's window in flight;
+the client and scheduler share the cores with the workers)."""
 
 TASK_TARGET_S = 50 * TASK_OVERHEAD_S
 """Work per task the chunking aims at, s: the task overhead stays near 2 %."""
@@ -836,7 +837,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         help="Monte Carlo over start postures and scenario parameters, on a Dask cluster",
         description="Monte Carlo over start postures of TWR-A and scenario parameters, on a "
         "local Dask cluster or a --scheduler's; writes sweep.csv (row by row), sweep.json, "
-        "summary.json, sweep.png and failures/run-NNNN.toml into --out. See docs/sweep.md.",
+        "summary.json, sweep.png, failures/run-NNNN.toml and worst/run-NNNN.toml into --out. "
+        "See docs/sweep.md.",
     )
     p.add_argument("scenario", help="built-in scenario or FILE.toml (the base of every run)")
     p.add_argument("--n", default="100", metavar="N", help="number of runs, > 0 (default 100)")
