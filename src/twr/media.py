@@ -86,14 +86,27 @@ def make_mujoco_media(out: Path, *, video: bool = True, fps: float = 30.0) -> li
     return written
 
 
+def preview_bound(scenario: sc.Scenario, accel: float) -> float:
+    """Returns the least along-track error a robot whose acceleration is bounded by
+    ``accel`` (m/s^2) can keep on the scenario's largest speed step, even knowing it is
+    coming: dv^2 / (8 a), m (0 without speed steps)."""
+    segments = scenario.reference.build().segments
+    steps = [abs(b.v - a.v) for a, b in zip(segments, segments[1:], strict=False)]
+    return max(steps, default=0.0) ** 2 / (8.0 * accel)
+
+
 def scenario_table(plants: Sequence[str] = ("kinematic", "mujoco")) -> str:
     """Returns a Markdown table of every built-in scenario x controller x plant."""
+    from twr.shaping import LEAN_ACCEL as accel
+
     head = (
-        "| scenario | controller | plant | fell | rms m | max m | final m | max heading deg "
-        "| settling s | max pitch deg | realtime x |\n|---|---|---|---|---|---|---|---|---|---|---|"
+        "| scenario | controller | plant | fell | lost | rms m | max m | final m "
+        "| max heading deg | settling s | max pitch deg | bound m |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|"
     )
     rows = [head]
     for name in sc.BUILTIN:
+        bound = preview_bound(sc.BUILTIN[name][1], accel)
         for kind in KINDS:
             for plant in plants:
                 s = sc.BUILTIN[name][1].with_controller(kind=kind)
@@ -101,9 +114,10 @@ def scenario_table(plants: Sequence[str] = ("kinematic", "mujoco")) -> str:
                 settle = "never" if m["settling_time_s"] is None else f"{m['settling_time_s']:.2f}"
                 rows.append(
                     f"| {name} | {kind} | {plant} | {'yes' if m['fell'] else 'no'} "
+                    f"| {'yes' if m['tracking_lost'] else 'no'} "
                     f"| {m['rms_position_error_m']:.4f} | {m['max_position_error_m']:.4f} "
                     f"| {m['final_position_error_m']:.4f} | {m['max_heading_error_deg']:.2f} "
-                    f"| {settle} | {m['max_pitch_deg']:.2f} | {m['realtime_factor']:.1f} |"
+                    f"| {settle} | {m['max_pitch_deg']:.2f} | {bound:.3f} |"
                 )
     return "\n".join(rows)
 

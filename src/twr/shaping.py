@@ -38,6 +38,9 @@ _ACCEL_LEAN = math.radians(8.0)
 A wheeled pendulum accelerating at a leans by atan(a / g); 8 deg gives
 a = g tan(8 deg) = 1.38 m/s^2, leaving pitch and torque headroom for balance."""
 
+LEAN_ACCEL = GRAVITY * math.tan(_ACCEL_LEAN)
+"""The sustained forward acceleration the lean allows, m/s^2 (1.38)."""
+
 _ROLLOVER_MARGIN = 0.5
 """Fraction of the static rollover acceleration g (track / 2) / h allowed in turns."""
 
@@ -77,12 +80,11 @@ class _Geometry(Protocol):
 
 def robot_limits(robot: _Geometry, v_max: float, w_max: float) -> CommandLimits:
     """Returns the command limits of ``robot``, within the scenario's ``v_max`` and ``w_max``."""
-    accel = GRAVITY * math.tan(_ACCEL_LEAN)
     return CommandLimits(
         v_max=v_max,
         w_max=w_max,
-        accel_max=accel,
-        braking_accel=_BRAKING_SHARE * accel,
+        accel_max=LEAN_ACCEL,
+        braking_accel=_BRAKING_SHARE * LEAN_ACCEL,
         lateral_accel_max=_ROLLOVER_MARGIN * GRAVITY * 0.5 * robot.track_width / robot.com_height(),
         yaw_accel_max=_YAW_ACCEL,
     )
