@@ -92,16 +92,17 @@ def baseline_steps_per_second(path: Path, runs: int, workers: int) -> float:
     return runs * round(base.duration / base.simulation.timestep) / (time.perf_counter() - t0)
 
 
-def memory_mib(n: int) -> float:
-    """Returns the client's peak RSS, MiB, of an n-run kinematic sweep in a fresh process."""
+def memory_mib(n: int) -> tuple[float, float]:
+    """Returns the client's (largest RSS while rows stream in, peak RSS), MiB, of an
+    n-run kinematic sweep in a fresh process."""
     with tempfile.TemporaryDirectory() as tmp:
         proc = subprocess.run(
             [sys.executable, HERE / "bench_sweep_memory.py", str(n), tmp, "--plant",
              "kinematic", "--duration", "0.5"],
             capture_output=True, text=True, check=True,
         )  # fmt: skip
-    field = [w for w in proc.stdout.split() if w.startswith("parent_peak_rss=")][0]
-    return float(field.split("=")[1].removesuffix("MiB"))
+    fields = dict(w.split("=") for w in proc.stdout.split())
+    return tuple(float(fields[k].removesuffix("MiB")) for k in ("streaming_rss", "parent_peak_rss"))
 
 
 def killed_worker_rows(n: int = 40) -> tuple[int, int]:
@@ -181,9 +182,12 @@ def main() -> None:
         with_start = steps / (wall + start) / pool
         print(f"  the same, cluster start in    {with_start:.2f}")
     if not args.no_memory:
-        small, large = memory_mib(1000), memory_mib(10000)
-        print(f"client peak RSS, 1,000 runs     {small:.0f} MiB")
-        print(f"client peak RSS, 10,000 runs    {large:.0f} MiB (goal <= 300, flat)")
+        for n in (1000, 10000):
+            streaming, peak = memory_mib(n)
+            print(
+                f"client RSS, {n:>6,} runs          {streaming:.0f} MiB streaming, "
+                f"{peak:.0f} MiB peak with the summary (goal <= 300, flat)"
+            )
     lost, duplicated = killed_worker_rows()
     print(f"killed worker: rows lost {lost}, duplicated {duplicated} (goal 0, 0)")
 
