@@ -266,6 +266,9 @@ def reference_violations(
     return found
 
 
+_MIN_PITCH_POLE = 1e-3  # rad/s
+
+
 def unstable_pole(a_discrete: np.ndarray, dt: float) -> float:
     """Returns the fastest unstable open-loop pole, rad/s, of a discrete model sampled at ``dt``.
 
@@ -274,7 +277,9 @@ def unstable_pole(a_discrete: np.ndarray, dt: float) -> float:
     """
     poles = np.log(np.linalg.eigvals(a_discrete).astype(complex)) / dt
     fastest = float(np.max(poles.real))
-    if fastest <= 0.0:
+    # Rounding leaves the cyclic modes of a hanging (stable) pendulum near +1e-8 rad/s;
+    # a real pitch pole is sqrt(g / l), above 1 rad/s for any l under 10 m.
+    if fastest <= _MIN_PITCH_POLE:
         raise ConfigError("model", "the reduced model has no unstable pitch pole: is it inverted?")
     return fastest
 
