@@ -95,30 +95,32 @@ def preview_bound(scenario: sc.Scenario, accel: float) -> float:
     return max(steps, default=0.0) ** 2 / (8.0 * accel)
 
 
-def scenario_table(plants: Sequence[str] = ("kinematic", "mujoco")) -> str:
-    """Returns a Markdown table of every built-in scenario x controller x plant."""
-    from twr.shaping import LEAN_ACCEL as accel
+def scenario_table() -> str:
+    """Returns a Markdown table of every built-in scenario x controller, both plants."""
+    from twr.shaping import LEAN_ACCEL
 
     head = (
-        "| scenario | controller | plant | fell | lost | rms m | max m | final m "
-        "| max heading deg | settling s | max pitch deg | bound m |\n"
-        "|---|---|---|---|---|---|---|---|---|---|---|---|"
+        "| scenario | controller | kinematic rms / max m | balancing rms / max / final m "
+        "| fell / lost | max heading deg | settling s | max pitch deg | bound m |\n"
+        "|---|---|---|---|---|---|---|---|---|"
     )
     rows = [head]
     for name in sc.BUILTIN:
-        bound = preview_bound(sc.BUILTIN[name][1], accel)
+        bound = preview_bound(sc.BUILTIN[name][1], LEAN_ACCEL)
         for kind in KINDS:
-            for plant in plants:
-                s = sc.BUILTIN[name][1].with_controller(kind=kind)
-                m = simulate(s, plant=plant).metrics
-                settle = "never" if m["settling_time_s"] is None else f"{m['settling_time_s']:.2f}"
-                rows.append(
-                    f"| {name} | {kind} | {plant} | {'yes' if m['fell'] else 'no'} "
-                    f"| {'yes' if m['tracking_lost'] else 'no'} "
-                    f"| {m['rms_position_error_m']:.4f} | {m['max_position_error_m']:.4f} "
-                    f"| {m['final_position_error_m']:.4f} | {m['max_heading_error_deg']:.2f} "
-                    f"| {settle} | {m['max_pitch_deg']:.2f} | {bound:.3f} |"
-                )
+            s = sc.BUILTIN[name][1].with_controller(kind=kind)
+            k = simulate(s, plant="kinematic").metrics
+            m = simulate(s, plant="mujoco").metrics
+            settle = "never" if m["settling_time_s"] is None else f"{m['settling_time_s']:.2f}"
+            verdict = f"{'yes' if m['fell'] else 'no'} / {'yes' if m['tracking_lost'] else 'no'}"
+            rows.append(
+                f"| {name} | {kind} "
+                f"| {k['rms_position_error_m']:.4f} / {k['max_position_error_m']:.4f} "
+                f"| {m['rms_position_error_m']:.4f} / {m['max_position_error_m']:.4f} / "
+                f"{m['final_position_error_m']:.4f} | {verdict} "
+                f"| {m['max_heading_error_deg']:.1f} | {settle} | {m['max_pitch_deg']:.1f} "
+                f"| {bound:.3f} |"
+            )
     return "\n".join(rows)
 
 
