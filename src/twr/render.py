@@ -46,9 +46,19 @@ _BACKENDS = ("egl", "osmesa")  # headless GL backends tried in this order
 _CRF = {"preview": 28, "high": 22}  # h264 constant rate factor: higher is smaller
 _PRESET = {"preview": "veryfast", "high": "medium"}  # x264 speed / size trade-off
 
-_GHOST_RGBA = (0.55, 0.8, 1.0, 0.35)  # TWR-B: translucent light blue
-_TRACE_A_RGBA = (0.9, 0.15, 0.1, 1.0)  # TWR-A's path: red
-_TRACE_B_RGBA = (0.15, 0.35, 1.0, 1.0)  # TWR-B's path: blue
+ROBOT_A_RGB = (1.0, 0.5, 0.0)
+"""TWR-A's colour: its body, its path and its overlay label (orange, against the blue floor)."""
+ROBOT_B_RGB = (0.85, 0.3, 1.0)
+"""TWR-B's colour: its ghost, its marker, its path and its label (violet: apart from the
+floor's blue and from A's orange, and a tint of A where the ghost covers it)."""
+
+_GHOST_RGBA = (*ROBOT_B_RGB, 0.3)  # translucent: A shows through where they overlap
+_GHOST_INFLATE = 1.06  # the ghost's size over A's: its surface in front of A's when they coincide
+_MARKER_RGBA = (*ROBOT_B_RGB, 1.0)  # an opaque sphere above the ghost, seen over A too
+_MARKER_RADIUS = 0.035  # m
+_MARKER_GAP = 0.12  # m from the ghost's top to the marker's centre
+_TRACE_A_RGBA = (*ROBOT_A_RGB, 1.0)
+_TRACE_B_RGBA = (*ROBOT_B_RGB, 1.0)
 _TRACE_Z = {"a": 0.012, "b": 0.004}  # m above the floor: no z-fighting with it, and
 # A's line drawn over B's where A tracks B exactly (equal heights give dashes)
 _TRACE_SPACING = 0.02  # m, initial minimum distance between stored trace points
@@ -71,12 +81,15 @@ _FALLBACK_GHOST = (
     (mujoco.mjtGeom.mjGEOM_CYLINDER, (0.09, 0.015, 0.0), (0.0, -0.15, 0.0), "y"),
 )
 _FALLBACK_WHEEL_RADIUS = 0.09  # m
-_GHOST_TYPES = {
-    mujoco.mjtGeom.mjGEOM_BOX,
-    mujoco.mjtGeom.mjGEOM_CYLINDER,
-    mujoco.mjtGeom.mjGEOM_CAPSULE,
-    mujoco.mjtGeom.mjGEOM_SPHERE,
-    mujoco.mjtGeom.mjGEOM_ELLIPSOID,
+_GHOST_TYPES = {  # ints: a numpy geom type is never equal to an mjtGeom
+    int(t)
+    for t in (
+        mujoco.mjtGeom.mjGEOM_BOX,
+        mujoco.mjtGeom.mjGEOM_CYLINDER,
+        mujoco.mjtGeom.mjGEOM_CAPSULE,
+        mujoco.mjtGeom.mjGEOM_SPHERE,
+        mujoco.mjtGeom.mjGEOM_ELLIPSOID,
+    )
 }
 
 
@@ -366,10 +379,12 @@ class FrameRenderer:
     quality : str
         One of :data:`QUALITIES`.
     camera : str
-        ``"chase"`` (a smoothed free camera behind and above TWR-A that pulls back
-        to keep TWR-B in view) or the name of a camera of the model (``"track"``).
+        One of :data:`CAMERAS` (smoothed free cameras, :class:`CameraRig`: ``chase``
+        behind and above TWR-A, pulled back to keep TWR-B in view; ``top`` down on both;
+        ``side`` beside A) or the name of a camera of the model (``"track"``).
     show_ghost, show_traces : bool
-        Draw TWR-B's ghost; draw both robots' paths (A red, B blue).
+        Draw TWR-B's ghost; draw both robots' paths (:class:`Decor`). TWR-A's body is
+        painted :data:`ROBOT_A_RGB` (:func:`paint_robot`) in the renderer's copy.
     """
 
     def __init__(
@@ -399,22 +414,25 @@ class FrameRenderer:
         else:
             visual = vis_model.vis.quality
             visual.shadowsize = min(int(visual.shadowsize), _shadow_map_size(width, height))
+        paint_robot(vis_model)
         self._model = vis_model
         self._camera_id = -1
-        if camera != "chase":
+        if camera not in CAMERAS:
             self._camera_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
             if self._camera_id < 0:
-                raise ConfigError("camera", f"'chase' or a camera of the model, got {camera!r}")
+                raise ConfigError(
+                    "camera",
+                    f"one of {', '.join(CAMERAS)} or a camera of the model, got {camera!r}",
+                )
         self._renderer = _make_renderer(vis_model, height, width)
         self.width, self.height = width, height
-        self.show_ghost, self.show_traces = show_ghost, show_traces
-        self._ghost, self._axle_height = _ghost_template(model)
-        self._trace_a, self._trace_b = _Trace(), _Trace()
+        self.scale = max(1, height // 240)
+        self.decor = Decor(
+            model, show_ghost=show_ghost, show_traces=show_traces, line_width=2.0 * self.scale
+        )
         self._cam = mujoco.MjvCamera()
         mujoco.mjv_defaultFreeCamera(vis_model, self._cam)
-        self._cam_t: float | None = None
-        self._cam_yaw = 0.0
-        self.scale = max(1, height // 240)
+        self._rig = CameraRig(camera if camera in CAMERAS else "chase", width / height)
 
     def close(self) -> None:
         """Frees the GL context."""
@@ -422,8 +440,7 @@ class FrameRenderer:
 
     def add_trace_points(self, posture_a: np.ndarray, posture_b: np.ndarray) -> None:
         """Extends both traces with the current (x, y) of TWR-A and TWR-B."""
-        self._trace_a.add(float(posture_a[0]), float(posture_a[1]))
-        self._trace_b.add(float(posture_b[0]), float(posture_b[1]))
+        self.decor.add_points(posture_a, posture_b)
 
     def render(
         self,
@@ -438,44 +455,164 @@ class FrameRenderer:
         if self._camera_id >= 0:
             r.update_scene(data, camera=self._camera_id)
         else:
-            self._follow(t, posture_a, posture_b)
+            self._rig.update(self._cam, t, posture_a, posture_b)
             r.update_scene(data, camera=self._cam)
         scene = r.scene
         if self._preview:
             scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
             scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
-        if self.show_ghost:
-            self._add_ghost(scene, posture_b)
-        if self.show_traces:
-            self._add_trace(scene, self._trace_a, posture_a, _TRACE_A_RGBA, _TRACE_Z["a"])
-            self._add_trace(scene, self._trace_b, posture_b, _TRACE_B_RGBA, _TRACE_Z["b"])
+        self.decor.draw(scene, posture_a, posture_b)
         frame = r.render()
         if lines:
             draw_text(frame, lines, scale=self.scale, origin=(3 * self.scale, 3 * self.scale))
         return frame
 
-    def _follow(self, t: float, posture_a: np.ndarray, posture_b: np.ndarray) -> None:
-        """Moves the chase camera towards its target, first-order low-pass in sim time."""
+
+CAMERAS = ("chase", "top", "side")
+"""Cameras that follow the run: ``chase`` behind and above TWR-A, ``top`` straight down
+on both robots (the paper's x-y view: x to the right, y up), ``side`` beside TWR-A."""
+
+_SIDE_ELEVATION_DEG = -8.0
+_TOP_MARGIN = 0.6  # m of floor framed around the two robots
+_TOP_HALF_MIN = 1.0  # m, the smallest half-height of floor framed from above
+_TOP_DISTANCE = (2.0, 60.0)  # m, min and max
+
+
+def label_rgb(rgb: Sequence[float]) -> tuple[int, int, int]:
+    """Returns a colour of [0, 1] components as the overlay's 0-255 integers."""
+    r, g, b = (round(255 * c) for c in rgb)
+    return r, g, b
+
+
+def paint_robot(model: mujoco.MjModel) -> mujoco.MjModel:
+    """Paints TWR-A's body :data:`ROBOT_A_RGB` in ``model``, in place; returns it.
+
+    The body is the largest visual geom (contype = conaffinity = 0) of the ``chassis``
+    body itself; it loses its material, so its colour is the geom's. Only visual fields
+    change: a model painted so steps as it did. A model without a chassis is left as is.
+    """
+    chassis = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "chassis")
+    visual = [
+        g
+        for g in range(model.ngeom)
+        if model.geom_bodyid[g] == chassis
+        and model.geom_contype[g] == 0
+        and model.geom_conaffinity[g] == 0
+        and model.geom_type[g] in _GHOST_TYPES
+    ]
+    if chassis < 0 or not visual:
+        return model
+    body = max(visual, key=lambda g: float(np.prod(model.geom_size[g] + 1e-9)))
+    model.geom_matid[body] = -1
+    model.geom_rgba[body] = (*ROBOT_A_RGB, 1.0)
+    return model
+
+
+class CameraRig:
+    """Moves a free :class:`mujoco.MjvCamera` to follow a run, one of :data:`CAMERAS`.
+
+    Look-at point and distance are low-pass filtered in simulated time (``_CAM_TAU_POS``),
+    the azimuth of ``chase`` and ``side`` too (``_CAM_TAU_YAW``), so the view glides.
+    ``top`` frames both robots with ``_TOP_MARGIN`` m around them in a frame of
+    ``aspect`` = width / height and vertical field of view ``fovy`` degrees: it zooms
+    out as they separate and in as A closes on B.
+    """
+
+    def __init__(self, mode: str = "chase", aspect: float = 4.0 / 3.0, fovy: float = 45.0):
+        if mode not in CAMERAS:
+            raise ConfigError("camera", f"must be one of {', '.join(CAMERAS)}, got {mode!r}")
+        self.mode = mode
+        self._aspect = aspect
+        self._tan = math.tan(math.radians(fovy) / 2.0)
+        self._t: float | None = None
+        self._yaw = 0.0
+
+    def _target(self, a: np.ndarray, b: np.ndarray, heading: float) -> tuple[np.ndarray, float]:
+        if self.mode == "top":
+            low, high = np.minimum(a, b), np.maximum(a, b)
+            span_x, span_y = high - low
+            half = max(span_y / 2.0, span_x / (2.0 * self._aspect)) + _TOP_MARGIN
+            distance = float(np.clip(max(half, _TOP_HALF_MIN) / self._tan, *_TOP_DISTANCE))
+            return np.array([*(0.5 * (low + high)), 0.0]), distance
+        sep = float(np.linalg.norm(b - a))
+        distance = float(np.clip(2.5 + 1.2 * sep, *_CAM_DISTANCE))
+        return np.array([*(0.5 * (a + b)), _CAM_LOOKAT_Z]), distance
+
+    def update(
+        self, cam: mujoco.MjvCamera, t: float, posture_a: np.ndarray, posture_b: np.ndarray
+    ) -> None:
+        """Moves ``cam`` towards its target at simulated time ``t`` s."""
         a = np.asarray(posture_a[:2], dtype=float)
         b = np.asarray(posture_b[:2], dtype=float)
-        sep = float(np.linalg.norm(b - a))
-        lookat = np.array([*(0.5 * (a + b)), _CAM_LOOKAT_Z])
-        distance = float(np.clip(2.5 + 1.2 * sep, *_CAM_DISTANCE))
-        yaw = float(posture_a[2])
-        cam = self._cam
-        if self._cam_t is None:
-            cam.lookat[:], cam.distance, self._cam_yaw = lookat, distance, yaw
+        heading = float(posture_a[2])
+        lookat, distance = self._target(a, b, heading)
+        yaw = heading - math.pi / 2.0 if self.mode == "side" else heading
+        if self._t is None:
+            cam.lookat[:], cam.distance, self._yaw = lookat, distance, yaw
         else:
-            dt = max(0.0, t - self._cam_t)
+            dt = max(0.0, t - self._t)
             k_pos = 1.0 - math.exp(-dt / _CAM_TAU_POS)
             k_yaw = 1.0 - math.exp(-dt / _CAM_TAU_YAW)
             cam.lookat[:] = cam.lookat + k_pos * (lookat - cam.lookat)
             cam.distance += k_pos * (distance - cam.distance)
-            self._cam_yaw += k_yaw * _wrap(yaw - self._cam_yaw)
-        self._cam_t = t
+            self._yaw += k_yaw * _wrap(yaw - self._yaw)
+        self._t = t
         cam.type = mujoco.mjtCamera.mjCAMERA_FREE
-        cam.azimuth = math.degrees(self._cam_yaw)  # looks along A's heading: from behind
-        cam.elevation = _CAM_ELEVATION_DEG
+        if self.mode == "top":  # x to the right, y up, as the paper's figures
+            cam.azimuth, cam.elevation = 90.0, -90.0
+        else:  # chase looks along A's heading (from behind), side across it
+            cam.azimuth = math.degrees(self._yaw)
+            cam.elevation = _CAM_ELEVATION_DEG if self.mode == "chase" else _SIDE_ELEVATION_DEG
+
+
+class Decor:
+    """TWR-B's ghost and both robots' traces, drawn into a :class:`mujoco.MjvScene`.
+
+    The one drawing of them: the videos' and the Gymnasium env's frames
+    (:class:`FrameRenderer`) and the live viewer's ``user_scn`` (:mod:`twr.viewer`).
+    The ghost is a copy of the robot's visual geoms, ``_GHOST_INFLATE`` times larger,
+    translucent in :data:`ROBOT_B_RGB` (so it tints A where they overlap rather than
+    hiding inside it), with an opaque marker above it. Traces are line geoms
+    ``line_width`` pixels wide, A's in :data:`ROBOT_A_RGB`, B's in :data:`ROBOT_B_RGB`.
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        *,
+        show_ghost: bool = True,
+        show_traces: bool = True,
+        line_width: float = 2.0,
+    ) -> None:
+        self.show_ghost, self.show_traces = show_ghost, show_traces
+        self.line_width = line_width
+        self._ghost, self._axle_height = _ghost_template(model)
+        top = max(float(pos[2] + np.max(size[:3])) for _, size, pos, _ in self._ghost)
+        self._marker_z = self._axle_height + _GHOST_INFLATE * top + _MARKER_GAP
+        self.trace_a, self.trace_b = _Trace(), _Trace()
+
+    def add_points(self, posture_a: np.ndarray, posture_b: np.ndarray) -> None:
+        """Extends both traces with the current (x, y) of TWR-A and TWR-B."""
+        self.trace_a.add(float(posture_a[0]), float(posture_a[1]))
+        self.trace_b.add(float(posture_b[0]), float(posture_b[1]))
+
+    def draw(self, scene: mujoco.MjvScene, posture_a: np.ndarray, posture_b: np.ndarray) -> None:
+        """Appends the ghost at ``posture_b`` and the traces (ending at the current
+        postures) to ``scene``, within its ``maxgeom``."""
+        if self.show_ghost:
+            self._add_ghost(scene, posture_b)
+        if self.show_traces:
+            self._add_trace(scene, self.trace_a, posture_a, _TRACE_A_RGBA, _TRACE_Z["a"])
+            self._add_trace(scene, self.trace_b, posture_b, _TRACE_B_RGBA, _TRACE_Z["b"])
+
+    def _add_geom(self, scene: mujoco.MjvScene, gtype: int, size, pos, mat, rgba) -> None:
+        if scene.ngeom >= scene.maxgeom:
+            return
+        geom = scene.geoms[scene.ngeom]
+        mujoco.mjv_initGeom(geom, gtype, size, pos, mat, rgba)
+        geom.category = mujoco.mjtCatBit.mjCAT_DECOR
+        geom.transparent = int(rgba[3] < 1.0)
+        scene.ngeom += 1
 
     def _add_ghost(self, scene: mujoco.MjvScene, posture_b: np.ndarray) -> None:
         x, y, heading = (float(v) for v in posture_b[:3])
@@ -483,14 +620,18 @@ class FrameRenderer:
         origin = np.array([x, y, self._axle_height])
         rgba = np.array(_GHOST_RGBA, dtype=np.float32)
         for gtype, size, pos, mat in self._ghost:
-            if scene.ngeom >= scene.maxgeom:
-                return
-            geom = scene.geoms[scene.ngeom]
-            world_mat = rot @ mat
-            mujoco.mjv_initGeom(geom, gtype, size, origin + rot @ pos, world_mat.ravel(), rgba)
-            geom.category = mujoco.mjtCatBit.mjCAT_DECOR
-            geom.transparent = 1
-            scene.ngeom += 1
+            world_mat = (rot @ mat).ravel()
+            self._add_geom(scene, gtype, _GHOST_INFLATE * size, origin + rot @ pos, world_mat, rgba)
+        marker = np.array([x, y, self._marker_z])
+        size = np.array([_MARKER_RADIUS, 0.0, 0.0])
+        self._add_geom(
+            scene,
+            mujoco.mjtGeom.mjGEOM_SPHERE,
+            size,
+            marker,
+            np.eye(3).ravel(),
+            np.array(_MARKER_RGBA, dtype=np.float32),
+        )
 
     def _add_trace(
         self,
@@ -507,7 +648,7 @@ class FrameRenderer:
         step = max(1, math.ceil((len(points) - 1) / budget))
         points = points[::-step][::-1]
         color = np.array(rgba, dtype=np.float32)
-        width = 2.0 * self.scale  # pixels (mjGEOM_LINE)
+        width = self.line_width  # pixels (mjGEOM_LINE)
         zero3, eye9 = np.zeros(3), np.eye(3).ravel()
         # Up to 600 segments a frame: reuse the endpoint arrays and hoist the lookups
         # (this loop is a large share of a preview video's wall time otherwise).
@@ -739,7 +880,8 @@ class VideoRecorder:
     show_ghost, show_traces : bool
         Draw TWR-B's translucent ghost; draw both robots' paths.
     camera : str
-        ``"chase"`` or the name of a camera of the model (see :class:`FrameRenderer`).
+        One of :data:`CAMERAS` or the name of a camera of the model (see
+        :class:`FrameRenderer`).
     progress : bool
         Show a progress bar (frames done / expected) on stderr when it is a terminal.
 
@@ -821,7 +963,7 @@ class VideoRecorder:
             due += 1
         if due == 0:
             return
-        frame = self._frames.render(t, robot.data, pa, pb, _overlay(t, pa, pb, robot.pitch()))
+        frame = self._frames.render(t, robot.data, pa, pb, overlay_lines(t, pa, pb, robot.pitch()))
         if self._writer is None:
             # Imported here, not on the feed's thread: mediapy imports matplotlib.pyplot,
             # and a matplotlib half imported there breaks the caller's own use of it
@@ -851,16 +993,8 @@ class VideoRecorder:
         return t >= k / self.fps - 1e-9  # t is on a rounded grid: tolerate its last bit
 
     def _robot_of(self, plant: Any) -> Any:
-        robot = getattr(plant, "robot", None)
-        if robot is not None:
-            return robot
-        if self._shadow_robot is None:
-            from twr.robot import Robot
-
-            self._shadow_robot = Robot()
-        x, y, heading = (float(v) for v in np.asarray(plant.posture())[:3])
-        self._shadow_robot.reset(x=x, y=y, heading=heading)
-        return self._shadow_robot
+        robot, self._shadow_robot = robot_of(plant, self._shadow_robot)
+        return robot
 
     # -- ending -------------------------------------------------------------------------------
 
@@ -917,10 +1051,30 @@ class VideoRecorder:
             self.abort()
 
 
-def _overlay(
+def robot_of(plant: Any, shadow: Any = None) -> tuple[Any, Any]:
+    """Returns (the robot to draw, the private robot) for a plant's state now.
+
+    A plant with a ``robot`` (the balancing plant) is drawn as it is. One without (the
+    kinematic plant) is drawn by posing a private :class:`twr.robot.Robot` (``shadow``,
+    made on the first call when None) upright at its posture.
+    """
+    robot = getattr(plant, "robot", None)
+    if robot is not None:
+        return robot, shadow
+    if shadow is None:
+        from twr.robot import Robot
+
+        shadow = Robot()
+    x, y, heading = (float(v) for v in np.asarray(plant.posture())[:3])
+    shadow.reset(x=x, y=y, heading=heading)
+    return shadow, shadow
+
+
+def overlay_lines(
     t: float, pa: np.ndarray, pb: np.ndarray, pitch: float
 ) -> list[tuple[str, tuple[int, int, int]]]:
-    """Returns the overlay lines: time, position error, heading error, pitch, legend."""
+    """Returns the overlay's (text, 0-255 colour) lines: time, position error, heading
+    error, pitch, legend; the videos' and the viewer's."""
     e_pos = float(np.hypot(pb[0] - pa[0], pb[1] - pa[1]))  # TWR-B minus TWR-A, eq. (6)
     e_psi_deg = math.degrees(_wrap(float(pb[2] - pa[2])))
     white = (255, 255, 255)
@@ -929,8 +1083,8 @@ def _overlay(
         (f"pos error  {e_pos:7.3f} m", white),
         (f"hdg error  {e_psi_deg:+7.1f} deg", white),
         (f"pitch      {math.degrees(pitch):+7.1f} deg", white),
-        ("A  robot", (255, 90, 70)),
-        ("B  reference", (110, 150, 255)),
+        ("A  robot", label_rgb(ROBOT_A_RGB)),
+        ("B  reference", label_rgb(ROBOT_B_RGB)),
     ]
 
 
@@ -1015,7 +1169,7 @@ def render_fps(quality: str, size: tuple[int, int] = (640, 480), frames: int = 6
             pa = robot.posture()
             pb = np.array([pa[0] + 0.5, pa[1] + 0.3, pa[2]])
             frames_renderer.add_trace_points(pa, pb)
-            frames_renderer.render(t, robot.data, pa, pb, _overlay(t, pa, pb, robot.pitch()))
+            frames_renderer.render(t, robot.data, pa, pb, overlay_lines(t, pa, pb, robot.pitch()))
         return frames / (time.perf_counter() - start)
     finally:
         frames_renderer.close()
