@@ -25,18 +25,20 @@ def _heading_after_convergence(result) -> float:
     return float(np.max(np.abs(np.degrees(result.log["e_psi"][first:]))))
 
 
-@pytest.mark.parametrize("kind", ["feedforward", "scheduled"])
+@pytest.mark.parametrize("kind", ["feedforward", "scheduled", "kanayama", "preview"])
 @pytest.mark.parametrize("plant", ["kinematic", "mujoco"])
 def test_a_reversal_is_tracked_without_turning_round(kind, plant):
     # Driving backwards flips the sign of the lateral error dynamics; a gain designed for
     # forward driving turns the robot round (180 deg of heading error, the robot
     # alongside its reference). The direction-aware laws keep the heading: 45 deg is
     # the bound of a robot that never turned round, and the robot ends on the
-    # reference (2 cm: the balancing robot's residual after 35 s backwards is 1e-4 m).
+    # reference: 2 cm (the balancing robot's residual after 35 s backwards is 1e-4 m),
+    # 5 cm for Kanayama's law, whose K_x = 10 1/s limit-cycles by 4 cm on this robot.
     result = twr.simulate(_scenario("reversal", kind=kind), plant=plant)
     assert not result.fell and not result.metrics["tracking_lost"]
     assert _heading_after_convergence(result) <= 45.0
-    assert result.metrics["final_position_error_m"] <= 0.02
+    bound = 0.05 if kind == "kanayama" else 0.02
+    assert result.metrics["final_position_error_m"] <= bound
 
 
 def test_preview_beats_feedforward_on_stop_and_go():

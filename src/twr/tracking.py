@@ -348,7 +348,10 @@ class KanayamaController(TrackingController):
 
     .. math::
         v_a = v_b \\cos z_3 + K_x z_1,\\qquad
-        w_a = w_b + v_b (K_y z_2 + K_\\theta \\sin z_3)
+        w_a = w_b + v_b K_y z_2 + |v_b| K_\\theta \\sin z_3
+
+    (Kanayama's law has v_b where this has |v_b|; the two agree driving forwards, and
+    backwards the heading term keeps its sign of correction.)
 
     Parameters
     ----------
@@ -368,7 +371,8 @@ class KanayamaController(TrackingController):
     def law(self, z: tuple[float, float, float], v_b: float, w_b: float) -> tuple[float, float]:
         kx, ky, kth = self.gains
         v = v_b * math.cos(z[2]) + kx * z[0]
-        w = w_b + v_b * (ky * z[1] + kth * math.sin(z[2]))
+        # |v_b| on the heading term: backwards, v_b K_theta sin z_3 would turn the robot round.
+        w = w_b + v_b * ky * z[1] + abs(v_b) * kth * math.sin(z[2])
         return v, w
 
 
