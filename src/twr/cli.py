@@ -25,7 +25,7 @@ from twr.errors import ConfigError, Terminated, TwrError
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT = 0, 1, 2
 EXIT_INTERRUPTED, EXIT_TERMINATED = 128 + signal.SIGINT, 128 + signal.SIGTERM
 
-_VIDEO_DEFAULTS = {"fps": 30.0, "size": (640, 480), "quality": "preview"}
+_VIDEO_DEFAULTS = {"fps": 30.0, "size": (640, 480), "quality": "preview", "camera": "chase"}
 """The video options' values when ``--video`` is given without them."""
 
 
@@ -106,6 +106,8 @@ def _cmd_schema(args: argparse.Namespace) -> int:
 def _summary(metrics: dict, fall_reason: str = "") -> str:
     m = metrics
     status = f"FELL at {m['fall_time_s']:.2f} s ({fall_reason})" if m["fell"] else "no fall"
+    if m.get("tracking_lost"):
+        status += f", tracking LOST at {m['tracking_lost_time_s']:.2f} s"
     settle = "never" if m["settling_time_s"] is None else f"{m['settling_time_s']:.2f} s"
     return (
         f"{m['scenario']}: {m['controller']} on {m['plant']}, {m['duration_s']:.2f} s simulated, "
@@ -131,10 +133,51 @@ def _video_options(args: argparse.Namespace) -> None:
             raise ConfigError(f"--{name}", "applies to a video: give --video FILE.mp4 too")
     if args.video and args.plant != "mujoco":
         raise ConfigError("--video", "needs --plant mujoco (the kinematic plant has no scene)")
+    if args.video:
+        from twr.render import CAMERAS
+
+        if args.camera not in CAMERAS:
+            raise ConfigError(
+                "--camera", f"must be one of {', '.join(CAMERAS)}, got {args.camera!r}"
+            )
+
+
+def _scenario(args: argparse.Namespace) -> Any:
+    """Returns the scenario of ``twr run`` or ``twr view``, with its options applied."""
+    from twr import scenario as sc
+
+    scenario = sc.resolve(args.scenario)
+    if args.model is not None:
+        scenario = sc.with_model(scenario, args.model)
+    if args.controller is not None:
+        scenario = scenario.with_controller(kind=args.controller)
+    if args.duration is not None:
+        scenario = scenario.replace(duration=args.duration)
+    return scenario
+
+
+@contextlib.contextmanager
+def _warning_lines() -> Iterator[None]:
+    """Prints each :class:`~twr.errors.TwrWarning` as one line ``twr: warning: ...`` on
+    stderr, as it is raised; other warnings are shown as Python shows them."""
+    import warnings
+
+    from twr.errors import TwrWarning
+
+    with warnings.catch_warnings():
+        shown = warnings.showwarning
+
+        def show(message: Any, category: type, *rest: Any, **kw: Any) -> None:
+            if issubclass(category, TwrWarning):
+                print(f"twr: warning: {' '.join(str(message).split())}", file=sys.stderr)
+            else:
+                shown(message, category, *rest, **kw)
+
+        warnings.showwarning = show
+        yield
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from twr import scenario as sc
     from twr.io import check_outputs, write_json
 
     # Every output is checked before the run: a bad one must not cost a simulation, nor
@@ -143,11 +186,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         {"--metrics": args.metrics, "--log": args.log, "--plot": args.plot, "--video": args.video}
     )
     _video_options(args)
-    scenario = sc.resolve(args.scenario)
-    if args.controller is not None:
-        scenario = scenario.with_controller(kind=args.controller)
-    if args.duration is not None:
-        scenario = scenario.replace(duration=args.duration)
+    scenario = _scenario(args)
 
     from twr.sim import simulate, write_log_csv
 
@@ -162,6 +201,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             size=args.size,
             quality=args.quality,
             duration=scenario.duration,
+            camera=args.camera,
         )
     try:
         # One progress bar at a time: the video's, when there is one.
@@ -189,6 +229,40 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if recorder:
             recorder.abort()  # the partial video goes, whatever stopped the command
         raise
+    for _, path in outputs:
+        print(f"wrote {path}")
+    return EXIT_OK
+
+
+def _cmd_view(args: argparse.Namespace) -> int:
+    from twr.io import check_outputs, write_json
+
+    outputs = check_outputs(
+        {"--screenshot": args.screenshot, "--metrics": args.metrics},
+        formats={"--screenshot": (".png",)},
+    )
+    scenario = _scenario(args)
+    from twr.viewer import LiveView, NoDisplay, WindowClosed, check_display
+
+    try:
+        check_display()
+    except NoDisplay as exc:
+        print(f"twr view: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    from twr.sim import simulate
+
+    view = LiveView(speed=args.speed, screenshot=args.screenshot)
+    try:
+        result = simulate(scenario, plant=args.plant, on_update=view.on_update)
+        print(_summary(result.metrics, result.extras.get("fall_reason", "")))
+        view.finish()
+        if args.metrics:
+            write_json(args.metrics, result.metrics)
+    except WindowClosed:
+        print("twr view: the window was closed before the run ended", file=sys.stderr)
+        return EXIT_OK
+    finally:
+        view.close()
     for _, path in outputs:
         print(f"wrote {path}")
     return EXIT_OK
@@ -237,22 +311,33 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"twr {version()}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
+    def run_options(p: argparse.ArgumentParser) -> None:  # twr run's and twr view's
+        p.add_argument("scenario", help="built-in scenario (see `twr scenarios`) or FILE.toml")
+        p.add_argument(
+            "--plant",
+            choices=PLANTS,
+            default="mujoco",
+            help="mujoco: the balancing robot; kinematic: the paper's ideal unicycle "
+            "(default mujoco)",
+        )
+        p.add_argument(
+            "--controller", choices=KINDS, help="override the scenario's controller.kind"
+        )
+        p.add_argument(
+            "--duration",
+            type=_float_arg("--duration", positive=True),
+            metavar="S",
+            help="override the scenario's duration, simulated seconds",
+        )
+        p.add_argument(
+            "--model",
+            metavar="PATH",
+            help="robot MJCF file (or a shipped model: twr, mini) instead of the scenario's",
+        )
+        p.add_argument("--metrics", metavar="FILE.json", help="write the run's metrics as JSON")
+
     p = sub.add_parser("run", help="run a scenario (built-in name or TOML file)")
-    p.add_argument("scenario", help="built-in scenario (see `twr scenarios`) or FILE.toml")
-    p.add_argument(
-        "--plant",
-        choices=PLANTS,
-        default="mujoco",
-        help="mujoco: the balancing robot; kinematic: the paper's ideal unicycle (default mujoco)",
-    )
-    p.add_argument("--controller", choices=KINDS, help="override the scenario's controller.kind")
-    p.add_argument(
-        "--duration",
-        type=_float_arg("--duration", positive=True),
-        metavar="S",
-        help="override the scenario's duration, simulated seconds",
-    )
-    p.add_argument("--metrics", metavar="FILE.json", help="write the run's metrics as JSON")
+    run_options(p)
     p.add_argument(
         "--log", metavar="FILE.csv", help="write the log, one row per outer-loop update, as CSV"
     )
@@ -280,7 +365,31 @@ def build_parser() -> argparse.ArgumentParser:
         help="preview: no shadows, reflections or multisampling, fast; high: the model's "
         "visuals (default preview; needs --video)",
     )
+    p.add_argument(
+        "--camera",
+        metavar="chase|top|side",
+        help="chase: behind TWR-A; top: down on both robots, the paper's x-y view; side: "
+        "beside TWR-A (default chase; needs --video)",
+    )
     p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser(
+        "view", help="watch a run live in MuJoCo's viewer (needs a display; Space pauses)"
+    )
+    run_options(p)
+    p.add_argument(
+        "--speed",
+        type=_float_arg("--speed", positive=True),
+        default=1.0,
+        metavar="X",
+        help="simulated seconds per wall-clock second (default 1: real time)",
+    )
+    p.add_argument(
+        "--screenshot",
+        metavar="FILE.png",
+        help="after the run, save the window to this PNG and close it",
+    )
+    p.set_defaults(func=_cmd_view)
 
     p = sub.add_parser("scenarios", help="list the built-in scenarios")
     p.set_defaults(func=_cmd_scenarios)
@@ -403,7 +512,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return bench.main(argv[1:])
         parser = build_parser()
         args = parser.parse_args(argv)
-        return args.func(args)
+        with _warning_lines():
+            return args.func(args)
     except TwrError as exc:
         print(f"twr: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
