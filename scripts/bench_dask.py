@@ -25,11 +25,13 @@ import importlib.util
 import os
 import signal
 import socket
+import statistics
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 from twr import scenario as sc
 from twr import sweep
@@ -47,15 +49,33 @@ def _noop(x: int) -> int:
     return x
 
 
-def cluster_figures(runs: int, workers: int) -> tuple[float, float, float, float]:
-    """Returns (cluster start s, task overhead s, sweep wall s without the start, steps)."""
+def _old_sweep(path: Path) -> Any:
+    """Returns the module of the sweep.py at ``path`` (the process pool's)."""
+    sys.path.insert(0, str(path.parent))
+    spec = importlib.util.spec_from_file_location("old_sweep", path)
+    old = importlib.util.module_from_spec(spec)
+    sys.modules["old_sweep"] = old
+    spec.loader.exec_module(old)
+    return old
+
+
+def throughput(runs: int, workers: int, repeats: int, baseline: Path | None) -> dict:
+    """Returns the cluster's start s, a task's overhead s, and per repeat the steps/s of
+    bare mj_step, of the sweep on the local cluster (its start excluded) and, with a
+    baseline, of the same sweep on its process pool (its start included), measured
+    back to back within each repeat."""
     from distributed import as_completed
 
     base = _base(20.0)
+    steps = runs * round(base.duration / base.simulation.timestep)
     plan = sweep.Plan(sc.to_dict(base), runs, 0, (1.0, 1.0), (), "mujoco", None)
+    old = _old_sweep(baseline) if baseline is not None else None
+    if old is not None:  # its warm-up, as for the cluster's first sweep below
+        old.run_sweep(base.replace(duration=0.5), workers, box=(1.0, 1.0), workers=workers)
+    figures: dict[str, Any] = {"steps": steps, "bare": [], "dask": [], "pool": []}
     t0 = time.perf_counter()
     with sweep._client(None, workers, plan) as client:
-        start = time.perf_counter() - t0
+        figures["start"] = time.perf_counter() - t0
         client.gather(client.map(_noop, range(2 * workers), pure=False))  # tasks warm
         tasks, window, count = as_completed(), 2 * workers, 1000
         t0 = time.perf_counter()
@@ -67,29 +87,21 @@ def cluster_figures(runs: int, workers: int) -> tuple[float, float, float, float
                 tasks.add(client.submit(_noop, submitted, pure=False))
                 submitted += 1
         # what a task costs a worker's timeline: the wall time per task times the workers
-        overhead = (time.perf_counter() - t0) / count * workers
-        with tempfile.TemporaryDirectory() as tmp:
-            out = sweep._Csv(Path(tmp) / "sweep.csv")
-            out.start(plan.columns, fresh=True)
-            t0 = time.perf_counter()
-            sweep._stream(client, plan, 0, 0, out, None)
-            wall = time.perf_counter() - t0
-            out.close()
-    return start, overhead, wall, runs * round(base.duration / base.simulation.timestep)
-
-
-def baseline_steps_per_second(path: Path, runs: int, workers: int) -> float:
-    """Returns steps/s of the same sweep on the process pool of the sweep.py at ``path``."""
-    sys.path.insert(0, str(path.parent))
-    spec = importlib.util.spec_from_file_location("old_sweep", path)
-    old = importlib.util.module_from_spec(spec)
-    sys.modules["old_sweep"] = old
-    spec.loader.exec_module(old)
-    base = _base(20.0)
-    old.run_sweep(base.replace(duration=0.5), workers, box=(1.0, 1.0), workers=workers)
-    t0 = time.perf_counter()
-    old.run_sweep(base, runs, box=(1.0, 1.0), workers=workers)
-    return runs * round(base.duration / base.simulation.timestep) / (time.perf_counter() - t0)
+        figures["overhead"] = (time.perf_counter() - t0) / count * workers
+        for _ in range(repeats):
+            figures["bare"].append(bare_steps_per_second())
+            with tempfile.TemporaryDirectory() as tmp:
+                out = sweep._Csv(Path(tmp) / "sweep.csv")
+                out.start(plan.columns, fresh=True)
+                t0 = time.perf_counter()
+                sweep._stream(client, plan, 0, 0, out, None)
+                figures["dask"].append(steps / (time.perf_counter() - t0))
+                out.close()
+            if old is not None:
+                t0 = time.perf_counter()
+                old.run_sweep(base, runs, box=(1.0, 1.0), workers=workers)
+                figures["pool"].append(steps / (time.perf_counter() - t0))
+    return figures
 
 
 def memory_mib(n: int) -> tuple[float, float]:
@@ -158,29 +170,33 @@ def killed_worker_rows(n: int = 40) -> tuple[int, int]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=16, help="paper-1 runs of the throughput sweep")
+    parser.add_argument("--repeats", type=int, default=3, help="back-to-back pairs, median taken")
     parser.add_argument("--baseline", type=Path, help="sweep.py of the process pool to compare")
     parser.add_argument("--no-memory", action="store_true", help="skip the 10,000-run sweeps")
     args = parser.parse_args()
     workers = os.cpu_count() or 1
-    bares = [bare_steps_per_second()]
-    start, overhead, wall, steps = cluster_figures(args.runs, workers)
-    bares.append(bare_steps_per_second())
-    dask_rate = steps / wall
-    print(f"{workers} cores; {args.runs} runs of paper-1 (20 s at 1 ms): {steps} steps")
-    print(f"local cluster start             {start:.2f} s (goal <= 3 s)")
-    print(f"task overhead                   {1000 * overhead:.1f} ms a task")
-    print(f"Dask sweep                      {dask_rate:,.0f} steps/s (cluster start excluded)")
-    if args.baseline is not None:
-        pool = baseline_steps_per_second(args.baseline, args.runs, workers)
-    bares.append(bare_steps_per_second())
-    bare = sorted(bares)[1]  # the median of one before, one between and one after
-    print(f"bare mj_step, one thread        {bare:,.0f} steps/s (median of 3)")
-    print(f"Dask sweep / bare mj_step       {dask_rate / bare:.2f} (goal >= 1.5)")
-    if args.baseline is not None:
-        print(f"process pool sweep              {pool:,.0f} steps/s (its start included)")
-        print(f"Dask sweep / process pool       {dask_rate / pool:.2f} (goal >= 0.9)")
-        with_start = steps / (wall + start) / pool
-        print(f"  the same, cluster start in    {with_start:.2f}")
+    f = throughput(args.runs, workers, args.repeats, args.baseline)
+    med = statistics.median
+    print(f"{workers} cores; sweeps of {args.runs} paper-1 runs (20 s at 1 ms), {f['steps']} steps")
+    print(f"local cluster start             {f['start']:.2f} s (goal <= 3 s)")
+    print(f"task overhead                   {1000 * f['overhead']:.1f} ms of a worker's time")
+    dask = ", ".join(f"{r:,.0f}" for r in f["dask"])
+    bare = ", ".join(f"{r:,.0f}" for r in f["bare"])
+    print(f"Dask sweep, steps/s             {dask} (cluster start excluded)")
+    print(f"bare mj_step, one thread        {bare}")
+    ratios = [d / b for d, b in zip(f["dask"], f["bare"], strict=True)]
+    print(
+        f"Dask sweep / bare mj_step       {med(ratios):.2f}, median of "
+        f"{ratios_text(ratios)} (goal >= 1.5)"
+    )
+    if f["pool"]:
+        pool = ", ".join(f"{r:,.0f}" for r in f["pool"])
+        print(f"process pool sweep, steps/s     {pool} (its start included)")
+        ratios = [d / p for d, p in zip(f["dask"], f["pool"], strict=True)]
+        print(
+            f"Dask sweep / process pool       {med(ratios):.2f}, median of "
+            f"{ratios_text(ratios)} (goal >= 0.9)"
+        )
     if not args.no_memory:
         for n in (1000, 10000):
             streaming, peak = memory_mib(n)
@@ -190,6 +206,10 @@ def main() -> None:
             )
     lost, duplicated = killed_worker_rows()
     print(f"killed worker: rows lost {lost}, duplicated {duplicated} (goal 0, 0)")
+
+
+def ratios_text(ratios: list[float]) -> str:
+    return ", ".join(f"{r:.2f}" for r in ratios)
 
 
 if __name__ == "__main__":

@@ -59,7 +59,7 @@ def test_50_random_starts_succeed_but_one(tmp_path):
     xs = [float(r["x0_m"]) for r in rows]
     assert min(xs) >= 1.0 - 5.0 and max(xs) <= 1.0 + 5.0  # centred on TWR-B's start
     summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["success_rate"] == 1.0
+    assert summary["success_rate"] == 0.98
     worst = summary["worst_runs"]
     assert len(worst) == 10 and worst[0]["final_position_error_m"] == max(
         float(r["final_position_error_m"]) for r in rows
