@@ -561,3 +561,70 @@ def test_recorder_collected_on_the_feeds_own_thread_ends_it(tmp_path, robot, mon
     assert ran_on == ["twr-video-feed"]
     assert not feed._thread.is_alive()
     assert list(tmp_path.iterdir()) == []
+
+
+# -- what a viewer sees: A against the floor, the ghost over A ----------------------------------
+
+
+def _frame_and_ids(robot, posture_b, *, camera="chase", show_ghost=True):
+    """Returns (the RGB frame, the geom id of each pixel of the same scene: -1 for
+    decor) of FrameRenderer at 320x240, A at rest at the origin heading +x."""
+    robot.reset(x=0.0, y=0.0, heading=0.0)
+    pa = robot.posture()
+    try:
+        frames = render.FrameRenderer(
+            robot.model, (320, 240), camera=camera, show_ghost=show_ghost, show_traces=False
+        )
+    except RenderError as exc:
+        pytest.skip(f"no OpenGL backend: {exc}")
+    try:
+        rgb = frames.render(0.0, robot.data, pa, np.asarray(posture_b, dtype=float))
+        r = frames._renderer  # the scene just rendered, drawn again as geom ids
+        r.enable_segmentation_rendering()
+        seg = r.render()
+        r.disable_segmentation_rendering()
+    finally:
+        frames.close()
+    # (object id, object type) per pixel: -1 for the sky and for decor geoms, which
+    # have no id; the floor is geom 0, of a type MuJoCo's segmentation leaves at 0.
+    ids = np.where(seg[:, :, 1] >= 0, seg[:, :, 0], -1)
+    return rgb.astype(float), ids
+
+
+def test_robot_a_stands_out_from_the_floor_in_a_chase_frame(robot):
+    # TWR-B ahead and to the left: in the frame, nothing of it in front of A.
+    rgb, ids = _frame_and_ids(robot, (1.5, 1.2, 0.0))
+    body = mujoco.mj_name2id(robot.model, mujoco.mjtObj.mjOBJ_GEOM, "chassis_visual")
+    floor = mujoco.mj_name2id(robot.model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+    a_mask = ids == body
+    assert a_mask.sum() > 300, "the chase camera frames A's body"
+    rows, cols = np.nonzero(a_mask)
+    r0, r1, c0, c1 = rows.min() - 20, rows.max() + 20, cols.min() - 20, cols.max() + 20
+    around = np.zeros_like(a_mask)
+    around[max(0, r0) : r1, max(0, c0) : c1] = True
+    floor_mask = around & (ids == floor)
+    assert floor_mask.sum() > 500
+    a_rgb = np.median(rgb[a_mask], axis=0)
+    floor_rgb = np.median(rgb[floor_mask], axis=0)
+    # A's shaded orange against the floor's blue-grey checker: about 190 levels apart
+    # (RGB distance, 0-255). The blue body A had before (material "body", 0.25 0.45 0.75)
+    # comes within 90 of the floor; 120 sits between and tolerates the shading of either.
+    assert np.linalg.norm(a_rgb - floor_rgb) > 120, (a_rgb, floor_rgb)
+    assert a_rgb[0] > a_rgb[2] + 80, f"A is orange, red over blue: {a_rgb}"
+
+
+def test_the_ghost_shows_where_it_overlaps_robot_a(robot):
+    # TWR-B exactly where A is: the worst case, the ghost's geoms coincide with A's.
+    plain, ids = _frame_and_ids(robot, (0.0, 0.0, 0.0), show_ghost=False)
+    ghost, _ = _frame_and_ids(robot, (0.0, 0.0, 0.0), show_ghost=True)
+    body = mujoco.mj_name2id(robot.model, mujoco.mjtObj.mjOBJ_GEOM, "chassis_visual")
+    a_mask = ids == body
+    tint = np.abs(ghost[a_mask] - plain[a_mask]).mean()
+    # A ghost the size of A is hidden inside it (its faces fail the depth test or
+    # z-fight): a difference of a few levels. Drawn larger and translucent it tints
+    # every pixel of A by 30 % of (violet - orange), 40-80 levels on each channel.
+    assert tint > 25, f"the ghost changes A's pixels by {tint:.1f} levels only"
+    # The marker above the ghost is opaque violet, over the sky or the floor.
+    b_rgb = np.array(render.ROBOT_B_RGB) * 255
+    marker = np.linalg.norm(ghost - b_rgb, axis=2) < 90
+    assert marker.sum() > 20, "the ghost's marker is drawn"

@@ -148,7 +148,10 @@ def _scenario(args: argparse.Namespace) -> Any:
 
     scenario = sc.resolve(args.scenario)
     if args.model is not None:
-        scenario = sc.with_model(scenario, args.model)
+        try:
+            scenario = sc.with_model(scenario, args.model)
+        except ConfigError as exc:  # robot.model's message, named by the option given
+            raise ConfigError("--model", str(exc).removeprefix(f"{exc.field}: ")) from None
     if args.controller is not None:
         scenario = scenario.with_controller(kind=args.controller)
     if args.duration is not None:

@@ -612,6 +612,7 @@ class Decor:
         mujoco.mjv_initGeom(geom, gtype, size, pos, mat, rgba)
         geom.category = mujoco.mjtCatBit.mjCAT_DECOR
         geom.transparent = int(rgba[3] < 1.0)
+        geom.segid = scene.ngeom  # as mjv_updateScene numbers its geoms (segmentation)
         scene.ngeom += 1
 
     def _add_ghost(self, scene: mujoco.MjvScene, posture_b: np.ndarray) -> None:
@@ -663,6 +664,7 @@ class Decor:
             start[0], start[1], end[0], end[1] = x0, y0, x1, y1
             mujoco.mjv_connector(geom, line, width, start, end)
             geom.category = decor
+            geom.segid = n
             n += 1
         scene.ngeom = n
 
