@@ -1,0 +1,140 @@
+"""Tests of ``twr view`` as a person sees it: a real GLFW window on an X server (Xvfb).
+
+The viewer runs under ``xvfb-run`` with ``MUJOCO_GL=glfw`` (GLX on Mesa's llvmpipe);
+its ``--screenshot`` is the window read back from the X server. Without ``xvfb-run``
+these tests fail, saying so: CI installs it (``.ci/run``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from twr.media import WALL_CLOCK_KEYS
+from twr.render import ROBOT_A_RGB, ROBOT_B_RGB
+
+TWR = [sys.executable, "-m", "twr"]
+# 24-bit colour: xvfb-run's default screen (640x480x8) has no visual GLX can draw on.
+XVFB = ["xvfb-run", "-a", "-s", "-screen 0 1280x1024x24"]
+
+
+def _xvfb() -> list[str]:
+    if shutil.which("xvfb-run") is None:
+        pytest.fail("xvfb-run is not installed: apt-get install -y xvfb (.ci/run does)")
+    return XVFB
+
+
+def _env(**extra: str) -> dict[str, str]:
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    env.update(extra)
+    return env
+
+
+def _near(image: np.ndarray, rgb: tuple[float, ...], radius: float) -> np.ndarray:
+    return np.linalg.norm(image - 255.0 * np.asarray(rgb), axis=2) < radius
+
+
+@pytest.fixture(scope="module")
+def viewed(tmp_path_factory):
+    """``twr view paper-1`` for 2 s at 4x real time, with a screenshot and its metrics."""
+    folder = tmp_path_factory.mktemp("view")
+    shot, metrics = folder / "s.png", folder / "view.json"
+    args = ["view", "paper-1", "--duration", "2", "--speed", "4"]
+    args += ["--screenshot", str(shot), "--metrics", str(metrics)]
+    proc = subprocess.run(
+        [*_xvfb(), *TWR, *args],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=_env(MUJOCO_GL="glfw"),
+        cwd=folder,
+    )
+    assert proc.returncode == 0, proc.stderr
+    return folder, shot, metrics, proc
+
+
+def test_the_screenshot_shows_robot_a_against_the_floor_and_the_ghost(viewed):
+    _, shot, _, _ = viewed
+    image = np.asarray(Image.open(shot).convert("RGB"), dtype=float)
+    assert image.shape[0] > 200 and image.shape[1] > 200
+    # A's orange, or the salmon it turns under the translucent ghost where the two
+    # coincide (paper-1 starts A on B), is the only red in the window: red over green
+    # and blue by 50 levels or more (orange: 127, salmon ~110). The floor and sky are
+    # blue over red, the ghost's violet blue over red too. A covers about 10,000 pixels
+    # of the 853x682 window at 3 m.
+    red = image[:, :, 0] - np.maximum(image[:, :, 1], image[:, :, 2])
+    a_pixels = red > 50
+    assert a_pixels.sum() > 2000, "robot A's orange is in the window"
+    floor = np.median(image.reshape(-1, 3), axis=0)  # most of the window is floor
+    assert np.linalg.norm(floor - 255.0 * np.asarray(ROBOT_A_RGB)) > 150, floor
+    # The ghost's opaque marker above A: violet within 80 levels (RGB distance) as the
+    # viewer shades it, about 200 pixels of its 20-pixel disc.
+    assert _near(image, ROBOT_B_RGB, 80).sum() > 100, "the ghost's violet is in the window"
+    # The tracking camera keeps A near the middle of the window.
+    rows, cols = np.nonzero(a_pixels)
+    h, w = a_pixels.shape
+    assert abs(np.median(cols) - w / 2) < w / 4 and abs(np.median(rows) - h / 2) < h / 3
+
+
+def test_a_viewed_run_has_the_metrics_of_twr_run(viewed, tmp_path):
+    _, _, view_json, proc = viewed
+    run_json = tmp_path / "run.json"
+    run = subprocess.run(
+        [*TWR, "run", "paper-1", "--duration", "2", "--metrics", str(run_json)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert run.returncode == 0, run.stderr
+    seen, ran = json.loads(view_json.read_text()), json.loads(run_json.read_text())
+    assert seen.keys() == ran.keys()
+    for key in WALL_CLOCK_KEYS:
+        seen.pop(key), ran.pop(key)
+    assert seen == ran  # the same loop: equal to the last bit, not merely close
+    assert "paper-1: paper on mujoco, 2.00 s simulated" in proc.stdout
+
+
+def test_without_a_display_one_line_and_exit_2(tmp_path):
+    shot = tmp_path / "s.png"
+    proc = subprocess.run(
+        [*TWR, "view", "paper-1", "--duration", "1", "--screenshot", str(shot)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=_env(),
+    )
+    assert proc.returncode == 2, proc.stderr
+    assert "Traceback" not in proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "no display" in lines[0] and "xvfb-run" in lines[0], proc.stderr
+    assert not shot.exists() and list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    "args,field",
+    [
+        (["--speed", "0"], "--speed"),
+        (["--screenshot", "s.jpg"], "--screenshot"),
+        (["--model", "no-such.xml"], "--model"),
+    ],
+)
+def test_bad_view_options_one_line_exit_2(tmp_path, args, field):
+    proc = subprocess.run(
+        [*TWR, "view", "paper-1", *args],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
+        env=_env(DISPLAY=":99999"),  # never reached: options are checked first
+    )
+    assert proc.returncode == 2, proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert field in proc.stderr.strip().splitlines()[-1], proc.stderr
+    assert list(tmp_path.iterdir()) == []
