@@ -276,7 +276,7 @@ def test_paper_writes_only_into_an_existing_folder(tmp_path):
 
 
 @pytest.mark.parametrize("option,value", [("--fps", "10"), ("--size", "320x240"),
-                                          ("--quality", "high")])  # fmt: skip
+                                          ("--quality", "high"), ("--camera", "top")])  # fmt: skip
 def test_video_options_need_a_video(tmp_path, option, value):
     _one_line_exit_2(_kinematic_run("--metrics", str(tmp_path / "m.json"), option, value), option)
     assert list(tmp_path.iterdir()) == []
@@ -462,3 +462,78 @@ def test_main_job_checks_its_folder_before_any_work(tmp_path):
     )
     _one_line_exit_2(proc, "--out")
     assert proc.stdout == "" and not (tmp_path / "none").exists()
+
+
+# -- warnings, lost tracking, cameras, models -------------------------------------------------
+
+_TOO_FAST = """name = "too-fast"
+duration = 3.0
+[reference]
+start = [0.0, 0.0, 0.0]
+segments = [{ duration = 3.0, v = 3.0, w = 0.0 }]
+[robot]
+start = [0.0, 0.0, 0.0]
+"""
+
+
+def test_an_infeasible_reference_is_one_warning_line_and_a_lost_summary(tmp_path):
+    toml = tmp_path / "fast.toml"
+    toml.write_text(_TOO_FAST)
+    proc = twr("run", str(toml))
+    assert proc.returncode == 0, proc.stderr  # a lost robot is a result, not a failure
+    assert "Traceback" not in proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    warnings = [line for line in lines if line.startswith("twr: warning: ")]
+    assert warnings and len(warnings) == len(lines), proc.stderr  # one line each, nothing else
+    assert any("infeasible" in line and "v_max" in line for line in warnings), proc.stderr
+    first = proc.stdout.splitlines()[0]
+    assert "LOST at" in first and first.rstrip().endswith(" s"), proc.stdout
+
+
+def test_a_tracking_run_is_not_lost(tmp_path):
+    proc = _kinematic_run()
+    assert proc.returncode == 0, proc.stderr
+    assert "LOST" not in proc.stdout and proc.stderr == ""
+
+
+def test_a_bad_camera_is_one_line_and_exit_2(tmp_path):
+    video = tmp_path / "v.mp4"
+    proc = twr("run", "paper-1", "--duration", "0.2", "--video", str(video), "--camera", "aerial")
+    _one_line_exit_2(proc, "--camera")
+    assert "chase, top, side" in proc.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_top_camera_frames_both_robots_from_above(tmp_path):
+    import imageio_ffmpeg
+    import numpy as np
+
+    from twr.render import ROBOT_A_RGB
+
+    video = tmp_path / "top.mp4"
+    proc = twr("run", "paper-2", "--duration", "1", "--video", str(video), "--camera", "top",
+               "--size", "320x240")  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    frames = imageio_ffmpeg.read_frames(str(video))
+    w, h = next(frames)["size"]
+    last = [np.frombuffer(f, dtype=np.uint8).reshape(h, w, 3) for f in frames][-1].astype(float)
+    # Seen from above A is a small orange rectangle (about 60 pixels at this zoom): the
+    # orange within 90 levels of RGB distance, which the floor's blue is 200 from.
+    orange = np.linalg.norm(last - 255 * np.asarray(ROBOT_A_RGB), axis=2) < 90
+    assert orange.sum() > 15
+
+
+def test_model_picks_the_robot_and_a_missing_one_is_named(tmp_path):
+    proc = twr("run", "paper-1", "--plant", "mujoco", "--duration", "0.5", "--model", "mini",
+               "--metrics", str(tmp_path / "mini.json"))  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    default = twr("run", "paper-1", "--plant", "mujoco", "--duration", "0.5",
+                  "--metrics", str(tmp_path / "twr.json"))  # fmt: skip
+    assert default.returncode == 0, default.stderr
+    mini = json.loads((tmp_path / "mini.json").read_text())
+    shipped = json.loads((tmp_path / "twr.json").read_text())
+    assert mini["max_wheel_torque_nm"] != shipped["max_wheel_torque_nm"]  # another robot
+    out = tmp_path / "m.json"
+    _one_line_exit_2(twr("run", "paper-1", "--model", "no-such.xml", "--metrics", str(out)),
+                     "--model")  # fmt: skip
+    assert not out.exists()
