@@ -165,6 +165,23 @@ def test_exceptions_are_rows(monkeypatch, tmp_path):
     assert tomls == [f"run-{r['run']:04d}.toml" for r in bad]
 
 
+def _die_in_run_1(scenario, **kw):
+    if scenario.name.endswith("-run-0001"):
+        os._exit(3)  # the worker killed outright (a crash in C, out of memory)
+    return _REAL_SIMULATE(scenario, **kw)
+
+
+def test_a_run_that_kills_every_worker_it_meets_is_a_row(monkeypatch, tmp_path):
+    # The scheduler gives a task whose workers died to another worker, up to Dask's
+    # allowed-failures (3); then the client runs the task's runs one by one, and the
+    # run that still kills its worker is a row. The other runs are not lost.
+    monkeypatch.setattr(sim, "simulate", _die_in_run_1)  # inherited by the forked workers
+    rows = sweep.run_sweep(BASE.replace(duration=1.0), 4, workers=2, plant="kinematic").rows
+    assert [r["run"] for r in rows] == [0, 1, 2, 3]
+    assert rows[1]["error"].startswith("worker lost: KilledWorker") and not rows[1]["success"]
+    assert all(r["error"] == "" and r["engine"] for r in rows if r["run"] != 1)
+
+
 def test_a_run_past_its_timeout_is_a_row(tmp_path):
     # A 100 s MuJoCo run takes seconds of wall time; 0.3 s stops it, whichever worker
     # thread runs it, and the sweep goes on.

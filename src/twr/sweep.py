@@ -501,7 +501,7 @@ def _client(scheduler: str | None, workers: int, plan: Plan) -> Iterator[Any]:
 
     quiet = logging.getLogger("distributed")
     level = quiet.level
-    quiet.setLevel(logging.ERROR)  # a lost worker is handled here, not printed
+    quiet.setLevel(logging.CRITICAL)  # a lost worker is handled here, not printed
     try:
         if scheduler is not None:
             try:
@@ -524,9 +524,10 @@ def _client(scheduler: str | None, workers: int, plan: Plan) -> Iterator[Any]:
             _warm_up(plan)
         method = "fork" if _FORK else "spawn"
         saved = {k: os.environ.get(k) for k in _THREAD_ENV}
-        os.environ.update(_THREAD_ENV)  # forked workers read them as they start
+        os.environ.update(_THREAD_ENV)  # for spawned workers' BLAS, read as it loads
         try:
             with (
+                # for the cluster's life: a worker restarted after a death is forked too
                 dask.config.set({"distributed.worker.multiprocessing-method": method}),
                 warnings.catch_warnings(),
             ):
@@ -538,17 +539,17 @@ def _client(scheduler: str | None, workers: int, plan: Plan) -> Iterator[Any]:
                     processes=True,
                     host="127.0.0.1",
                     dashboard_address=None,
-                    silence_logs=logging.ERROR,
+                    silence_logs=logging.CRITICAL,
                     env=dict(_THREAD_ENV),
                 )
+                with cluster, Client(cluster) as client:
+                    yield client
         finally:
             for k, v in saved.items():
                 if v is None:
                     os.environ.pop(k, None)
                 else:
                     os.environ[k] = v
-        with cluster, Client(cluster) as client:
-            yield client
     finally:
         quiet.setLevel(level)
 
@@ -798,7 +799,9 @@ def _stream(
                     submit(i, i + 1)
                 continue
             doc, drawn = draw_run(plan, start)
-            rows = [_row(start, doc, drawn, None, f"worker lost: {type(exc).__name__}: {exc}")]
+            lost = type(exc).__name__ == "KilledWorker"
+            why = "every worker that ran it died" if lost else str(exc)
+            rows = [_row(start, doc, drawn, None, f"worker lost: {type(exc).__name__} ({why})")]
         fut.release()
         if start >= done:  # a run written already is not written again
             held[start] = rows
