@@ -492,6 +492,16 @@ def _warm_up(plan: Plan) -> None:
         sim.make_plant(plan.plant, sc.from_dict(plan.base))
 
 
+def dask_setup(worker: Any) -> None:
+    """Preloaded by the local cluster's workers: they ignore SIGINT, so that Ctrl-C at a
+    terminal (which signals the whole process group) reaches the client alone, which
+    then closes the cluster."""
+    import signal
+
+    with contextlib.suppress(ValueError):  # not the main thread: nothing to do
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 @contextlib.contextmanager
 def _client(scheduler: str | None, workers: int, plan: Plan) -> Iterator[Any]:
     """Yields a Dask client: of ``scheduler``, or of a local cluster of ``workers``
@@ -541,6 +551,7 @@ def _client(scheduler: str | None, workers: int, plan: Plan) -> Iterator[Any]:
                     dashboard_address=None,
                     silence_logs=logging.CRITICAL,
                     env=dict(_THREAD_ENV),
+                    preload=["twr.sweep"],  # dask_setup below
                 )
                 with cluster, Client(cluster) as client:
                     yield client
