@@ -46,8 +46,10 @@ _BACKENDS = ("egl", "osmesa")  # headless GL backends tried in this order
 _CRF = {"preview": 28, "high": 22}  # h264 constant rate factor: higher is smaller
 _PRESET = {"preview": "veryfast", "high": "medium"}  # x264 speed / size trade-off
 
-ROBOT_A_RGB = (1.0, 0.5, 0.0)
-"""TWR-A's colour: its body, its path and its overlay label (orange, against the blue floor)."""
+ROBOT_A_RGB = (0.9, 0.35, 0.0)
+"""TWR-A's colour: its body, its path and its overlay label (orange, against the blue floor).
+Dark enough that the faces the sun and the headlight both light stay orange (x 1.6) and
+so do its path's lines, drawn once per light when ``high`` renders shadows."""
 ROBOT_B_RGB = (0.85, 0.3, 1.0)
 """TWR-B's colour: its ghost, its marker, its path and its label (violet: apart from the
 floor's blue and from A's orange, and a tint of A where the ghost covers it)."""
@@ -511,8 +513,9 @@ def paint_robot(model: mujoco.MjModel) -> mujoco.MjModel:
 class CameraRig:
     """Moves a free :class:`mujoco.MjvCamera` to follow a run, one of :data:`CAMERAS`.
 
-    Look-at point and distance are low-pass filtered in simulated time (``_CAM_TAU_POS``),
-    the azimuth of ``chase`` and ``side`` too (``_CAM_TAU_YAW``), so the view glides.
+    The distance is low-pass filtered in simulated time (``_CAM_TAU_POS``), and so are
+    the look-at point and azimuth of ``chase`` and ``side`` (``_CAM_TAU_YAW``), so the
+    view glides; ``top`` stays centred on the two robots.
     ``top`` frames both robots with ``_TOP_MARGIN`` m around them in a frame of
     ``aspect`` = width / height and vertical field of view ``fovy`` degrees: it zooms
     out as they separate and in as A closes on B.
@@ -553,7 +556,10 @@ class CameraRig:
             dt = max(0.0, t - self._t)
             k_pos = 1.0 - math.exp(-dt / _CAM_TAU_POS)
             k_yaw = 1.0 - math.exp(-dt / _CAM_TAU_YAW)
-            cam.lookat[:] = cam.lookat + k_pos * (lookat - cam.lookat)
+            if self.mode == "top":  # centred on the robots: a lag would show as an offset
+                cam.lookat[:] = lookat
+            else:
+                cam.lookat[:] = cam.lookat + k_pos * (lookat - cam.lookat)
             cam.distance += k_pos * (distance - cam.distance)
             self._yaw += k_yaw * _wrap(yaw - self._yaw)
         self._t = t
