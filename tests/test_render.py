@@ -622,7 +622,7 @@ def test_the_ghost_shows_where_it_overlaps_robot_a(robot):
     tint = np.abs(ghost[a_mask] - plain[a_mask]).mean()
     # A ghost the size of A is hidden inside it (its faces fail the depth test or
     # z-fight): a difference of a few levels. Drawn larger and translucent it tints
-    # every pixel of A by 30 % of (violet - orange), 40-80 levels on each channel.
+    # every pixel of A by 18 % of (violet - orange): about 30 levels on average.
     assert tint > 25, f"the ghost changes A's pixels by {tint:.1f} levels only"
     # The marker above the ghost is opaque violet, over the sky or the floor.
     b_rgb = np.array(render.ROBOT_B_RGB) * 255

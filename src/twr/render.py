@@ -54,7 +54,7 @@ ROBOT_B_RGB = (0.85, 0.3, 1.0)
 """TWR-B's colour: its ghost, its marker, its path and its label (violet: apart from the
 floor's blue and from A's orange, and a tint of A where the ghost covers it)."""
 
-_GHOST_RGBA = (*ROBOT_B_RGB, 0.25)  # translucent: A shows through where they overlap
+_GHOST_RGBA = (*ROBOT_B_RGB, 0.18)  # translucent: A shows through where they overlap
 _GHOST_INFLATE = 1.06  # the ghost's size over A's: its surface in front of A's when they coincide
 _MARKER_RGBA = (*ROBOT_B_RGB, 1.0)  # an opaque sphere above the ghost, seen over A too
 _MARKER_RADIUS = 0.035  # m
