@@ -767,12 +767,12 @@ def _stream(
     progress: Callable[[int, int], None] | None,
 ) -> None:
     """Runs runs ``done`` .. ``plan.n - 1`` on ``client`` and appends their rows in run
-    order: at most 2 tasks per worker thread in flight, finished chunks that wait for
-    an earlier one held until it comes (the window bounds them too)."""
+    order: at most 2 tasks per worker thread of the cluster (asked at most once a
+    second) in flight, finished chunks that wait for an earlier one held until it
+    comes (the window bounds them too)."""
     from distributed import as_completed
 
-    threads = max(1, sum(client.nthreads().values()))
-    window = 2 * threads
+    threads, asked = 1, -math.inf  # worker threads of the cluster, and when last asked
     held: dict[int, list[dict[str, Any]]] = {}  # start -> rows, finished out of order
     tasks = as_completed()
     in_flight: dict[Any, tuple[int, int]] = {}
@@ -793,8 +793,10 @@ def _stream(
         tasks.add(fut)
 
     def fill() -> None:
-        nonlocal next_start
-        while next_start < plan.n and len(in_flight) + len(held) < window:
+        nonlocal next_start, threads, asked
+        if time.monotonic() - asked > 1.0:  # workers may join or leave
+            threads, asked = max(1, sum(client.nthreads().values())), time.monotonic()
+        while next_start < plan.n and len(in_flight) + len(held) < 2 * threads:
             stop = min(plan.n, next_start + size())
             submit(next_start, stop)
             next_start = stop
