@@ -13,9 +13,9 @@ a'. bare physics along the closed loop's own motion: the wheel torques of one 20
    solver work), so b / a' is what the controller and the loop cost;
 b. closed loop: :func:`twr.simulate` of a 20 s ``paper-1`` on a plant built
    beforehand, physics steps per second, and b / a, b / a' from paired repeats;
-c. sweep: ``twr.sweep.run_sweep("paper-1", runs, box=(1, 1))`` on every core,
-   physics steps of all runs per second with the pool's start-up (a sweep of one
-   run per worker, 0.01 s each) taken out, and c / a;
+c. sweep: ``twr.sweep.run_sweep("paper-1", runs, box=(1, 1))`` on every core (a
+   local Dask cluster), physics steps of all runs per second with the cluster's
+   start-up (a sweep of one run per worker, 0.01 s each) taken out, and c / a;
 d. a 20 s ``paper-1`` ``twr.simulate()`` after warm-up, plant construction included;
 e. the whole ``twr run paper-1`` process, warm cache;
 f. the first use of the control kernel with an empty numba cache (a fresh process);
