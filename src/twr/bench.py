@@ -19,8 +19,9 @@ c. sweep: ``twr.sweep.run_sweep("paper-1", runs, box=(1, 1))`` on every core (a
 d. a 20 s ``paper-1`` ``twr.simulate()`` after warm-up, plant construction included;
 e. the whole ``twr run paper-1`` process, warm cache;
 f. the first use of the control kernel with an empty numba cache (a fresh process);
-g. peak resident memory of a ``twr run paper-1`` process;
-h. rendering throughput at 640x480, ``preview`` and ``high`` (without encoding).
+g. peak resident memory of a ``twr run paper-1`` process (MiB, against a goal in MB);
+h. rendering throughput at 640x480, ``preview`` and ``high`` (:func:`twr.render.render_fps`,
+   without encoding).
 
 ``twr bench`` prints the table; ``--write BENCHMARKS.md`` also replaces the section
 between this module's markers in that file.
@@ -50,6 +51,8 @@ GOALS = {
     "cli_s": 1.5,  # e <=
     "compile_s": 15.0,  # f <=
     "rss_mb": 200.0,  # g <=
+    "preview_fps": 60.0,  # h >=
+    "high_fps": 10.0,  # h >=
 }
 BEGIN = "<!-- twr bench: begin -->"
 END = "<!-- twr bench: end -->"
@@ -326,7 +329,14 @@ def run(
 
         for quality in ("preview", "high"):
             fps = render_fps(quality)
-            rows.append((f"h. rendering 640x480, {quality}", f"{fps:.1f} frames/s", ""))
+            goal = GOALS[f"{quality}_fps"]
+            rows.append(
+                (
+                    f"h. rendering 640x480, {quality}",
+                    f"{fps:.1f} frames/s",
+                    f">= {goal:.0f} frames/s: {_verdict(fps >= goal)}",
+                )
+            )
     return rows
 
 
