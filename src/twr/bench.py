@@ -19,7 +19,7 @@ c. sweep: ``twr.sweep.run_sweep("paper-1", runs, box=(1, 1))`` on every core (a
 d. a 20 s ``paper-1`` ``twr.simulate()`` after warm-up, plant construction included;
 e. the whole ``twr run paper-1`` process, warm cache;
 f. the first use of the control kernel with an empty numba cache (a fresh process);
-g. peak resident memory of a ``twr run paper-1`` process (MiB, against a goal in MB);
+g. peak resident memory of a ``twr run paper-1`` process, MB;
 h. rendering throughput at 640x480, ``preview`` and ``high`` (:func:`twr.render.render_fps`,
    without encoding).
 
@@ -316,11 +316,11 @@ def run(
             f"<= {GOALS['compile_s']} s: {_verdict(f <= GOALS['compile_s'])}",
         )
     )
-    g = peak_rss_mb()
+    g = peak_rss_mb() * 1.048576  # MiB to MB
     rows.append(
         (
             f"g. peak RSS of `twr run {_SCENARIO}`",
-            f"{g:.0f} MiB",
+            f"{g:.0f} MB",
             f"<= {GOALS['rss_mb']:.0f} MB: {_verdict(g <= GOALS['rss_mb'])}",
         )
     )
