@@ -13,6 +13,8 @@ a'. bare physics along the closed loop's own motion: the wheel torques of one 20
    solver work), so b / a' is what the controller and the loop cost;
 b. closed loop: :func:`twr.simulate` of a 20 s ``paper-1`` on a plant built
    beforehand, physics steps per second, and b / a, b / a' from paired repeats;
+a2. one bare-physics process per core, all at once, over one alone: what the cores
+    give together (c / a cannot exceed it times b / a');
 c. sweep: ``twr.sweep.run_sweep("paper-1", runs, box=(1, 1))`` on every core (a
    local Dask cluster), physics steps of all runs per second with the cluster's
    start-up (a sweep of one run per worker, 0.01 s each) taken out, and c / a;
@@ -121,6 +123,27 @@ def replay_steps_per_second() -> float:
     if not np.allclose(states[0, -1], end, rtol=0.0, atol=1e-9):
         raise RuntimeError("the open-loop replay left the closed-loop trajectory")
     return ctrl.shape[1] / best
+
+
+_BARE = """
+from twr.bench import bare_steps_per_second
+print(bare_steps_per_second(100000))
+"""
+
+
+def parallel_bare_scaling() -> float:
+    """Returns what the cores give together: bare steps/s of one ``mj_step`` process per
+    core, all at once, over one process alone (the ceiling of c / a without a controller)."""
+
+    def run(n: int) -> float:
+        procs = [
+            subprocess.Popen([sys.executable, "-c", _BARE], stdout=subprocess.PIPE, text=True)
+            for _ in range(n)
+        ]
+        return sum(float(p.communicate()[0]) for p in procs)
+
+    cores = os.cpu_count() or 1
+    return run(cores) / run(1)
 
 
 def closed_loop_steps_per_second() -> float:
@@ -285,6 +308,14 @@ def run(
         c, wall, startup = sweep_steps_per_second(sweep_runs)
         a = 0.5 * (a0 + bare_steps_per_second(60000))
         log(f"sweep: c {c:,.0f} steps/s, wall {wall:.1f} s, start-up {startup:.1f} s")
+        scaling = parallel_bare_scaling()
+        rows.append(
+            (
+                f"a2. bare `mj_step` on {os.cpu_count()} processes at once / on one",
+                f"{scaling:.2f}",
+                "",
+            )
+        )
         rows.append(
             (
                 f"c. sweep of {sweep_runs} {_SCENARIO} runs, {os.cpu_count()} cores: c / a",
