@@ -502,7 +502,15 @@ def program_environment() -> None:
 def program() -> int:
     """The ``twr`` program (console script, ``python -m twr``): :func:`main` as a program."""
     program_environment()
-    return main()
+    code = main()
+    viewer = sys.modules.get("twr.viewer")
+    if viewer is not None and viewer.window_was_opened():
+        # After a viewer window, the interpreter's own teardown crashed (a segfault once
+        # every output was written, under Xvfb with Mesa): end without it.
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    return code
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -46,6 +46,14 @@ class WindowClosed(Exception):
     """The viewer's window was closed before the run ended."""
 
 
+_opened = False
+
+
+def window_was_opened() -> bool:
+    """Returns whether this process opened a viewer window (see :func:`twr.cli.program`)."""
+    return _opened
+
+
 def check_display() -> None:
     """Raises :class:`NoDisplay` unless GLFW can reach a display."""
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
@@ -89,6 +97,8 @@ class LiveView:
     def _open(self, robot: Any) -> None:
         import mujoco.viewer
 
+        global _opened
+        _opened = True
         paint_robot(robot.model)
         self._decor = Decor(robot.model, line_width=_LINE_WIDTH)
         self._handle = mujoco.viewer.launch_passive(
