@@ -1,10 +1,9 @@
-"""Runs the performance benchmark (twr.bench); `--write BENCHMARKS.md` replaces its section."""
+"""The performance benchmark, as `twr bench` runs it; `--write BENCHMARKS.md` replaces its section."""
 
 import sys
 
-from twr.bench import main
-from twr.cli import program_environment
+from twr.cli import main, program_environment
 
 if __name__ == "__main__":
     program_environment()  # as the twr command runs (MuJoCo's timers off)
-    sys.exit(main(sys.argv[1:]))
+    sys.exit(main(["bench", *sys.argv[1:]]))

@@ -31,6 +31,7 @@ between this module's markers in that file.
 
 from __future__ import annotations
 
+import argparse
 import datetime
 import math
 import os
@@ -395,11 +396,11 @@ def write_section(path: Path, text: str) -> None:
     atomic_write(str(path), lambda f: f.write(new), binary=False)
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Runs ``twr bench`` with its own options; returns the exit status."""
-    from twr.cli import _Parser
-
-    parser = _Parser(prog="twr bench", description=__doc__.split("\n\n")[0])
+def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Adds ``twr bench`` and its options to the CLI's subcommands."""
+    parser = subparsers.add_parser(
+        "bench", help="performance benchmarks", description=__doc__.split("\n\n")[0]
+    )
     parser.add_argument(
         "--repeats", type=int, default=5, help="repeats of each timed figure (default 5)"
     )
@@ -413,26 +414,30 @@ def main(argv: Sequence[str] | None = None) -> int:
         type=Path,
         help="also replace the benchmark section of this Markdown file (BENCHMARKS.md)",
     )
-    args = parser.parse_args(argv)
+    parser.set_defaults(func=command)
+    return parser
+
+
+def command(args: argparse.Namespace) -> int:
+    """Runs ``twr bench``; returns the exit status."""
+    from twr.errors import ConfigError
+
     if args.repeats < 1:
-        parser.error("--repeats must be >= 1")
+        raise ConfigError("--repeats", f"must be >= 1, got {args.repeats}")
     if args.sweep_runs < 0:
-        parser.error("--sweep-runs must be >= 0")
+        raise ConfigError("--sweep-runs", f"must be >= 0, got {args.sweep_runs}")
     if args.write is not None:
         text = args.write.read_text() if args.write.is_file() else ""
         if BEGIN not in text or END not in text:
-            parser.error(f"--write: {args.write} has no {BEGIN} ... {END} section")
+            raise ConfigError("--write", f"{args.write} has no {BEGIN} ... {END} section")
     os.environ.setdefault("TWR_MUJOCO_TIMERS", "0")
     rows = run(
         args.repeats, args.sweep_runs, not args.no_render, log=lambda s: print(s, file=sys.stderr)
     )
-    command = "twr bench " + " ".join(argv if argv is not None else sys.argv[1:])
-    text = section(rows, command.strip())
+    used = f"twr bench --repeats {args.repeats} --sweep-runs {args.sweep_runs}"
+    used += " --no-render" * args.no_render + (f" --write {args.write}" if args.write else "")
+    text = section(rows, used)
     print(text)
     if args.write is not None:
         write_section(args.write, text)
     return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -412,12 +412,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-figures", action="store_true", help="print the comparison only")
     p.set_defaults(func=_cmd_paper)
 
-    p = sub.add_parser(
-        "bench",
-        help="performance benchmarks; `twr bench --help` for its options",
-        add_help=False,
-    )
-    p.set_defaults(func=lambda args: EXIT_OK)  # listed for help; main() hands it to twr.bench
+    from twr import bench
+
+    bench.add_parser(sub)
 
     if importlib.util.find_spec("twr.balance_cmd") is not None:
         from twr import balance_cmd
@@ -517,10 +514,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Runs ``twr`` and returns its exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
-        if argv[:1] == ["bench"]:  # its own options, parsed by twr.bench (argparse can't pass them)
-            from twr import bench
-
-            return bench.main(argv[1:])
         parser = build_parser()
         args = parser.parse_args(argv)
         with _warning_lines():
