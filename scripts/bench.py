@@ -1,4 +1,4 @@
-"""The performance benchmark, as `twr bench` runs it; `--write BENCHMARKS.md` replaces its section."""
+"""The performance benchmark, as `twr bench`; `--write BENCHMARKS.md` replaces its section."""
 
 import sys
 
