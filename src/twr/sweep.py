@@ -801,6 +801,7 @@ def _stream(
             submit(next_start, stop)
             next_start = stop
 
+    retried: set[int] = set()
     fill()
     for fut in tasks:
         start, stop = in_flight.pop(fut)
@@ -810,6 +811,12 @@ def _stream(
             if stop - start > 1:  # alone, the innocent runs of the chunk come back
                 for i in range(start, stop):
                     submit(i, i + 1)
+                continue
+            if start not in retried:
+                # A run queued on a worker that another run kept killing is charged with
+                # those deaths too: once more, alone, it comes back if it is innocent.
+                retried.add(start)
+                submit(start, stop)
                 continue
             doc, drawn = draw_run(plan, start)
             lost = type(exc).__name__ == "KilledWorker"
