@@ -3,11 +3,10 @@
 The agent is the outer (tracking) loop: at each outer update it commands the forward
 speed and yaw rate of TWR-A, which the balancing plant (:class:`twr.balancing_plant.
 BalancingPlant`: command shaping, inner LQI, MuJoCo physics) holds for one outer
-period, exactly as :func:`twr.simulate` does with a tracking law. The episode runs on
-the same step grid (:func:`twr.sim.update_grid`), logs the same rows
-(:mod:`twr.runlog`) and ends with the same metrics (:func:`twr.metrics.compute`, in
-``info["metrics"]`` of the last step); ``tests/test_env.py`` drives it with the paper's
-law and checks that the metrics equal ``twr.simulate``'s.
+period, exactly as :func:`twr.simulate` does with a tracking law: each step is one
+update of the same :class:`twr.sim.OuterLoop`, and the episode ends with the same
+metrics (in ``info["metrics"]`` of the last step); ``tests/test_env.py`` drives it with
+the paper's law and checks that the metrics equal ``twr.simulate``'s.
 
 Action, ``Box(-1, 1, (2,))``: the command ``(v, w)`` over the robot's limits
 (``plant.limits.v_max`` m/s, ``plant.limits.w_max`` rad/s, the scenario's
@@ -59,9 +58,8 @@ import numpy as np
 from twr import metrics as met
 from twr.errors import ConfigError, TwrWarning
 from twr.kinematics import body_error, posture_error
-from twr.runlog import LOG_COLUMNS, add_errors, record
 from twr.scenario import Scenario, resolve
-from twr.sim import reference_violations, update_grid
+from twr.sim import OuterLoop, reference_violations
 
 FAIL_COST = (1.0 / met.SETTLING_POSITION_M) ** 2 * 0.25
 """Cost per second left of a fall or lost tracking, 1/s: that of a 0.5 m error
@@ -134,45 +132,34 @@ class TrackingEnv(gym.Env):
         self._scale = np.array([self.plant.limits.v_max, self.plant.limits.w_max])
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float64)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(9,), dtype=np.float64)
-        self._dt = self.scenario.simulation.timestep
-        self._per_update, self._total_steps, n_updates = update_grid(self.scenario)
-        self._rows = np.full((n_updates + 1, len(LOG_COLUMNS)), np.nan)
-        self._errors = np.full((n_updates + 1, 3), np.nan)  # t s, |e_xy| m, e_psi deg per row
+        self._loop = OuterLoop(self.scenario, self.plant, self.reference)
+        self._errors = np.full((len(self._loop.rows), 3), np.nan)  # t s, |e_xy| m, e_psi deg
         self._pos_d2 = 1.0 / met.SETTLING_POSITION_M**2
         self._head_d2 = 1.0 / math.radians(met.SETTLING_HEADING_DEG) ** 2
-        self._period = self._per_update * self._dt
-        self._k = self._step = 0
+        self._period = self._loop.steps_per_update * self._loop.dt
         self._done = True
 
-    # -- the loop of twr.sim._run, one outer update per step ------------------------------
+    # -- twr.sim.OuterLoop, one outer update per step ----------------------------------------
 
     def _snapshot(self) -> None:
-        """Reads the state at the current step: the row to log and the observation."""
-        plant, t = self.plant, round(self._step * self._dt, 9)
-        pa = plant.posture().tolist()
-        xb, yb, psib, vb, wb = self.reference.state(t)
-        pb = [xb, yb, psib]
-        self._t, self._pa, self._pb, self._vb, self._wb = t, pa, pb, vb, wb
-        self._readings = plant.readings()
-        self._finished = self._step >= self._total_steps or plant.fell
-        seen = pa
-        if not self._finished and plant.pose_noise:
-            seen = plant.measured_posture(np.array(pa)).tolist()
-        self._seen = seen
-        e = body_error(seen, pb)
-        v_a, w_a, pitch = self._readings[:3]
-        pitch_rate = plant.robot.pitch_rate()
-        self._obs = np.array([*e, vb, wb, pitch, pitch_rate, v_a, w_a], dtype=np.float64)
-        ex, ey, epsi = posture_error(pa, pb)
-        self._errors[self._k] = (t, math.hypot(ex, ey), math.degrees(epsi))
+        """Reads the state at the current update: the observation and the errors."""
+        loop = self._loop
+        loop.observe()
+        e = body_error(loop.seen, loop.pb)
+        v_a, w_a, pitch = loop.readings[:3]
+        pitch_rate = self.plant.robot.pitch_rate()
+        self._obs = np.array([*e, loop.vb, loop.wb, pitch, pitch_rate, v_a, w_a], dtype=np.float64)
+        ex, ey, epsi = posture_error(loop.pa, loop.pb)
+        self._errors[loop.k] = (loop.t, math.hypot(ex, ey), math.degrees(epsi))
 
     def _info(self) -> dict[str, Any]:
+        loop = self._loop
         return {
-            "t": self._t,
-            "posture_a": list(self._seen),
-            "posture_b": list(self._pb),
-            "v_b": self._vb,
-            "w_b": self._wb,
+            "t": loop.t,
+            "posture_a": list(loop.seen),
+            "posture_b": list(loop.pb),
+            "v_b": loop.vb,
+            "w_b": loop.wb,
         }
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -181,8 +168,7 @@ class TrackingEnv(gym.Env):
         if self._box is not None:
             start = start + self.np_random.uniform(-self._box, self._box)
         self.plant.reset(start, self.scenario.robot.speed)
-        self._rows[:] = np.nan
-        self._k = self._step = 0
+        self._loop = OuterLoop(self.scenario, self.plant, self.reference)
         self._errors[:] = np.nan
         self._wall0 = time.perf_counter()
         self._snapshot()
@@ -197,19 +183,10 @@ class TrackingEnv(gym.Env):
             raise RuntimeError("the episode has ended: call reset()")
         a = np.clip(np.asarray(action, dtype=np.float64).reshape(2), -1.0, 1.0)
         v, w = (a * self._scale).tolist()
-        record(
-            self._rows[self._k], self._t, self._pa, self._pb, self._vb, self._wb, (v, w),
-            self._readings,
-        )  # fmt: skip
-        plant = self.plant
-        n = min(self._per_update, self._total_steps - self._step)
-        plant.advance(v, w, n)
-        self._step += n
-        if plant.fell and plant.fall_time is not None:
-            self._step = round(plant.fall_time / self._dt)
-        self._k += 1
+        loop, plant = self._loop, self.plant
+        loop.act((v, w))
         self._snapshot()
-        _, pos, head = self._errors[self._k]
+        _, pos, head = self._errors[loop.k]
         reward = -self._period * (
             pos * pos * self._pos_d2
             + math.radians(head) ** 2 * self._head_d2
@@ -217,9 +194,9 @@ class TrackingEnv(gym.Env):
         )
         lost = self._lost()
         terminated = bool(plant.fell or lost)
-        truncated = not terminated and self._step >= self._total_steps
+        truncated = not terminated and loop.step >= loop.total_steps
         if terminated:
-            left = max(0.0, self.scenario.duration - self._t)
+            left = max(0.0, self.scenario.duration - loop.t)
             reward -= FAIL_COST * left
         info = self._info()
         if terminated or truncated:
@@ -230,39 +207,23 @@ class TrackingEnv(gym.Env):
     def _lost(self) -> bool:
         """Returns True if tracking is lost now: :func:`twr.metrics.lost_time` of the run so far."""
         # lost_time's own first test (away from B at the last sample), without its cost.
-        _, pos, head = self._errors[self._k]
+        k = self._loop.k
+        _, pos, head = self._errors[k]
         bound = 2.0 * self._errors[0, 1] + met.LOST_MARGIN_M
         if not (pos > bound or abs(head) > met.LOST_HEADING_DEG):
             return False
-        t, pos, head = self._errors[: self._k + 1].T
+        t, pos, head = self._errors[: k + 1].T
         return met.lost_time(t, pos, head) is not None
 
     def _finish(self) -> dict[str, Any]:
         """Logs the last row and returns the run's metrics, log and fall reason."""
-        k = self._k
-        record(
-            self._rows[k], self._t, self._pa, self._pb, self._vb, self._wb,
-            (math.nan, math.nan), self._readings,
-        )  # fmt: skip
-        rows = self._rows[: k + 1].copy()
-        add_errors(rows)
-        log = {name: rows[:, i] for i, name in enumerate(LOG_COLUMNS)}
-        plant = self.plant
-        metrics = met.compute(
-            log,
-            scenario=self.scenario.name,
-            plant=plant.name,
-            controller="agent",
-            engine=plant.engine,
-            fell=plant.fell,
-            fall_time_s=plant.fall_time,
-            saturation_fraction=plant.saturation_fraction(),
-            wall_time_s=time.perf_counter() - self._wall0,
-            peak_pitch_rad=plant.peak_pitch,
-            peak_torque_nm=plant.peak_torque,
-            reference_feasible=not self._violations,
-        )
-        return {"metrics": metrics, "log": log, "fall_reason": plant.fall_reason}
+        loop = self._loop
+        loop.done = True  # an ended episode (a lost one too) logs its last row, no command
+        loop.act((math.nan, math.nan))
+        log = loop.log()
+        wall = time.perf_counter() - self._wall0
+        metrics = loop.metrics(log, self.scenario, "agent", wall, self._violations)
+        return {"metrics": metrics, "log": log, "fall_reason": self.plant.fall_reason}
 
     # -- rendering --------------------------------------------------------------------------
 
@@ -273,10 +234,10 @@ class TrackingEnv(gym.Env):
 
         if self._renderer is None:
             self._renderer = FrameRenderer(self.plant.robot.model, self._render_size)
-        pa = np.array(self._pa)
-        pb = np.array(self._pb)
+        loop = self._loop
+        pa, pb = np.array(loop.pa), np.array(loop.pb)
         self._renderer.add_trace_points(pa, pb)
-        return self._renderer.render(self._t, self.plant.robot.data, pa, pb)
+        return self._renderer.render(loop.t, self.plant.robot.data, pa, pb)
 
     def close(self) -> None:
         if self._renderer is not None:

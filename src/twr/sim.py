@@ -194,75 +194,123 @@ def simulate(
     reset = getattr(controller, "reset", None)
     if callable(reset):
         reset()
-    rows = _run(plant_obj, controller, reference, scenario, progress, on_update)
+    loop = OuterLoop(scenario, plant_obj, reference)
+    _run(loop, controller, progress, on_update)
     wall = time.perf_counter() - wall0
-
-    log = {name: rows[:, i] for i, name in enumerate(LOG_COLUMNS)}
-    metrics = met.compute(
-        log,
-        scenario=scenario.name,
-        plant=plant_obj.name,
-        controller=getattr(controller, "kind", "") or type(controller).__name__,
-        engine=getattr(plant_obj, "engine", "python"),
-        fell=plant_obj.fell,
-        fall_time_s=plant_obj.fall_time,
-        saturation_fraction=plant_obj.saturation_fraction(),
-        wall_time_s=wall,
-        # Peaks seen between log rows by a plant with a faster inner loop.
-        peak_pitch_rad=getattr(plant_obj, "peak_pitch", 0.0),
-        peak_torque_nm=getattr(plant_obj, "peak_torque", 0.0),
-        reference_feasible=not violations,
-    )
+    log = loop.log()
+    name = getattr(controller, "kind", "") or type(controller).__name__
+    metrics = loop.metrics(log, scenario, name, wall, violations)
     extras = {"fall_reason": getattr(plant_obj, "fall_reason", ""), "infeasible": violations}
     return RunResult(
         scenario=scenario, plant=plant_obj.name, log=log, metrics=metrics, extras=extras
     )
 
 
-def _run(
-    plant: Plant,
-    controller: Controller,
-    reference: Any,
-    scenario: Scenario,
-    progress: Callable[[float], None] | None,
-    on_update: Callable[[float, Plant, Array], None] | None,
-) -> Array:
-    """Runs the outer loop to the end or the fall; returns the log rows."""
-    dt = scenario.simulation.timestep
-    steps_per_update, total_steps, n_updates = update_grid(scenario)
-    rows = np.full((n_updates + 1, len(LOG_COLUMNS)), np.nan)
-    report_every = max(1, n_updates // 100)
-    # What the tracking law sees of TWR-A: the true posture, or a plant's noisy
-    # measurement. The log and the metrics always use the true one.
-    noisy = getattr(plant, "pose_noise", hasattr(plant, "measured_posture"))
-    measured = plant.measured_posture if noisy else None
-    step = k = 0
-    while True:
-        t = round(step * dt, 9)  # snap to the step grid so segment ends land exactly
-        pa = plant.posture().tolist()
-        xb, yb, psib, vb, wb = reference.state(t)
-        pb = [xb, yb, psib]
-        done = step >= total_steps or plant.fell
-        if done:
-            u = (math.nan, math.nan)
-        else:
-            seen = pa if measured is None else measured(np.array(pa)).tolist()
-            u = controller.command(seen, pb, vb, wb)
-        record(rows[k], t, pa, pb, vb, wb, u, plant.readings())
-        if on_update is not None:
-            on_update(t, plant, np.array(pb))
-        if done:
-            add_errors(rows[: k + 1])
-            return rows[: k + 1]
-        n = min(steps_per_update, total_steps - step)
+class OuterLoop:
+    """The outer loop of one run, one update at a time: what :func:`simulate` and the
+    Gymnasium environment (:mod:`twr.env`) both step.
+
+    Per update: :meth:`observe` reads TWR-A's posture from the plant and TWR-B's from
+    the reference at the update's time, snapped to the physics step grid; :meth:`act`
+    logs the row with the command and, unless the run has ended, holds the command
+    while the plant advances one outer period. :attr:`done` is set at the end of the
+    run or at the plant's fall, whose row is at the fall, not at the grid.
+    """
+
+    def __init__(self, scenario: Scenario, plant: Plant, reference: Any):
+        self.plant, self.reference = plant, reference
+        self.dt = scenario.simulation.timestep
+        self.steps_per_update, self.total_steps, updates = update_grid(scenario)
+        self.rows = np.full((updates + 1, len(LOG_COLUMNS)), np.nan)
+        # What the tracking law sees of TWR-A: the true posture, or a plant's noisy
+        # measurement. The log and the metrics always use the true one.
+        noisy = getattr(plant, "pose_noise", hasattr(plant, "measured_posture"))
+        self._measured = plant.measured_posture if noisy else None
+        self.k = self.step = 0
+
+    def observe(self) -> None:
+        """Reads the state of the current update into ``t``, ``pa``, ``pb``, ``vb``,
+        ``wb``, ``seen`` (what the law sees of A), ``readings`` and ``done``."""
+        plant = self.plant
+        self.t = t = round(self.step * self.dt, 9)  # segment ends land on the grid
+        self.pa = plant.posture().tolist()
+        xb, yb, psib, self.vb, self.wb = self.reference.state(t)
+        self.pb = [xb, yb, psib]
+        self.readings = plant.readings()
+        self.done = self.step >= self.total_steps or plant.fell
+        measured = self._measured
+        self.seen = (
+            self.pa if self.done or measured is None else measured(np.array(self.pa)).tolist()
+        )
+
+    def act(self, u: Sequence[float]) -> None:
+        """Logs the current row with the command ``u``; unless done, advances the plant."""
+        record(self.rows[self.k], self.t, self.pa, self.pb, self.vb, self.wb, u, self.readings)
+        if self.done:
+            return
+        plant = self.plant
+        n = min(self.steps_per_update, self.total_steps - self.step)
         plant.advance(float(u[0]), float(u[1]), n)
-        step += n
+        self.step += n
         if plant.fell and plant.fall_time is not None:
             # The physics stopped at the fall: the last row is there, not at the grid.
-            step = round(plant.fall_time / dt)
-        k += 1
-        if progress is not None and k % report_every == 0:
-            progress(step / total_steps)
+            self.step = round(plant.fall_time / self.dt)
+        self.k += 1
+
+    def log(self) -> dict[str, Array]:
+        """Returns the log of the rows so far, posture errors filled in."""
+        rows = self.rows[: self.k + 1].copy()
+        add_errors(rows)
+        return {name: rows[:, i] for i, name in enumerate(LOG_COLUMNS)}
+
+    def metrics(
+        self,
+        log: dict[str, Array],
+        scenario: Scenario,
+        controller: str,
+        wall: float,
+        violations: list[str],
+    ) -> dict[str, Any]:
+        """Returns the run's metrics from its ``log``."""
+        plant = self.plant
+        return met.compute(
+            log,
+            scenario=scenario.name,
+            plant=plant.name,
+            controller=controller,
+            engine=getattr(plant, "engine", "python"),
+            fell=plant.fell,
+            fall_time_s=plant.fall_time,
+            saturation_fraction=plant.saturation_fraction(),
+            wall_time_s=wall,
+            # Peaks seen between log rows by a plant with a faster inner loop.
+            peak_pitch_rad=getattr(plant, "peak_pitch", 0.0),
+            peak_torque_nm=getattr(plant, "peak_torque", 0.0),
+            reference_feasible=not violations,
+        )  # fmt: skip
+
+
+def _run(
+    loop: OuterLoop,
+    controller: Controller,
+    progress: Callable[[float], None] | None,
+    on_update: Callable[[float, Plant, Array], None] | None,
+) -> None:
+    """Runs the outer loop to the end or the fall."""
+    report_every = max(1, (len(loop.rows) - 1) // 100)
+    while True:
+        loop.observe()
+        if loop.done:
+            u = (math.nan, math.nan)
+        else:
+            u = controller.command(loop.seen, loop.pb, loop.vb, loop.wb)
+        loop.act(u)
+        if on_update is not None:
+            on_update(loop.t, loop.plant, np.array(loop.pb))
+        if loop.done:
+            return
+        if progress is not None and loop.k % report_every == 0:
+            progress(loop.step / loop.total_steps)
 
 
 def write_log_csv(result: RunResult, path: str) -> None:
