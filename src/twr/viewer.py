@@ -83,6 +83,7 @@ class LiveView:
         self.screenshot = None if screenshot is None else Path(screenshot)
         self.paused = False
         self._handle: Any = None
+        self._view_data: Any = None  # the copy of the state the window shows
         self._decor: Decor | None = None
         self._shadow: Any = None
         self._wall0 = 0.0
@@ -101,9 +102,13 @@ class LiveView:
         _opened = True
         paint_robot(robot.model)
         self._decor = Decor(robot.model, line_width=_LINE_WIDTH)
+        # The window shows a copy of the state: its render thread then never reads the
+        # simulation's own data while a physics step writes it (a viewed run's metrics
+        # differed from twr run's in the 13th digit without the copy).
+        self._view_data = mujoco.MjData(robot.model)
         self._handle = mujoco.viewer.launch_passive(
             robot.model,
-            robot.data,
+            self._view_data,
             key_callback=self._key,
             show_left_ui=False,
             show_right_ui=False,
@@ -145,6 +150,9 @@ class LiveView:
         if self.paused:
             text += "\n(paused: Space)"
         with handle.lock():
+            view, data = self._view_data, robot.data
+            view.time, view.qpos[:], view.qvel[:] = data.time, data.qpos, data.qvel
+            mujoco.mj_forward(robot.model, view)
             handle.user_scn.ngeom = 0
             assert self._decor is not None
             self._decor.draw(handle.user_scn, pa, pb)
