@@ -264,14 +264,14 @@ class PreviewController(FeedforwardController):
     plans a speed the robot can follow, the reference's speed averaged over a window
     :math:`T` centred :math:`D` ahead, and measures the along-track error to the point
     that plan puts the robot at now. With :math:`d_b(t) = \int_0^t v_b` the reference's
-    signed distance travelled and :math:`ar d_b(t) = rac1T \int_{t-T/2}^{t+T/2} d_b`,
+    signed distance travelled and :math:`\bar d_b(t) = \frac1T \int_{t-T/2}^{t+T/2} d_b`,
 
     .. math::
 
-        v_p(t) = rac{d_b(t + D + T/2) - d_b(t + D - T/2)}{T}, \qquad
-                ilde z = (z_1 - (d_b(t) - ar d_b(t)),\ z_2,\ z_3),
+        v_p(t) = \frac{d_b(t + D + T/2) - d_b(t + D - T/2)}{T}, \qquad
+        \tilde z = (z_1 - (d_b(t) - \bar d_b(t)),\ z_2,\ z_3),
 
-        u = (v_p(t),\ w_b(t + D_\omega)) - K 	ilde z,
+        u = (v_p(t),\ w_b(t + D_\omega)) - K \tilde z,
 
     with :math:`K` the paper's gain designed at the sign of :math:`v_p` (as
     ``feedforward``) and :math:`D_\omega` the yaw loop's own delay. A speed step
