@@ -12,6 +12,7 @@ import pytest
 
 import twr
 from twr import jit
+from twr._models import model_path
 from twr import scenario as sc
 from twr.balancing_plant import BalancingPlant
 from twr.shaping import CommandShaper
@@ -134,3 +135,50 @@ def test_metrics_name_the_engine():
 
 def test_the_library_api_is_visible():
     assert {"load_scenario", "simulate", "RunResult", "Scenario", "__version__"} <= set(dir(twr))
+
+
+_CONSTANT_SPEED = """
+import numpy as np, twr, twr.scenario
+class Constant:
+    def command(self, posture_a, posture_b, v_b, w_b):
+        return 0.8, 0.0
+doc = twr.scenario.to_dict(twr.load_scenario("paper-1"))
+doc.update(duration=6.0)
+doc["reference"] = {"start": [0.0, 0.0, 0.0], "shape": "line", "v": 1.0}
+doc["robot"].update(start=[0.0, 0.0, 0.0], speed=0.0)
+r = twr.simulate(twr.scenario.from_dict(doc), controller=Constant())
+print(float(np.mean(r.log["v_a"][-100:])))
+"""
+
+
+def test_an_edit_to_a_kernel_another_kernel_calls_takes_effect(tmp_path):
+    # shape_command (shaping.py) is compiled into inner_update (balancing_plant.py).
+    # numba alone keys the cache of inner_update on its own file, so without the
+    # package-wide key the second run would load the stale machine code and still
+    # reach 0.8 m/s. The edit caps the shaped speed at a fifth of v_max (2 m/s), 0.4
+    # m/s; the LQI removes steady speed errors, so 0.02 m/s is ample for either.
+    import shutil
+
+    package = tmp_path / "twr"
+    shutil.copytree(
+        os.path.dirname(twr.__file__), package, ignore=shutil.ignore_patterns("__pycache__")
+    )
+    shutil.copytree(model_path("."), package / "models")
+    env = {**os.environ, "PYTHONPATH": str(tmp_path), "NUMBA_CACHE_DIR": ""}
+    env.pop("NUMBA_DISABLE_JIT", None)
+
+    def speed() -> float:
+        done = subprocess.run(
+            [sys.executable, "-c", _CONSTANT_SPEED],
+            capture_output=True, text=True, env=env, timeout=600, cwd=tmp_path,
+        )  # fmt: skip
+        assert done.returncode == 0, done.stderr
+        return float(done.stdout.split()[-1])
+
+    assert speed() == pytest.approx(0.8, abs=0.02)
+    assert list((package / "__pycache__").glob("balancing_plant.inner_update-*.nbi"))
+    source = package / "shaping.py"
+    text = source.read_text()
+    assert text.count("params[_V_MAX]") >= 2
+    source.write_text(text.replace("params[_V_MAX]", "(0.2 * params[_V_MAX])"))
+    assert speed() == pytest.approx(0.4, abs=0.02)
