@@ -12,8 +12,8 @@ import pytest
 
 import twr
 from twr import jit
-from twr._models import model_path
 from twr import scenario as sc
+from twr._models import model_path
 from twr.balancing_plant import BalancingPlant
 from twr.shaping import CommandShaper
 

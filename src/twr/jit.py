@@ -35,7 +35,7 @@ _NOTICE_AFTER_S = 1.0  # loading cached code takes a fraction of this; compiling
 _PACKAGE = Path(__file__).resolve().parent
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _file_digest(path: Path, mtime_ns: int, size: int) -> bytes:
     # mtime and size in the key: a file edited while the process runs is read again
     return hashlib.sha256(path.read_bytes()).digest()
