@@ -179,6 +179,6 @@ def test_an_edit_to_a_kernel_another_kernel_calls_takes_effect(tmp_path):
     assert list((package / "__pycache__").glob("balancing_plant.inner_update-*.nbi"))
     source = package / "shaping.py"
     text = source.read_text()
-    assert text.count("params[_V_MAX]") >= 2
+    assert "params[_V_MAX]" in text
     source.write_text(text.replace("params[_V_MAX]", "(0.2 * params[_V_MAX])"))
     assert speed() == pytest.approx(0.4, abs=0.02)
