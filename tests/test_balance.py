@@ -203,16 +203,48 @@ def test_rate_must_divide_the_timestep(robot):
         balance_controller_for(robot, 300.0)
 
 
-def test_step_is_the_clipped_state_feedback(controller):
-    """tau = clip(-K (s - s_ref)), written here as a numpy matrix product (rounding only)."""
+_MIX = np.array([[0.5, 0.5], [0.5, -0.5]])  # (left, right) -> (common, differential)
+
+
+def _allocated(raw: np.ndarray, limit: float) -> np.ndarray:
+    """The torque allocation's rule written with numpy: the common part clipped, the
+    differential part clipped to what the common part leaves."""
+    common, differential = _MIX @ raw
+    common = np.clip(common, -limit, limit)
+    room = limit - abs(common)
+    return np.linalg.solve(_MIX, [common, np.clip(differential, -room, room)])
+
+
+def test_torque_allocation_keeps_the_balance_torque():
+    # Closed-form properties: within the limit nothing changes; beyond it both wheels are
+    # within the limit and the common (balancing) torque is the demanded one, clipped,
+    # however large the differential (yaw) demand; the yaw torque keeps its sign.
+    from twr.balance import allocate_torques
+
+    rng = np.random.default_rng(11)
+    limit = 3.0
+    for left, right in rng.uniform(-12.0, 12.0, size=(2000, 2)):
+        out = np.array(allocate_torques(left, right, limit))
+        assert np.all(np.abs(out) <= limit + 1e-12)
+        common, differential = _MIX @ [left, right]
+        got_common, got_differential = _MIX @ out
+        assert got_common == pytest.approx(np.clip(common, -limit, limit), abs=1e-12)
+        assert got_differential * differential >= 0.0
+        if abs(left) <= limit and abs(right) <= limit:
+            np.testing.assert_allclose(out, [left, right], atol=1e-12)
+    # The demand that clipping each wheel alone turns into no common torque at all:
+    # 0.5 N m common under a 5 N m yaw demand keeps its 0.5 N m.
+    assert _MIX[0] @ allocate_torques(5.5, -4.5, limit) == pytest.approx(0.5)
+
+
+def test_step_is_the_allocated_state_feedback(controller):
+    """tau = allocated(-K (s - s_ref)), written here with numpy (rounding only)."""
     rng = np.random.default_rng(7)
     limit = controller.torque_limit
     for s, v, w in zip(rng.normal(scale=[0.2, 1.0, 1.0, 1.0], size=(16, 4)),
                        *rng.normal(size=(2, 16)), strict=True):  # fmt: skip
         raw = -controller.K @ (s - [0.0, 0.0, v, w])
-        np.testing.assert_allclose(
-            controller.step(s, v, w), np.clip(raw, -limit, limit), atol=1e-12
-        )
+        np.testing.assert_allclose(controller.step(s, v, w), _allocated(raw, limit), atol=1e-12)
         assert controller.saturated == bool(np.any(np.abs(raw) >= limit))
 
 
@@ -328,7 +360,7 @@ def test_integral_law_follows_its_equations(lqi):
                        *rng.normal(size=(2, 50)), strict=True):  # fmt: skip
         s_ref = np.array([0.0, 0.0, v, w])
         x_d = s.copy() if x_d is None else x_d
-        u_d = np.clip(-k_ref @ (x_d - s_ref), -limit, limit)
+        u_d = _allocated(-k_ref @ (x_d - s_ref), limit)
         e = s - x_d
         raw = u_d - lqi.K @ e - lqi.K_i * xi
         push = -lqi.K_i * dt * e[2]
@@ -336,7 +368,7 @@ def test_integral_law_follows_its_equations(lqi):
             xi += dt * e[2]
         x_d = a @ x_d + b @ u_d
         clipped += bool(np.any(np.abs(raw) >= limit))
-        np.testing.assert_allclose(lqi.step(s, v, w), np.clip(raw, -limit, limit), atol=1e-12)
+        np.testing.assert_allclose(lqi.step(s, v, w), _allocated(raw, limit), atol=1e-12)
         assert lqi.integral == pytest.approx(xi, abs=1e-12)
         np.testing.assert_allclose(lqi.model_state, x_d, atol=1e-12)
     assert clipped > 0  # the anti-windup branch ran
@@ -344,7 +376,7 @@ def test_integral_law_follows_its_equations(lqi):
 
 def test_zero_integral_weight_is_the_proportional_law_bit_for_bit(robot, controller):
     """integral_weight = 0 designs the same K as dlqr on (A, B) and steps exactly the
-    old float expression clip(-K (s - s_ref)) (== on floats, no tolerance)."""
+    float expression allocated(-K (s - s_ref)) (== on floats, no tolerance)."""
     zero = balance_controller_for(robot, RATE_HZ, integral_weight=0.0)
     k, _ = dlqr(controller.A, controller.B, controller.Q, controller.R)
     assert np.array_equal(zero.K, k) and np.array_equal(zero.K, controller.K)
@@ -356,7 +388,10 @@ def test_zero_integral_weight_is_the_proportional_law_bit_for_bit(robot, control
         v, w = float(rng.normal()), float(rng.normal())
         e = (s[0], s[1], s[2] - v, s[3] - w)
         raw = [-(r[0] * e[0] + r[1] * e[1] + r[2] * e[2] + r[3] * e[3]) for r in k.tolist()]
-        expect = [min(max(x, -lim), lim) for x in raw]
+        common = min(max(0.5 * (raw[0] + raw[1]), -lim), lim)
+        room = lim - abs(common)
+        differential = min(max(0.5 * (raw[0] - raw[1]), -room), room)
+        expect = [common + differential, common - differential]
         got = zero.step(s, v, w)
         assert got.tolist() == expect
         assert zero.integral == 0.0

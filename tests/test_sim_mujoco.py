@@ -109,3 +109,21 @@ def test_pose_noise_reaches_the_law_but_not_the_log():
     x = result.log["x_a"]
     assert np.max(np.abs(np.diff(x, 2))) < 2e-3
     assert result.metrics["rms_position_error_m"] < 0.05
+
+
+def test_a_far_start_facing_away_saturates_the_yaw_and_still_balances():
+    # 6 m from the path and facing away (run 42 of the Monte Carlo sweep in
+    # BENCHMARKS.md, its start as drawn): the law's yaw demand saturates both wheels in
+    # opposition for seconds. Clipping each wheel alone left no common torque for pitch
+    # and the robot tipped over at 3.2 s; the balance-first allocation keeps it upright
+    # and the run settles (at 8.8 s, measured). The chattering transient is sensitive to
+    # the start (rounded to the millimetre, the clipped law survives it), so the start
+    # is the drawn one. 0.05 m is the settling band of the metrics.
+    doc = sc.to_dict(sc.resolve("paper-1"))
+    doc["controller"]["kind"] = "feedforward"
+    doc["duration"] = 14.0
+    doc["robot"]["start"] = [5.265957481970091, -3.3035011637477965, 136.1049716237235]
+    metrics = simulate(sc.from_dict(doc)).metrics
+    assert metrics["torque_saturation_fraction"] > 0.01  # the yaw demand saturated
+    assert not metrics["fell"]
+    assert metrics["final_position_error_m"] < 0.05

@@ -449,6 +449,23 @@ LQI_SATURATED = _SATURATED
 
 
 @njit
+def allocate_torques(left: float, right: float, limit: float) -> tuple[float, float]:
+    """Returns the wheel torques within +-``limit``, N m: balance first, then turning.
+
+    The common part (left + right) / 2 drives pitch and speed; the differential part
+    (left - right) / 2 drives yaw. The common part is clipped to the limit and the
+    differential part gets what the wheels have left, so that a saturating yaw demand
+    never takes the torque that keeps the robot upright (clipping each wheel alone
+    takes it: a yaw demand beyond the limit leaves no common torque at all). Within
+    the limit both wheels pass unchanged.
+    """
+    common = min(max(0.5 * (left + right), -limit), limit)
+    room = limit - abs(common)
+    differential = min(max(0.5 * (left - right), -room), room)
+    return common + differential, common - differential
+
+
+@njit
 def lqi_torques(gains, model, params, state, s0, s1, s2, s3, v_ref, w_ref):
     """Returns the (left, right) wheel torques, N m, of the inner LQR; advances ``state``.
 
@@ -469,7 +486,7 @@ def lqi_torques(gains, model, params, state, s0, s1, s2, s3, v_ref, w_ref):
 
     Anti-windup: the integrator does not advance when that would drive a saturated
     wheel further into its limit (conditional integration), and it is clamped to
-    +- the integral limit. Outputs are clipped to +- the torque limit.
+    +- the integral limit. Outputs are limited by :func:`allocate_torques`.
 
     Inputs are :attr:`BalanceController.kernel_inputs`, the state ``s`` in
     ``BALANCE_STATE`` order and the references (m/s, rad/s).
@@ -487,8 +504,7 @@ def lqi_torques(gains, model, params, state, s0, s1, s2, s3, v_ref, w_ref):
         ul = -(k[0] * m0 + k[1] * m1 + k[2] * m2 + k[3] * m3)
         k = model[N_STATE + 1]
         ur = -(k[0] * m0 + k[1] * m1 + k[2] * m2 + k[3] * m3)
-        ul = min(max(ul, -limit), limit)
-        ur = min(max(ur, -limit), limit)
+        ul, ur = allocate_torques(ul, ur, limit)
         for i in range(N_STATE):
             a = model[i]
             state[_MODEL + i] = (
@@ -518,7 +534,7 @@ def lqi_torques(gains, model, params, state, s0, s1, s2, s3, v_ref, w_ref):
             state[_INTEGRAL] = min(max(xi + d, -lim), lim)
     saturated = abs(left) >= limit or abs(right) >= limit
     state[_SATURATED] = 1.0 if saturated else 0.0
-    return min(max(left, -limit), limit), min(max(right, -limit), limit)
+    return allocate_torques(left, right, limit)
 
 
 class _Linearizable(Protocol):
