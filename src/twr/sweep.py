@@ -51,6 +51,7 @@ import numpy as np
 
 from twr import scenario as sc
 from twr.errors import ConfigError
+from twr.kinematic_plant import FAULT_TABLES
 from twr.metrics import METRIC_KEYS
 from twr.sweep_report import OUTPUT_FILES, format_summary, is_success, read_rows, write_outputs
 
@@ -72,7 +73,7 @@ WORKER_WAIT_S = 60.0
 """How long a ``--scheduler`` cluster may take to have its first worker."""
 
 _NOT_VARIABLE = {"name", "seed"}  # the sweep sets these itself
-_KINEMATIC_IGNORES = ("push", "ground", "mismatch", "sensors", "estimator", "balance")
+_KINEMATIC_IGNORES = ("push", *FAULT_TABLES)  # the tables the kinematic plant does not apply
 _RATES = ("controller.rate_hz", "simulation.inner_rate_hz")
 _THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 _FORK = "fork" in mp.get_all_start_methods()
