@@ -1,0 +1,47 @@
+"""What the lean limit costs on the references with speed changes (BENCHMARKS.md).
+
+The shaper slews the speed reference at the lean-limited acceleration g tan 8 deg
+(``twr.shaping.LEAN_ACCEL``). Here the slew of each run's shaper is scaled by a factor
+(the tracking laws' braking bound and preview window stay those of 8 deg), to show how
+much of each along-track error is that limit's.
+
+Usage: .venv/bin/python scripts/bench_lean.py
+"""
+
+import dataclasses
+import math
+import warnings
+
+import twr
+from twr.shaping import GRAVITY, LEAN_ACCEL
+from twr.sim import make_plant
+
+CASES = (
+    ("reversal-turn", "feedforward"),
+    ("reversal", "feedforward"),
+    ("speed-steps", "preview"),
+    ("stop-go", "preview"),
+)
+FACTORS = (1.0, 1.3, 1.6)
+
+
+def main() -> None:
+    warnings.simplefilter("ignore")  # a faster slew flags no reference; 8 deg ones may
+    for factor in FACTORS:
+        lean = math.degrees(math.atan(factor * LEAN_ACCEL / GRAVITY))
+        print(f"slew x{factor:g}: {factor * LEAN_ACCEL:.2f} m/s^2, lean {lean:.1f} deg")
+        for name, kind in CASES:
+            scenario = twr.load_scenario(name).with_controller(kind=kind)
+            plant = make_plant("mujoco", scenario)
+            limits = plant.shaper.limits
+            plant.shaper.limits = dataclasses.replace(limits, accel_max=factor * limits.accel_max)
+            m = twr.simulate(scenario, plant=plant).metrics
+            print(
+                f"  {name} {kind}: rms {m['rms_position_error_m']:.3f} m, "
+                f"max {m['max_position_error_m']:.3f} m, max pitch {m['max_pitch_deg']:.1f} deg, "
+                f"fell {m['fell']}"
+            )
+
+
+if __name__ == "__main__":
+    main()
