@@ -385,6 +385,65 @@ def test_preview_floor_renders_the_infinite_floor_within_a_few_levels(robot, mon
     assert np.mean(diff > 3) <= 0.01
 
 
+@pytest.mark.parametrize("camera", ["chase", "top"])
+def test_high_floor_renders_the_infinite_floor_with_its_haze(robot, monkeypatch, camera):
+    # High draws the infinite floor as a finite plane on 100 x 100 cells, with a
+    # zero-size plane beside it for MuJoCo's horizon haze, and leaves it out of the
+    # shadow map (_prepare_floors). The reference is the infinite plane itself. Without
+    # the haze, chase frames differ by up to 22 levels on 2 % of their pixels; seen
+    # from above, the floor's per-vertex specular highlight differs by 7 levels at most
+    # on this grid and by 19 on the preview's 10 x 10 cells (measured).
+    def frames() -> np.ndarray:
+        renderer = render.FrameRenderer(robot.model, (320, 240), quality="high", camera=camera)
+        out = []
+        try:
+            for k in range(24):
+                t = 0.5 * k
+                robot.reset(
+                    x=4 * math.cos(0.3 * t), y=4 * math.sin(0.3 * t), heading=0.3 * t + math.pi / 2
+                )
+                pa = robot.posture()
+                pb = np.array([pa[0] + 0.5, pa[1] + 0.3, pa[2]])
+                renderer.add_trace_points(pa, pb)
+                if k % 6 == 5:
+                    out.append(renderer.render(t, robot.data, pa, pb).astype(int))
+        finally:
+            renderer.close()
+        return np.array(out)
+
+    coarse = frames()
+    monkeypatch.setattr(render, "_coarse_floors_keeping_haze", lambda model: frozenset())
+    infinite = frames()
+    diff = np.abs(coarse - infinite).max(axis=-1)
+    assert diff.max() <= 10
+    assert np.mean(diff > 3) <= (0.005 if camera == "chase" else 0.1)
+
+
+def test_high_floor_left_out_of_the_shadow_map_changes_no_pixel(robot, monkeypatch):
+    # The sun shines on the floor from above: the floor's own depth in the shadow map
+    # shadows nothing. The robot stays within the map (1 m of the origin), its shadow
+    # in view.
+    def frames() -> list[np.ndarray]:
+        renderer = render.FrameRenderer(robot.model, (320, 240), quality="high")
+        out = []
+        try:
+            for k in range(3):
+                t = 0.4 * k
+                robot.reset(x=0.3 * math.cos(t), y=0.3 * math.sin(t), heading=t + math.pi / 2)
+                pa = robot.posture()
+                pb = np.array([pa[0] + 0.5, pa[1] + 0.3, pa[2]])
+                renderer.add_trace_points(pa, pb)
+                out.append(renderer.render(t, robot.data, pa, pb).copy())
+        finally:
+            renderer.close()
+        return out
+
+    left_out = frames()
+    monkeypatch.setattr(render, "_casts_onto_floor_only", lambda scene, geom: False)
+    for got, expected in zip(left_out, frames(), strict=True):
+        assert np.array_equal(got, expected)
+
+
 def test_coarse_floors_leave_planes_they_cannot_line_up_infinite():
     # Only an infinite plane with no texture, or a uniform 2D texture repeated alike
     # along x and y, is made finite; its half-size covers MuJoCo's grid (1.05 zfar plus

@@ -39,8 +39,10 @@ from twr.io import progress_bar  # noqa: E402
 
 QUALITIES = ("preview", "high")
 """Render qualities: ``preview`` turns shadows, reflections and multisampling off and
-draws infinite floors on a coarse grid, without the horizon haze (8-13x the frame rate
-of ``high`` on llvmpipe, BENCHMARKS.md); ``high`` keeps the model's visual defaults."""
+draws infinite floors on a coarse grid, without the horizon haze (5.5-6.7x the frame rate
+of ``high`` at 640x480 on llvmpipe); ``high`` keeps the model's visual defaults
+(shadows, reflections, 4x multisampling, haze), with infinite floors drawn on 100 x 100
+grid cells instead of MuJoCo's 200 x 200 and a shadow map of the frame's larger side."""
 
 _BACKENDS = ("egl", "osmesa")  # headless GL backends tried in this order
 _CRF = {"preview": 28, "high": 22}  # h264 constant rate factor: higher is smaller
@@ -261,29 +263,36 @@ def _rot_z(angle: float) -> np.ndarray:
 def _shadow_map_size(width: int, height: int) -> int:
     """Returns the largest useful shadow map for a frame of this size, texels per side.
 
-    Twice the larger frame side, rounded up to a power of two: beyond that the shadow
-    edges do not get sharper on screen, but llvmpipe still fills the whole map each
-    frame (MuJoCo's default 4096 costs 30 % of a 640x480 ``high`` frame).
+    The larger frame side, rounded up to a power of two. The map spans 2 ``shadowclip``
+    of floor around the light (2 m on the shipped stage), which the follow cameras show
+    at most a frame high at their nearest, so every pixel of a shadow gets a texel or
+    more: at 640x480 a 2048 map changes 11 pixels of a chase frame with the robot's
+    shadow in view, yet llvmpipe still fills the whole map each frame (MuJoCo's
+    default 4096 makes such a ``high`` frame 36 % slower than 1024).
     """
-    return 1 << math.ceil(math.log2(2 * max(width, height)))
+    return 1 << math.ceil(math.log2(max(width, height)))
 
 
 _COARSE_FLOOR_CELLS = 10  # grid cells per side of a preview floor (MuJoCo's infinite one: 200)
+# Of a high floor: seen from above, the sun's per-vertex specular highlight on it stays
+# within 7 levels of the infinite floor's (19 on 10 x 10 cells; tests/test_render.py).
+_HIGH_FLOOR_CELLS = 100
 
 
-def _coarse_floors(model: mujoco.MjModel) -> None:
+def _coarse_floors(model: mujoco.MjModel, cells: int = _COARSE_FLOOR_CELLS) -> None:
     """Gives each infinite plane of a visual model the finite size MuJoCo renders it at.
 
     MuJoCo draws an infinite plane as a grid of ``mjMAXPLANEGRID`` x ``mjMAXPLANEGRID``
     (40,000) quads spanning 2.1 ``zfar`` (render_context.c, ``makePlane``), whose vertices
     are most of a preview frame's draw calls on llvmpipe. A finite plane of the same extent
-    is drawn on a grid of ``size[2]``-sized cells: 10 x 10 here (MuJoCo pads them to 12 x 12
-    with zero-width cells). Its texture lines up with the infinite plane's when the
-    half-size is an odd number of half texture periods, (2 k + 1) / texrepeat m for a
-    uniform texture (misaligned, whole checker squares move). Chase-camera frames then
-    differ from the infinite floor's by a few levels in a fraction of a percent of their
-    pixels, as tests/test_render.py bounds: the rounding of per-vertex lighting over larger
-    triangles, and MuJoCo's horizon haze, which it draws above infinite planes alone.
+    is drawn on a grid of ``size[2]``-sized cells: ``cells`` x ``cells`` here (MuJoCo pads
+    them with a row of zero-width cells on each side). Its texture lines up with the
+    infinite plane's when the half-size is an odd number of half texture periods,
+    (2 k + 1) / texrepeat m for a uniform texture (misaligned, whole checker squares
+    move). Preview's chase-camera frames then differ from the infinite floor's by a few
+    levels in a fraction of a percent of their pixels, as tests/test_render.py bounds: the
+    rounding of per-vertex lighting over larger triangles, and MuJoCo's horizon haze, which
+    it draws above infinite planes alone (``high`` keeps it, :func:`_prepare_floors`).
 
     That holds for directional lights (the headlight is one). The fixed-function
     pipeline lights per vertex, and a spot's or a point light's pool on the floor needs
@@ -317,7 +326,83 @@ def _coarse_floors(model: mujoco.MjModel) -> None:
         half = 1.05 * zfar + period
         if textured:  # the next odd number of half-periods
             half = (2 * math.ceil((half * repeat[0] - 1.0) / 2.0) + 1) / repeat[0]
-        model.geom_size[i] = (half, half, half / _COARSE_FLOOR_CELLS)
+        model.geom_size[i] = (half, half, half / cells)
+
+
+def _infinite_planes(model: mujoco.MjModel) -> np.ndarray:
+    """Returns the ids of the model's planes infinite along both sides."""
+    planes = model.geom_type == mujoco.mjtGeom.mjGEOM_PLANE
+    return np.flatnonzero(planes & (model.geom_size[:, 0] == 0.0) & (model.geom_size[:, 1] == 0.0))
+
+
+def _coarse_floors_keeping_haze(model: mujoco.MjModel) -> frozenset[int]:
+    """Makes the infinite planes of a ``high`` model finite on ``_HIGH_FLOOR_CELLS`` cells
+    (:func:`_coarse_floors`), all of them or none; returns the ids of those made finite,
+    which :func:`_prepare_floors` gives their haze back each frame.
+
+    All or none: MuJoCo draws its haze above the scene's first infinite plane, and one
+    left infinite would be that plane instead of the first of those made finite.
+    """
+    infinite = _infinite_planes(model)
+    if infinite.size == 0:
+        return frozenset()
+    sizes = model.geom_size[infinite].copy()
+    _coarse_floors(model, _HIGH_FLOOR_CELLS)
+    if _infinite_planes(model).size:
+        model.geom_size[infinite] = sizes
+        return frozenset()
+    return frozenset(int(g) for g in infinite)
+
+
+def _casts_onto_floor_only(scene: mujoco.MjvScene, geom: Any) -> bool:
+    """Returns True if every shadow-casting light of the scene lies in front of the plane
+    ``geom`` (a directional one shining on its front face): the plane's shadow then falls
+    behind it alone, so it darkens nothing in front of it."""
+    normal = np.array([geom.mat[0, 2], geom.mat[1, 2], geom.mat[2, 2]])
+    for i in range(scene.nlight):
+        light = scene.lights[i]
+        if not light.castshadow:
+            continue
+        if light.type == mujoco.mjtLightType.mjLIGHT_DIRECTIONAL:
+            if float(np.dot(light.dir, normal)) >= 0.0:
+                return False
+        elif float(np.dot(light.pos - geom.pos, normal)) <= 0.0:
+            return False
+    return True
+
+
+def _prepare_floors(scene: mujoco.MjvScene, hazed: frozenset[int]) -> None:
+    """Gives the scene's planes of ``hazed`` (made finite) their infinite selves' haze and
+    leaves them out of the shadow map when that changes no pixel; after ``mjv_updateScene``.
+
+    MuJoCo draws its horizon haze above the first plane of the scene infinite along
+    both sides. A plane geom of the scene with a zero size and no data id counts as
+    infinite, yet is drawn as a 4 x 4 grid scaled to a point (no pixels): appended
+    where the first of these planes lies, it gives that plane's haze for a few
+    degenerate quads. A plane that every shadow-casting light shines on from the front
+    can shadow only what lies behind it, so it is drawn as decor, which MuJoCo leaves
+    out of the shadow map: the floor would otherwise be the one geom filling the whole
+    map, drawn on every texel of it each frame.
+    """
+    plane = mujoco.mjtGeom.mjGEOM_PLANE
+    geoms = scene.geoms
+    first = None
+    for i in range(scene.ngeom):
+        geom = geoms[i]
+        if geom.type == plane and geom.objtype == mujoco.mjtObj.mjOBJ_GEOM and geom.objid in hazed:
+            if _casts_onto_floor_only(scene, geom):
+                geom.category = mujoco.mjtCatBit.mjCAT_DECOR
+            first = geom if first is None else first
+    if first is None or scene.ngeom >= scene.maxgeom:
+        return
+    haze = geoms[scene.ngeom]
+    mujoco.mjv_initGeom(
+        haze, plane, np.zeros(3), first.pos, first.mat.ravel(), np.ones(4, np.float32)
+    )
+    haze.category = mujoco.mjtCatBit.mjCAT_DECOR
+    haze.objtype, haze.objid = mujoco.mjtObj.mjOBJ_UNKNOWN, -1  # the slot may hold an old geom's
+    haze.segid = scene.ngeom
+    scene.ngeom += 1
 
 
 def _wrap(angle: float) -> float:
@@ -416,6 +501,8 @@ class FrameRenderer:
         else:
             visual = vis_model.vis.quality
             visual.shadowsize = min(int(visual.shadowsize), _shadow_map_size(width, height))
+        # High's floors finite too, on a finer grid, with MuJoCo's haze kept (_prepare_floors).
+        self._hazed = frozenset() if self._preview else _coarse_floors_keeping_haze(vis_model)
         paint_robot(vis_model)
         self._model = vis_model
         self._camera_id = -1
@@ -463,6 +550,8 @@ class FrameRenderer:
         if self._preview:
             scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
             scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
+        if self._hazed:
+            _prepare_floors(scene, self._hazed)
         self.decor.draw(scene, posture_a, posture_b)
         frame = r.render()
         if lines:
