@@ -6,8 +6,9 @@ numba compiles each on its first call and caches the machine code beside the sou
 (or in its user-wide cache where that is not writable). numba keys a cached function on
 its own file only, but a compiled kernel holds the code of every kernel it calls, from
 whatever file: an edit to ``shape_command`` must recompile ``inner_update``. So the key
-here is the content of every module of the package as well (:func:`package_stamp`):
-any edited file of ``twr`` recompiles the kernels on their next use, with no extra step.
+here holds what a kernel takes from outside its file as well (:func:`callee_stamp`):
+an edited kernel, or an edited file of a kernel it calls, is compiled again on its
+next use, with no extra step; editing any other module (a tracking law) is not.
 
 ``NUMBA_DISABLE_JIT=1`` runs the same functions as ordinary Python: slower, with
 results equal within rounding (``tests/test_kernel.py``). :data:`ENGINE` names the
@@ -18,8 +19,11 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import inspect
+import os
 import sys
 import threading
+import types
 from collections.abc import Callable
 from pathlib import Path
 
@@ -32,34 +36,71 @@ ENGINE = "python" if numba.config.DISABLE_JIT else "jit"
 _NOTICE_AFTER_S = 1.0  # loading cached code takes a fraction of this; compiling, seconds
 
 
-_PACKAGE = Path(__file__).resolve().parent
-
-
 @functools.cache
-def _file_digest(path: Path, mtime_ns: int, size: int) -> bytes:
+def _file_digest(path: str, mtime_ns: int, size: int) -> bytes:
     # mtime and size in the key: a file edited while the process runs is read again
-    return hashlib.sha256(path.read_bytes()).digest()
+    return hashlib.sha256(Path(path).read_bytes()).digest()
 
 
-def package_stamp() -> str:
-    """Returns a digest of the content of every module of the ``twr`` package."""
+def _source_digest(function: Callable) -> bytes:
+    path = inspect.getfile(function)
+    stat = os.stat(path)
+    return _file_digest(path, stat.st_mtime_ns, stat.st_size)
+
+
+def _names(code: types.CodeType) -> set[str]:
+    """Returns the global and attribute names that ``code`` and its nested code read."""
+    names = set(code.co_names)
+    for const in code.co_consts:
+        if isinstance(const, types.CodeType):
+            names |= _names(const)
+    return names
+
+
+def callee_stamp(function: Callable) -> str:
+    """Returns a digest of what numba compiles into ``function`` from outside its file.
+
+    That is the source file of every kernel it calls, directly or through other
+    kernels, and the value of every number, string or tuple it reads as a global
+    (numba freezes globals into the machine code). With the function's own file,
+    which numba checks itself, this decides whether its cached code is current.
+    """
     digest = hashlib.sha256()
-    for path in sorted(_PACKAGE.glob("*.py")):
-        stat = path.stat()
-        digest.update(path.name.encode())
-        digest.update(_file_digest(path, stat.st_mtime_ns, stat.st_size))
+    seen: set[int] = set()
+
+    def visit(fn: Callable) -> None:
+        seen.add(id(fn))
+        names = _names(fn.__code__)
+        namespace = fn.__globals__
+        values = [(name, namespace[name]) for name in sorted(names) if name in namespace]
+        for _, module in list(values):
+            if isinstance(module, types.ModuleType):  # kernel.attribute of a module
+                values += [(n, getattr(module, n)) for n in sorted(names) if hasattr(module, n)]
+        for name, value in values:
+            callee = getattr(value, "py_func", None)  # a numba dispatcher
+            if callee is not None and id(callee) not in seen:
+                digest.update(_source_digest(callee))
+                visit(callee)
+            elif isinstance(value, (bool, int, float, str, tuple)):
+                digest.update(f"{name}={value!r};".encode())
+
+    visit(function)
     return digest.hexdigest()
 
 
-class _PackageStamped:
-    """Adds :func:`package_stamp` to a numba cache locator's freshness stamp."""
+class _CalleeStamped:
+    """Adds :func:`callee_stamp` to a numba cache locator's freshness stamp."""
+
+    def __init__(self, py_func: Callable, py_file: str) -> None:
+        super().__init__(py_func, py_file)
+        self._twr_function = py_func
 
     def get_source_stamp(self):
-        return (super().get_source_stamp(), package_stamp())
+        return (super().get_source_stamp(), callee_stamp(self._twr_function))
 
 
 def _stamped(locator: type) -> type:
-    return type(f"Package{locator.__name__}", (_PackageStamped, locator), {})
+    return type(f"Callee{locator.__name__}", (_CalleeStamped, locator), {})
 
 
 class _CacheImpl(caching.CompileResultCacheImpl):
@@ -78,8 +119,8 @@ class _FunctionCache(caching.FunctionCache):
 def njit(function: Callable) -> Callable:
     """Returns ``function`` compiled by numba (no Python objects inside), cached on disk.
 
-    The cache entry is valid while the function's file and every module of the package
-    are unchanged.
+    The cache entry is valid while the function's file, the files of the kernels it
+    calls and the constants it reads are unchanged.
     """
     dispatcher = numba.njit(cache=True, nogil=True)(function)
     if ENGINE == "jit":
