@@ -51,3 +51,37 @@ def test_shaper_lead_has_unit_dc_gain_and_the_limits_hold():
     for _ in range(5000):
         v, _ = shaper.step(5.0, 0.0)
     assert v == pytest.approx(2.0)
+
+
+def test_response_delays_are_the_areas_above_the_simulated_step_responses(plant):
+    # An independent integration: a unit speed and yaw-rate command stepped through the
+    # plant's own shaper (slew and rollover limits lifted, as the linear figure leaves
+    # them out) into the inner closed loop on the reduced model, summing 1 - y over
+    # 10 s. The closed form and the sum agree to rounding (1e-9 s).
+    import dataclasses
+
+    import numpy as np
+
+    from twr.shaping import response_delays
+
+    balance = plant.balance
+    a, b, k, dt = balance.A, balance.B, balance.command_gain, balance.dt
+    closed, drive = a - b @ k, b @ k
+    free = dataclasses.replace(
+        plant.limits, v_max=10.0, accel_max=1e9, lateral_accel_max=1e9, yaw_accel_max=1e9
+    )
+    area = []
+    for channel, command in ((2, (1.0, 0.0)), (3, (0.0, 1.0))):  # each step alone
+        shaper = CommandShaper(free, dt, lead_zero=plant.shaper.lead_zero)
+        shaper.reset()
+        x, total = np.zeros(4), 0.0
+        for _ in range(round(10.0 / dt)):
+            v_ref, w_ref = shaper.step(*command)
+            # The speed reference is the lead's output; the yaw rate has no lead.
+            x = closed @ x + drive[:, 2] * v_ref + drive[:, 3] * w_ref
+            total += (1.0 - x[channel]) * dt
+        area.append(total)
+    speed, yaw = response_delays(balance, plant.shaper)
+    assert speed == pytest.approx(area[0], abs=1e-9)
+    assert yaw == pytest.approx(area[1], abs=1e-9)
+    assert 0.1 < speed < 2.0 and 0.0 < yaw < 0.05  # a lagging speed, a fast yaw loop

@@ -345,15 +345,21 @@ def response_delays(
     a, b, k, dt = balance.A, balance.B, balance.command_gain, balance.dt
     closed, drive = a - b @ k, b @ k
     decay, gain = shaper._params[_DECAY], shaper._params[_GAIN]
+    n, steps = closed.shape[0], round(horizon_s / dt)
     delays = []
     for channel, lead in ((2, True), (3, False)):
-        x, q, area = np.zeros(closed.shape[0]), 0.0, 0.0
-        for _ in range(round(horizon_s / dt)):
-            r = 1.0
-            if lead:
-                q = decay * q + (1.0 - decay) * r
-                r = q + (r - q) * gain
-            x = closed @ x + drive[:, channel] * r
-            area += (1.0 - x[channel]) * dt
-        delays.append(float(area))
+        # The step through the lead, q' = decay q + (1 - decay), r = gain + (1 - gain) q',
+        # and the loop, x' = closed x + drive r, as one linear system z' = M z + u from
+        # rest; the sum of its first ``steps`` states in closed form.
+        d, g = (decay, gain) if lead else (0.0, 1.0)
+        col = drive[:, channel]
+        m = np.zeros((n + 1, n + 1))
+        m[:n, :n] = closed
+        m[:n, n] = col * (1.0 - g) * d
+        m[n, n] = d
+        u = np.append(col * (g + (1.0 - g) * (1.0 - d)), 1.0 - d)
+        inverse = np.linalg.inv(np.eye(n + 1) - m)
+        tail = m @ inverse @ (np.eye(n + 1) - np.linalg.matrix_power(m, steps)) @ u
+        total = inverse @ (steps * u - tail)  # z_1 + ... + z_steps
+        delays.append(float((steps - total[channel]) * dt))
     return delays[0], delays[1]
