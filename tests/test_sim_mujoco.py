@@ -1,6 +1,7 @@
 """Closed-loop tracking on the balancing robot, against the kinematic oracle."""
 
 import json
+import math
 import subprocess
 import sys
 
@@ -113,17 +114,52 @@ def test_pose_noise_reaches_the_law_but_not_the_log():
 
 def test_a_far_start_facing_away_saturates_the_yaw_and_still_balances():
     # 6 m from the path and facing away (run 42 of the Monte Carlo sweep in
-    # BENCHMARKS.md, its start as drawn): the law's yaw demand saturates both wheels in
-    # opposition for seconds. Clipping each wheel alone left no common torque for pitch
-    # and the robot tipped over at 3.2 s; the balance-first allocation keeps it upright
-    # and the run settles (at 8.8 s, measured). The chattering transient is sensitive to
-    # the start (rounded to the millimetre, the clipped law survives it), so the start
-    # is the drawn one. 0.05 m is the settling band of the metrics.
+    # BENCHMARKS.md, its start as drawn), with the heading gain unlimited: the law's yaw
+    # demand saturates both wheels in opposition for seconds. Clipping each wheel alone
+    # left no common torque for pitch and the robot tipped over at 3.2 s; the
+    # balance-first allocation keeps it upright and the run settles (at 8.8 s,
+    # measured). The chattering transient is sensitive to the start (rounded to the
+    # millimetre, the clipped law survives it), so the start is the drawn one. 0.05 m
+    # is the settling band of the metrics.
+    from twr.sim import make_plant, tracking_controller
+
     doc = sc.to_dict(sc.resolve("paper-1"))
     doc["controller"]["kind"] = "feedforward"
     doc["duration"] = 14.0
     doc["robot"]["start"] = [5.265957481970091, -3.3035011637477965, 136.1049716237235]
-    metrics = simulate(sc.from_dict(doc)).metrics
+    scenario = sc.from_dict(doc)
+    plant = make_plant("mujoco", scenario)
+    law = tracking_controller(scenario, plant)
+    law.heading_gain_max = math.inf
+    metrics = simulate(scenario, plant=plant, controller=law).metrics
     assert metrics["torque_saturation_fraction"] > 0.01  # the yaw demand saturated
     assert not metrics["fell"]
     assert metrics["final_position_error_m"] < 0.05
+
+
+_FAR_STARTS = (  # runs 56 and 90 of `twr sweep paper-1 --n 200 --box 14 14 --seed 1`
+    [7.632725042873578, -3.6587723379360586, 38.08136477132777],
+    [-5.39935829144112, -4.326013026055207, 81.20800544365989],
+)
+
+
+@pytest.mark.parametrize("kind", ["paper", "kanayama"])
+@pytest.mark.parametrize("start", _FAR_STARTS)
+def test_the_heading_gain_limit_is_what_keeps_far_starts_upright(kind, start):
+    # 7-9 m from TWR-B. The law's heading gain grows with the distance (about 200 1/s
+    # here for the paper's weights) far past what the yaw response holds (48 1/s:
+    # half the 10 ms outer period and the 6 ms yaw delay at a 60 deg phase margin): the
+    # yaw command chatters between +-w_max and the robot tips over. With the limit the
+    # same start settles (0.05 m: the settling band of the metrics).
+    from twr.sim import make_plant, tracking_controller
+
+    doc = sc.to_dict(sc.resolve("paper-1"))
+    doc["controller"]["kind"] = kind
+    doc["robot"]["start"] = start
+    scenario = sc.from_dict(doc)
+    bounded = simulate(scenario).metrics
+    assert not bounded["fell"] and bounded["final_position_error_m"] < 0.05
+    plant = make_plant("mujoco", scenario)
+    law = tracking_controller(scenario, plant)
+    law.heading_gain_max = math.inf
+    assert simulate(scenario, plant=plant, controller=law).metrics["fell"]

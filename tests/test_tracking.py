@@ -133,3 +133,39 @@ def test_lqr_gain_refuses_weights_it_cannot_use():
     for r in ((1.0,), ("a", 1.0), None):
         with pytest.raises(DesignError, match="LQR failed"):
             trk.lqr_gain(1.0, 0.0, trk.PAPER_Q, r)
+
+
+def test_heading_gain_is_the_closed_form_of_eq_32():
+    # w = w_q - (j0 z1 + j1 z2 + j2 z3); turning TWR-A by d moves z by (z2, -z1, -1) d,
+    # so dw/dpsi_a = j1 z1 - j0 z2 + j2. The central difference (1e-4 rad) of a law linear
+    # in z is exact but for sin(d) / d - 1 = 2e-9 and rounding: 1e-6 1/s is ample.
+    law = trk.make_controller("feedforward")
+    (j0, j1, j2) = law.K[1]
+    for z in ((0.0, 0.0, 0.0), (3.0, -1.0, 0.4), (-2.0, 4.0, -1.0)):
+        expect = j1 * z[0] - j0 * z[1] + j2
+        assert law.heading_gain(z, 1.0, 0.0) == pytest.approx(expect, abs=1e-6)
+
+
+def test_heading_gain_limit_is_the_60_deg_phase_margin_of_a_delayed_integrator():
+    # Integrator G/s behind a delay T: crossover at G, phase margin pi/2 - G T.
+    g = trk.heading_gain_limit(0.01, 0.006)
+    assert math.pi / 2 - g * (0.005 + 0.006) == pytest.approx(math.pi / 3)
+    assert trk.heading_gain_limit(0.0, 0.0) == math.inf
+
+
+@pytest.mark.parametrize("kind", ["paper", "feedforward", "scheduled", "kanayama"])
+def test_far_errors_are_seen_at_the_distance_where_the_heading_gain_meets_its_limit(kind):
+    # Far away the heading gain of every law exceeds the limit; the error the law sees is
+    # scaled so that the gain equals the limit (to the finite difference's 1e-6), its
+    # direction kept. Near the path the law is untouched.
+    limit = 40.0
+    law = trk.make_controller(kind, heading_gain_max=limit)
+    far = (5.0, -4.0, 0.3)
+    assert abs(law.heading_gain(far, 1.0, 0.0)) > limit
+    seen = law._heading_bounded(far, 1.0, 0.0)
+    assert abs(law.heading_gain(seen, 1.0, 0.0)) == pytest.approx(limit, abs=1e-6)
+    assert seen[2] == far[2]
+    assert seen[0] / far[0] == pytest.approx(seen[1] / far[1]) and 0 < seen[0] / far[0] < 1
+    near = (0.05, -0.02, 0.01)
+    assert law._heading_bounded(near, 1.0, 0.0) == near
+    assert trk.make_controller(kind)._heading_bounded(far, 1.0, 0.0) == far  # no limit

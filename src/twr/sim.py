@@ -31,7 +31,7 @@ from twr.runlog import LOG_COLUMNS, add_errors, record
 from twr.runlog import write_log_csv as _write_log
 from twr.scenario import PLANTS, Scenario
 from twr.shaping import CommandLimits
-from twr.tracking import make_controller
+from twr.tracking import heading_gain_limit, make_controller
 
 __all__ = ["LOG_COLUMNS", "Controller", "Plant", "RunResult", "simulate", "write_log_csv"]
 
@@ -104,29 +104,33 @@ def tracking_controller(
     """Returns the scenario's tracking controller for ``plant``.
 
     A plant that cannot accelerate at will (one with ``limits``) gives the braking
-    bound; ``preview`` also takes the plant's response delays and, there only, a
-    window (``controller.preview_s``, or the time to reach ``v_max`` at the lean limit).
+    bound; one with a yaw response of its own (``response_delays``) gives the heading
+    gain's limit; ``preview`` also takes the plant's response delays and, there only,
+    a window (``controller.preview_s``, or the time to reach ``v_max`` at the lean
+    limit).
     """
     c = scenario.controller
     limits = getattr(plant, "limits", None)
     accel = limits.braking_accel if limits is not None else math.inf
+    period = steps_per_update(scenario) * scenario.simulation.timestep
+    delays = getattr(plant, "response_delays", None)
+    speed_delay, yaw_delay = delays() if delays is not None else (0.0, 0.0)
+    heading_gain = heading_gain_limit(period, yaw_delay) if delays is not None else math.inf
     preview = {}
     if c.kind == "preview":
-        delays = getattr(plant, "response_delays", None)
-        speed_delay, yaw_delay = delays() if delays is not None else (0.0, 0.0)
         window = 0.0
         if limits is not None:
             window = c.preview_s if c.preview_s is not None else c.v_max / limits.accel_max
         preview = {
             "reference": reference if reference is not None else scenario.reference.build(),
-            "period": steps_per_update(scenario) * scenario.simulation.timestep,
+            "period": period,
             "window": window,
             "speed_delay": speed_delay,
             "yaw_delay": yaw_delay,
         }
     return make_controller(
         c.kind, Q=c.Q, R=c.R, gains=c.gains, v_max=c.v_max, w_max=c.w_max, accel_max=accel,
-        **preview,
+        heading_gain_max=heading_gain, **preview,
     )  # fmt: skip
 
 

@@ -62,6 +62,23 @@ every reference speed, with a double pole at -v_r sqrt(K_y) (-5 1/s at 1 m/s).
 
 _SCHEDULE_MIN_SPEED = 0.1  # m/s; below it the scheduled design uses this speed
 
+_HEADING_STEP = 1e-4  # rad: the heading change of the finite-difference sensitivity
+_HEADING_PHASE_MARGIN = math.pi / 3  # rad (60 deg) kept by heading_gain_limit
+
+
+def heading_gain_limit(period: float, yaw_delay: float) -> float:
+    """Returns the largest heading-loop gain, 1/s, that a robot's yaw response holds.
+
+    The heading loop is an integrator (the robot's heading follows the commanded yaw
+    rate) behind a delay: half the outer period ``period`` (s) of the held command
+    plus the mean delay ``yaw_delay`` (s) of the robot's yaw-rate response. A gain G
+    crosses over at G rad/s with a phase margin of pi/2 - G T; the limit keeps 60 deg.
+    """
+    delay = 0.5 * float(period) + float(yaw_delay)
+    if not delay > 0.0:
+        return math.inf
+    return (0.5 * math.pi - _HEADING_PHASE_MARGIN) / delay
+
 
 def lqr_gain(
     v_q: float, w_q: float, q: Sequence[float] = PAPER_Q, r: Sequence[float] = PAPER_R
@@ -134,16 +151,33 @@ class TrackingController:
         ``|z_1| = 2 accel_max / K_x^2`` (9 cm for the paper's gain at 1.38 m/s^2)
         the law is untouched. Without the bound a balancing robot, whose speed
         reference is slew-limited, overshoots and falls into a limit cycle.
+    heading_gain_max
+        Largest gain of the heading loop, dw_a/dpsi_a in 1/s, that the robot's yaw
+        response holds (:func:`heading_gain_limit`; ``inf`` for an ideal unicycle).
+        The LQR laws' heading gain grows with the distance to the reference (the
+        lateral gain times the along-track error: 22 1/(m s) for the paper's
+        weights). Where it would pass the limit, the position error (z_1, z_2) the
+        law sees is scaled down, its direction kept, to the distance at which the
+        gain meets the limit (1.6 m for the paper's weights on models/twr.xml); the
+        braking bound still uses the true z_1. Without it, a balancing robot started
+        several metres away chatters between +-w_max, its wheels saturate in
+        opposition, and some such starts tip it over.
     """
 
     kind = ""
 
     def __init__(
-        self, *, v_max: float = math.inf, w_max: float = math.inf, accel_max: float = math.inf
+        self,
+        *,
+        v_max: float = math.inf,
+        w_max: float = math.inf,
+        accel_max: float = math.inf,
+        heading_gain_max: float = math.inf,
     ):
         self.v_max = _check_limit("v_max", v_max)
         self.w_max = _check_limit("w_max", w_max)
         self.accel_max = _check_limit("accel_max", accel_max)
+        self.heading_gain_max = _check_limit("heading_gain_max", heading_gain_max)
 
     def reset(self) -> None:
         """Forgets any internal state (the laws here have none)."""
@@ -157,11 +191,12 @@ class TrackingController:
     def _limited(
         self, z: tuple[float, float, float], v_b: float, w_b: float
     ) -> tuple[float, float]:
-        """Returns :meth:`law` for the body-frame error ``z``, braking-bounded and clipped."""
-        v, w = self.law(z, v_b, w_b)
+        """Returns :meth:`law` for the body-frame error ``z``, bounded and clipped."""
+        seen = self._heading_bounded(z, v_b, w_b)
+        v, w = self.law(seen, v_b, w_b)
         if math.isfinite(self.accel_max):
             # The part of v_a not due to z_1: the same law with the along-track error removed.
-            v_ff = self.law((0.0, z[1], z[2]), v_b, w_b)[0]
+            v_ff = self.law((0.0, seen[1], seen[2]), v_b, w_b)[0]
             bound = math.sqrt(2.0 * self.accel_max * abs(z[0]))
             v = v_ff + min(max(v - v_ff, -bound), bound)
         v = min(max(v, -self.v_max), self.v_max)
@@ -171,6 +206,35 @@ class TrackingController:
     def law(self, z: tuple[float, float, float], v_b: float, w_b: float) -> tuple[float, float]:
         """Returns the unlimited command ``(v_a, w_a)`` for the body-frame error ``z``."""
         raise NotImplementedError
+
+    def heading_gain(self, z: tuple[float, float, float], v_b: float, w_b: float) -> float:
+        """Returns dw_a/dpsi_a of :meth:`law` at ``z``, 1/s (a central difference).
+
+        Turning TWR-A by d rotates the body-frame position error by -d and lowers the
+        heading error z_3 by d.
+        """
+        d = _HEADING_STEP
+        c, s = math.cos(d), math.sin(d)
+        left = (c * z[0] + s * z[1], c * z[1] - s * z[0], z[2] - d)
+        right = (c * z[0] - s * z[1], c * z[1] + s * z[0], z[2] + d)
+        return (self.law(left, v_b, w_b)[1] - self.law(right, v_b, w_b)[1]) / (2.0 * d)
+
+    def _heading_bounded(
+        self, z: tuple[float, float, float], v_b: float, w_b: float
+    ) -> tuple[float, float, float]:
+        """Returns ``z`` with (z_1, z_2) scaled so the heading gain stays within its limit."""
+        limit = self.heading_gain_max
+        if not math.isfinite(limit) or (z[0] == 0.0 and z[1] == 0.0):
+            return z
+        full = self.heading_gain(z, v_b, w_b)
+        if abs(full) <= limit:
+            return z
+        near = self.heading_gain((0.0, 0.0, z[2]), v_b, w_b)
+        if abs(near) >= limit:
+            return z  # the heading term alone passes the limit: scaling cannot help
+        # The laws are linear in (z_1, z_2), so the gain is affine in their scale.
+        scale = (math.copysign(limit, full) - near) / (full - near)
+        return (scale * z[0], scale * z[1], z[2])
 
 
 class PaperController(TrackingController):
@@ -394,6 +458,7 @@ def make_controller(
     v_max: float = math.inf,
     w_max: float = math.inf,
     accel_max: float = math.inf,
+    heading_gain_max: float = math.inf,
     **preview,
 ) -> TrackingController:
     """Returns the tracking controller named ``kind`` (one of :data:`KINDS`).
@@ -403,11 +468,14 @@ def make_controller(
     """
     if kind not in _CLASSES:
         raise ConfigError("controller.kind", f"unknown {kind!r}; allowed: {', '.join(KINDS)}")
+    limits = {
+        "v_max": v_max, "w_max": w_max, "accel_max": accel_max,
+        "heading_gain_max": heading_gain_max,
+    }  # fmt: skip
     if kind == "kanayama":
         # Q and R still validated: a bad value given is an error whatever the kind.
         _check_weights(Q, R)
-        return KanayamaController(gains=gains, v_max=v_max, w_max=w_max, accel_max=accel_max)
-    limits = {"v_max": v_max, "w_max": w_max, "accel_max": accel_max}
+        return KanayamaController(gains=gains, **limits)
     if kind == "preview":
         return PreviewController(Q=Q, R=R, **limits, **preview)
     return _CLASSES[kind](Q=Q, R=R, **limits)
