@@ -231,7 +231,7 @@ def test_torque_allocation_keeps_the_balance_torque():
         assert got_common == pytest.approx(np.clip(common, -limit, limit), abs=1e-12)
         assert got_differential * differential >= 0.0
         if abs(left) <= limit and abs(right) <= limit:
-            np.testing.assert_allclose(out, [left, right], atol=1e-12)
+            assert tuple(out) == (left, right)  # exactly: no rounding of the sum and difference
     # The demand that clipping each wheel alone turns into no common torque at all:
     # 0.5 N m common under a 5 N m yaw demand keeps its 0.5 N m.
     assert _MIX[0] @ allocate_torques(5.5, -4.5, limit) == pytest.approx(0.5)
@@ -388,10 +388,12 @@ def test_zero_integral_weight_is_the_proportional_law_bit_for_bit(robot, control
         v, w = float(rng.normal()), float(rng.normal())
         e = (s[0], s[1], s[2] - v, s[3] - w)
         raw = [-(r[0] * e[0] + r[1] * e[1] + r[2] * e[2] + r[3] * e[3]) for r in k.tolist()]
-        common = min(max(0.5 * (raw[0] + raw[1]), -lim), lim)
-        room = lim - abs(common)
-        differential = min(max(0.5 * (raw[0] - raw[1]), -room), room)
-        expect = [common + differential, common - differential]
+        expect = raw
+        if max(abs(raw[0]), abs(raw[1])) > lim:
+            common = min(max(0.5 * (raw[0] + raw[1]), -lim), lim)
+            room = lim - abs(common)
+            differential = min(max(0.5 * (raw[0] - raw[1]), -room), room)
+            expect = [common + differential, common - differential]
         got = zero.step(s, v, w)
         assert got.tolist() == expect
         assert zero.integral == 0.0

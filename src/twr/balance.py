@@ -459,6 +459,8 @@ def allocate_torques(left: float, right: float, limit: float) -> tuple[float, fl
     takes it: a yaw demand beyond the limit leaves no common torque at all). Within
     the limit both wheels pass unchanged.
     """
+    if abs(left) <= limit and abs(right) <= limit:
+        return left, right
     common = min(max(0.5 * (left + right), -limit), limit)
     room = limit - abs(common)
     differential = min(max(0.5 * (left - right), -room), room)
