@@ -59,7 +59,7 @@ STATE_FILE = "sweep.json"
 """Beside sweep.csv: the sweep's command in canonical form and its sha256 (``--resume``)."""
 
 TASK_OVERHEAD_S = 0.010
-"""What one task costs a worker on a local cluster, s: 9-17 ms measured by
+"""What one task costs a worker on a local cluster, s: 8-17 ms measured by
 scripts/bench_dask.py on 2 busy cores (trivial tasks, the sweep's window in flight;
 the client and scheduler share the cores with the workers)."""
 
