@@ -687,3 +687,47 @@ def test_the_ghost_shows_where_it_overlaps_robot_a(robot):
     b_rgb = np.array(render.ROBOT_B_RGB) * 255
     marker = np.linalg.norm(ghost - b_rgb, axis=2) < 90
     assert marker.sum() > 20, "the ghost's marker is drawn"
+
+
+def test_stills_are_the_frames_of_their_time_from_each_camera(tmp_path):
+    # A run's state at 1.0 s from two cameras: each PNG is that frame as FrameRenderer
+    # renders it after the same updates (the same pixels: the same scene and camera
+    # path), and the two cameras show different views.
+    from PIL import Image
+
+    from twr import scenario as sc
+    from twr.sim import simulate
+
+    scenario = sc.resolve("paper-2").replace(duration=1.5)
+    paths = {"chase": tmp_path / "chase.png", "top": tmp_path / "top.png"}
+    stills = render.StillRecorder(paths, at=1.0, size=(320, 240), quality="preview")
+    reference, renderers = {}, {}
+
+    def alongside(t, plant, posture_b):
+        stills.on_update(t, plant, posture_b)
+        robot = plant.robot
+        pa, pb = np.asarray(robot.posture(), float), np.asarray(posture_b, float)
+        if not renderers:
+            renderers.update({c: render.FrameRenderer(robot.model, (320, 240), camera=c)
+                              for c in paths})  # fmt: skip
+        for c, r in renderers.items():
+            r.add_trace_points(pa, pb)
+            r.follow(t, pa, pb)
+            if t >= 1.0 - 1e-9 and c not in reference:
+                lines = render.overlay_lines(t, pa, pb, robot.pitch())
+                reference[c] = r.render(t, robot.data, pa, pb, lines)
+
+    try:
+        simulate(scenario, on_update=alongside)
+    finally:
+        stills.close()
+        for r in renderers.values():
+            r.close()
+    assert stills.written == list(paths.values())
+    images = {c: np.asarray(Image.open(p).convert("RGB")) for c, p in paths.items()}
+    for camera, image in images.items():
+        assert image.shape == (240, 320, 3)
+        np.testing.assert_array_equal(image, reference[camera])
+    assert np.mean(np.abs(images["chase"].astype(int) - images["top"].astype(int))) > 10
+    with pytest.raises(ConfigError, match="camera"):
+        render.StillRecorder({"front": tmp_path / "x.png"}, at=1.0)

@@ -31,12 +31,22 @@ from twr.tracking import KINDS
 MUJOCO_RUNS = (("paper-1", "paper"), ("paper-2", "paper"), ("figure8", "feedforward"))
 """(built-in scenario, controller) pairs shown on the balancing robot."""
 
+STILL = ("paper-2", "paper", 3.5)
+"""(built-in scenario, controller, simulated time s) of the README's stills, one per camera
+(``high`` quality, 640x480)."""
+
 WALL_CLOCK_KEYS = ("wall_time_s", "realtime_factor")
 """Metrics that measure the machine, not the run: left out of the media JSONs."""
 
 
 def _stem(out: Path, name: str, kind: str) -> Path:
     return out / f"{name}-{kind}-mujoco"
+
+
+def _still_paths(out: Path) -> dict[str, Path]:
+    from twr.render import CAMERAS
+
+    return {camera: out / f"still-{camera}.png" for camera in CAMERAS}
 
 
 def media_files(out: Path, *, video: bool = True) -> list[Path]:
@@ -46,7 +56,20 @@ def media_files(out: Path, *, video: bool = True) -> list[Path]:
         stem = _stem(out, name, kind)
         files += [stem.with_suffix(".json"), stem.with_suffix(".png")]
         files += [stem.with_suffix(".mp4")] if video else []
-    return files
+    return files + (list(_still_paths(out).values()) if video else [])
+
+
+def make_stills(out: Path) -> list[Path]:
+    """Renders :data:`STILL` from every camera into ``out``; returns the PNGs written."""
+    from twr.render import StillRecorder
+
+    name, kind, at = STILL
+    recorder = StillRecorder(_still_paths(out), at)
+    try:
+        simulate(sc.BUILTIN[name][1].with_controller(kind=kind), on_update=recorder.on_update)
+    finally:
+        recorder.close()
+    return recorder.written
 
 
 def make_mujoco_media(out: Path, *, video: bool = True, fps: float = 30.0) -> list[Path]:
@@ -128,7 +151,7 @@ def main(argv: Sequence[str] = ()) -> int:
     """Writes the paper's Figs. 4-7 and the balancing robot's media into ``--out``."""
     parser = argparse.ArgumentParser(prog="make_media", description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="media", help="existing output folder (default media)")
-    parser.add_argument("--no-video", action="store_true", help="skip the MP4s")
+    parser.add_argument("--no-video", action="store_true", help="skip the MP4s and stills")
     parser.add_argument("--table", action="store_true", help="print the scenario table only")
     args = parser.parse_args(list(argv))
     if args.table:
@@ -149,6 +172,8 @@ def main(argv: Sequence[str] = ()) -> int:
 
     print("== the balancing robot in MuJoCo ==", flush=True)
     written += make_mujoco_media(out, video=not args.no_video)
+    if not args.no_video:
+        written += make_stills(out)
     for path in written:
         print(f"wrote {path}")
     print(f"main job done in {time.perf_counter() - t0:.1f} s")

@@ -531,6 +531,11 @@ class FrameRenderer:
         """Extends both traces with the current (x, y) of TWR-A and TWR-B."""
         self.decor.add_points(posture_a, posture_b)
 
+    def follow(self, t: float, posture_a: np.ndarray, posture_b: np.ndarray) -> None:
+        """Moves a following camera to simulated time ``t`` s without rendering a frame."""
+        if self._camera_id < 0:
+            self._rig.update(self._cam, t, posture_a, posture_b)
+
     def render(
         self,
         t: float,
@@ -541,10 +546,10 @@ class FrameRenderer:
     ) -> np.ndarray:
         """Returns the (height, width, 3) uint8 frame at simulated time ``t`` s."""
         r = self._renderer
+        self.follow(t, posture_a, posture_b)
         if self._camera_id >= 0:
             r.update_scene(data, camera=self._camera_id)
         else:
-            self._rig.update(self._cam, t, posture_a, posture_b)
             r.update_scene(data, camera=self._cam)
         scene = r.scene
         if self._preview:
@@ -1146,6 +1151,69 @@ class VideoRecorder:
     def __del__(self) -> None:
         if not getattr(self, "_closed", True):
             self.abort()
+
+
+class StillRecorder:
+    """Saves the frame of a run at simulated time ``at`` s as PNGs, one per camera.
+
+    Handed to :func:`twr.sim.simulate` as ``on_update``, like :class:`VideoRecorder`:
+    the traces and the following cameras advance at every outer update, so a still
+    shows what that time's video frame would. ``paths`` maps a camera of
+    :data:`CAMERAS` to its PNG; each is written whole (:func:`twr.io.atomic_write`).
+    """
+
+    def __init__(
+        self,
+        paths: dict[str, str | Path],
+        at: float,
+        size: tuple[int, int] = (640, 480),
+        quality: str = "high",
+    ) -> None:
+        for camera in paths:
+            if camera not in CAMERAS:
+                raise ConfigError("camera", f"must be one of {', '.join(CAMERAS)}, got {camera!r}")
+        if quality not in QUALITIES:
+            raise ConfigError("quality", f"must be one of {', '.join(QUALITIES)}, got {quality!r}")
+        self.paths = {camera: Path(path) for camera, path in paths.items()}
+        self.at, self.size, self.quality = float(at), _check_size(size), quality
+        self.written: list[Path] = []
+        self._frames: dict[str, FrameRenderer] = {}
+        self._shadow: Any = None
+
+    def on_update(self, t: float, plant: Any, posture_b: np.ndarray) -> None:
+        """Advances the traces and cameras to ``t`` s; saves the stills at the first
+        update at or after :attr:`at`."""
+        if self.written:
+            return
+        robot, self._shadow = robot_of(plant, self._shadow)
+        pa = np.asarray(robot.posture(), dtype=float)
+        pb = np.asarray(posture_b, dtype=float)
+        if not self._frames:
+            self._frames = {
+                camera: FrameRenderer(robot.model, self.size, quality=self.quality, camera=camera)
+                for camera in self.paths
+            }
+        for frames in self._frames.values():
+            frames.add_trace_points(pa, pb)
+            frames.follow(t, pa, pb)
+        if t < self.at - 1e-9:  # t is on a rounded grid: tolerate its last bit
+            return
+        from PIL import Image
+
+        from twr.io import atomic_write
+
+        lines = overlay_lines(t, pa, pb, robot.pitch())
+        for camera, frames in self._frames.items():
+            image = Image.fromarray(frames.render(t, robot.data, pa, pb, lines))
+            atomic_write(self.paths[camera], lambda f, im=image: im.save(f, format="PNG"))
+            self.written.append(self.paths[camera])
+        self.close()
+
+    def close(self) -> None:
+        """Frees the GL contexts."""
+        for frames in self._frames.values():
+            frames.close()
+        self._frames = {}
 
 
 def robot_of(plant: Any, shadow: Any = None) -> tuple[Any, Any]:
