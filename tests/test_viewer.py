@@ -123,6 +123,7 @@ def test_without_a_display_one_line_and_exit_2(tmp_path):
         (["--speed", "0"], "--speed"),
         (["--screenshot", "s.jpg"], "--screenshot"),
         (["--model", "no-such.xml"], "--model"),
+        (["--camera", "front"], "--camera"),
     ],
 )
 def test_bad_view_options_one_line_exit_2(tmp_path, args, field):
@@ -138,3 +139,29 @@ def test_bad_view_options_one_line_exit_2(tmp_path, args, field):
     assert "Traceback" not in proc.stderr
     assert field in proc.stderr.strip().splitlines()[-1], proc.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+def test_the_top_camera_frames_both_robots(tmp_path):
+    # paper-2 starts TWR-A about 6 m from TWR-B: the top camera frames both, so A's
+    # orange and the ghost's violet marker are both in the window and far apart (at
+    # 2 s, 3.3 m apart: a third of the window's width or more). The thresholds are those
+    # of the chase screenshot's test, scaled down for robots seen from 7 m up.
+    shot = tmp_path / "top.png"
+    args = ["view", "paper-2", "--duration", "2", "--speed", "4", "--camera", "top"]
+    proc = subprocess.run(
+        [*_xvfb(), *TWR, *args, "--screenshot", str(shot)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=_env(MUJOCO_GL="glfw"),
+        cwd=tmp_path,
+    )
+    assert proc.returncode == 0, proc.stderr
+    image = np.asarray(Image.open(shot).convert("RGB"), dtype=float)
+    red = image[:, :, 0] - np.maximum(image[:, :, 1], image[:, :, 2])
+    a_rows, a_cols = np.nonzero(red > 50)
+    b_rows, b_cols = np.nonzero(_near(image, ROBOT_B_RGB, 80))
+    assert a_cols.size > 200, "robot A's orange is in the window"
+    assert b_cols.size > 20, "the ghost's violet is in the window"
+    apart = np.hypot(np.median(a_cols) - np.median(b_cols), np.median(a_rows) - np.median(b_rows))
+    assert apart > image.shape[1] / 3, apart

@@ -244,6 +244,10 @@ def _cmd_view(args: argparse.Namespace) -> int:
         {"--screenshot": args.screenshot, "--metrics": args.metrics},
         formats={"--screenshot": (".png",)},
     )
+    from twr.render import CAMERAS
+
+    if args.camera not in CAMERAS:
+        raise ConfigError("--camera", f"must be one of {', '.join(CAMERAS)}, got {args.camera!r}")
     scenario = _scenario(args)
     from twr.viewer import LiveView, NoDisplay, WindowClosed, check_display
 
@@ -254,7 +258,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
         return EXIT_BAD_INPUT
     from twr.sim import simulate
 
-    view = LiveView(speed=args.speed, screenshot=args.screenshot)
+    view = LiveView(speed=args.speed, screenshot=args.screenshot, camera=args.camera)
     try:
         result = simulate(scenario, plant=args.plant, on_update=view.on_update)
         print(_summary(result.metrics, result.extras.get("fall_reason", "")))
@@ -391,6 +395,14 @@ def build_parser() -> argparse.ArgumentParser:
         "--screenshot",
         metavar="FILE.png",
         help="after the run, save the window to this PNG and close it",
+    )
+    p.add_argument(
+        "--camera",
+        default="chase",
+        metavar="chase|top|side",
+        help="chase: tracks TWR-A, turned and zoomed with the mouse; top: down on both "
+        "robots, the paper's x-y view; side: beside TWR-A (top and side move the camera "
+        "themselves; default chase)",
     )
     p.set_defaults(func=_cmd_view)
 

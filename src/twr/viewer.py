@@ -5,8 +5,10 @@ of ``twr run``, so a viewed run's metrics are a run's. At each outer update it d
 TWR-B's ghost and both traces into the viewer's ``user_scn`` (:class:`twr.render.Decor`,
 the videos' drawing), writes the overlay's lines (:func:`twr.render.overlay_lines`)
 with ``set_texts``, syncs the window and sleeps until the wall clock reaches the
-simulated time divided by ``speed``. Space pauses and resumes; the camera tracks
-TWR-A's chassis and MuJoCo's mouse controls turn and zoom it. TWR-A's body is painted
+simulated time divided by ``speed``. Space pauses and resumes. The ``chase`` camera
+tracks TWR-A's chassis and MuJoCo's mouse controls turn and zoom it; ``top`` and
+``side`` are the videos' cameras (:class:`twr.render.CameraRig`), which move
+themselves at every window update. TWR-A's body is painted
 :data:`twr.render.ROBOT_A_RGB` in the plant's model (visual fields only).
 
 The window is made with GLFW, which needs an X or Wayland display; ``MUJOCO_GL`` is
@@ -27,8 +29,8 @@ from typing import Any  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from twr.errors import TwrError  # noqa: E402
-from twr.render import Decor, overlay_lines, paint_robot, robot_of  # noqa: E402
+from twr.errors import ConfigError, TwrError  # noqa: E402
+from twr.render import CAMERAS, CameraRig, Decor, overlay_lines, paint_robot, robot_of  # noqa: E402
 
 _SPACE = 32  # GLFW key code
 _SYNC_PERIOD = 1.0 / 60.0  # s of wall time between window updates, at most 60 a second
@@ -76,9 +78,17 @@ class LiveView:
         Simulated seconds per wall-clock second, > 0.
     screenshot : str or Path, optional
         After the run (:meth:`finish`), save the window as it is shown to this PNG.
+    camera : str
+        One of :data:`twr.render.CAMERAS`.
     """
 
-    def __init__(self, speed: float = 1.0, screenshot: str | Path | None = None) -> None:
+    def __init__(
+        self, speed: float = 1.0, screenshot: str | Path | None = None, camera: str = "chase"
+    ) -> None:
+        if camera not in CAMERAS:
+            raise ConfigError("camera", f"must be one of {', '.join(CAMERAS)}, got {camera!r}")
+        self.camera = camera
+        self._rig: CameraRig | None = None
         self.speed = float(speed)
         self.screenshot = None if screenshot is None else Path(screenshot)
         self.paused = False
@@ -114,9 +124,14 @@ class LiveView:
             show_right_ui=False,
         )
         cam = self._handle.cam
-        cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
-        cam.trackbodyid = mujoco.mj_name2id(robot.model, mujoco.mjtObj.mjOBJ_BODY, "chassis")
-        cam.distance, cam.elevation = _CAM_DISTANCE, _CAM_ELEVATION_DEG
+        if self.camera == "chase":
+            cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+            cam.trackbodyid = mujoco.mj_name2id(robot.model, mujoco.mjtObj.mjOBJ_BODY, "chassis")
+            cam.distance, cam.elevation = _CAM_DISTANCE, _CAM_ELEVATION_DEG
+        else:
+            viewport = self._handle.viewport
+            aspect = viewport.width / viewport.height if viewport.height else 4.0 / 3.0
+            self._rig = CameraRig(self.camera, aspect, float(robot.model.vis.global_.fovy))
         self._wall0 = time.perf_counter()
 
     def on_update(self, t: float, plant: Any, posture_b: np.ndarray) -> None:
@@ -153,6 +168,8 @@ class LiveView:
             view, data = self._view_data, robot.data
             view.time, view.qpos[:], view.qvel[:] = data.time, data.qpos, data.qvel
             mujoco.mj_forward(robot.model, view)
+            if self._rig is not None:
+                self._rig.update(handle.cam, t, pa, pb)
             handle.user_scn.ngeom = 0
             assert self._decor is not None
             self._decor.draw(handle.user_scn, pa, pb)
