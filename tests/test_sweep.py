@@ -3,6 +3,7 @@ on the seed and the run's index alone, failures as rows, resuming, --vary's grid
 
 import csv
 import json
+import math
 import os
 import subprocess
 import sys
@@ -39,19 +40,20 @@ def _plan(base: sc.Scenario, n: int, seed: int, **kw) -> sweep.Plan:
     return sweep.Plan(sc.to_dict(base), n, seed, kw.pop("box", None), vary, **kw)
 
 
-def test_50_random_starts_succeed_but_one(tmp_path):
-    # 50 starts in a 10 m x 10 m box, any heading, succeed (no fall, final error
-    # <= 0.05 m) but one: run 42 of seed 0 starts 6.2 m from TWR-B facing away (136 deg)
-    # and falls at 3.2 s, its wheel torque saturated 63 % of the time. The run's
-    # TOML reproduces it alone; a tracking law that saves it makes this test fail.
+def test_50_random_starts_all_succeed(tmp_path):
+    # 50 starts in a 10 m x 10 m box, any heading, all succeed (no fall, final error
+    # <= 0.05 m), run 42 among them: it starts 6.2 m from TWR-B facing away (136 deg),
+    # where the law's yaw demand saturates the wheels (tests/test_sim_mujoco.py).
     result = sweep.run_sweep(BASE, 50, seed=0, box=(10.0, 10.0), out=tmp_path)
     assert result.summary["n"] == 50
-    failed = [
-        (f["run"], f["error"], f["final_position_error_m"]) for f in result.summary["failures"]
-    ]
-    assert [f[0] for f in failed] == [42] and failed[0][1].startswith("fell: pitch"), failed
+    assert result.summary["failures"] == []
+    # Wilson's 95 % interval for 50 successes of 50, in closed form.
+    z, n = 1.959963984540054, 50
+    centre = (1.0 + z * z / (2 * n)) / (1.0 + z * z / n)
+    half = z / (1.0 + z * z / n) * math.sqrt(z * z / (4 * n * n))
     low, high = result.summary["success_rate_ci95"]
-    assert [round(low, 4), round(high, 4)] == [0.8950, 0.9965]  # Wilson 95 % for 49/50
+    assert low == pytest.approx(centre - half, abs=1e-9)
+    assert high == pytest.approx(min(1.0, centre + half), abs=1e-9)
     rows = list(csv.DictReader((tmp_path / "sweep.csv").open()))
     assert len(rows) == 50 and set(METRIC_KEYS) <= set(rows[0])
     assert {"run", "seed", "x0_m", "y0_m", "heading0_deg", "success", "error"} <= set(rows[0])
@@ -59,7 +61,7 @@ def test_50_random_starts_succeed_but_one(tmp_path):
     xs = [float(r["x0_m"]) for r in rows]
     assert min(xs) >= 1.0 - 5.0 and max(xs) <= 1.0 + 5.0  # centred on TWR-B's start
     summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["success_rate"] == 0.98
+    assert summary["success_rate"] == 1.0
     worst = summary["worst_runs"]
     assert len(worst) == 10 and worst[0]["final_position_error_m"] == max(
         float(r["final_position_error_m"]) for r in rows
