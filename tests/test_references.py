@@ -133,3 +133,23 @@ def test_the_kinematic_plant_says_which_tables_it_ignores():
     doc["push"] = [{"force_n": 5.0}]
     with pytest.warns(TwrWarning, match=r"\[\[push\]\], \[ground\]"):
         twr.simulate(sc.from_dict(doc), plant="kinematic")
+
+
+@pytest.mark.parametrize("kind", ["feedforward", "scheduled", "kanayama", "preview"])
+def test_a_slow_tight_circle_is_tracked_on_the_balancing_robot(kind):
+    # 0.3 m/s on a 0.5 m radius (w = -0.6 rad/s), TWR-A at rest 0.36 m off. The speed
+    # follows its command 0.45 s late, the yaw rate in 6 ms: a law that corrects the
+    # lateral error through the speed (the LQR designed at the turn rate too) grew 1-3 m
+    # oscillations here and never settled (measured: RMS 1.4 m, final 1.3 m). Every law
+    # settles within the run: 5 cm at the end is the metrics' settling band.
+    doc = sc.to_dict(twr.load_scenario("paper-1"))
+    doc["reference"] = {
+        "start": [0.0, 0.0, 0.0],
+        "segments": [{"duration": 20.0, "v": 0.3, "w": -0.6}],
+    }
+    doc["robot"].update(start=[-0.3, 0.2, 0.0], speed=0.0)
+    doc["controller"]["kind"] = kind
+    metrics = twr.simulate(sc.from_dict(doc)).metrics
+    assert not metrics["fell"]
+    assert metrics["final_position_error_m"] < 0.05
+    assert metrics["rms_position_error_m"] < 0.2  # the start's 0.36 m, caught up once

@@ -83,7 +83,7 @@ def test_linear_laws_are_eq_32_as_a_matrix_product(kind):
         z = np.array([[np.cos(pa[2]), np.sin(pa[2]), 0], [-np.sin(pa[2]), np.cos(pa[2]), 0],
                       [0, 0, 1]]) @ diff  # fmt: skip
         u_q = (1.0, 0.0) if kind == "paper" else (vb, wb)
-        k = trk.lqr_gain(*(trk.PAPER_DESIGN_POINT if kind != "scheduled" else (vb, wb)))[0]
+        k = trk.lqr_gain(*(trk.PAPER_DESIGN_POINT if kind != "scheduled" else (vb, 0.0)))[0]
         np.testing.assert_allclose(c.command(pa, pb, vb, wb), u_q - k @ z, atol=1e-12)
 
 

@@ -25,7 +25,7 @@ degree round trip of headings, and :func:`to_toml` and :func:`load` keep them.
     start = [-5.0, 2.0, 90.0]
     speed = 1.0                    # m/s
     [controller]
-    kind = "paper"                 # paper | feedforward | scheduled | kanayama
+    kind = "paper"                 # paper | feedforward | scheduled | kanayama | preview
     v_max = 2.0                    # m/s, "inf" allowed
     [[push]]                       # any number of pushes on the chassis
     force_n = 20.0                 # N

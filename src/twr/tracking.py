@@ -23,7 +23,7 @@ kind       u_q                                         K designed at
 ========== =========================================== ======================
 paper      fixed (v_q, w_q) = (1 m/s, 0 rad/s), eq. 52 the same fixed point
 feedforward (v_b(t), w_b(t)) of the reference           the fixed point
-scheduled  (v_b(t), w_b(t))                            (v_b(t), w_b(t))
+scheduled  (v_b(t), w_b(t))                            (v_b(t), 0)
 ========== =========================================== ======================
 
 ``kanayama`` is the nonlinear law of Kanayama et al. (1990), the paper's ref. [1].
@@ -302,21 +302,29 @@ class FeedforwardController(PaperController):
 
 
 class ScheduledController(FeedforwardController):
-    """Feedforward with K re-solved at (v_b(t), w_b(t)) along the reference (gain scheduling).
+    """Feedforward with K re-solved at the reference's speed (gain scheduling on v_b).
 
-    At v_b = w_b = 0 the linearization is uncontrollable (the lateral error has
-    no input). There, and wherever |v_b| is below 0.1 m/s, the gain is designed
-    at v = 0.1 m/s with the sign of v_b (forward when v_b = 0): a finite gain
-    that is continuous through zero speed from the forward side. Gains are
-    cached per design point, as references are piecewise constant.
+    The design point is (v_b(t), 0): the speed along the reference, not its turn rate.
+    Designed at the turn rate too, the linearization's rotating-frame terms couple the
+    speed command to the lateral error (-4.6 1/s at 0.3 m/s and -0.6 rad/s, where the
+    speed-only gain has none), and a balancing robot's speed follows its command about
+    0.45 s late (:func:`twr.shaping.response_delays`) while its yaw rate follows in
+    6 ms: on a 0.3 m/s, 0.5 m radius circle that coupling grew into a 1-3 m limit
+    cycle, which the speed-only gain, steering with the yaw channel, does not have.
+
+    At v_b = 0 the linearization is uncontrollable (the lateral error has no input).
+    There, and wherever |v_b| is below 0.1 m/s, the gain is designed at v = 0.1 m/s
+    with the sign of v_b (forward when v_b = 0): a finite gain that is continuous
+    through zero speed from the forward side. Gains are cached per design point, as
+    references are piecewise constant.
     """
 
     kind = "scheduled"
 
     def gain(self, v_b: float, w_b: float) -> Array:
-        """Returns K re-solved at (v_b, w_b), below 0.1 m/s at 0.1 m/s."""
+        """Returns K re-solved at (v_b, 0), below 0.1 m/s at 0.1 m/s."""
         v = v_b if abs(v_b) >= _SCHEDULE_MIN_SPEED else math.copysign(_SCHEDULE_MIN_SPEED, v_b)
-        return _cached_gain(v, w_b, self.Q, self.R)
+        return _cached_gain(v, 0.0, self.Q, self.R)
 
 
 class PreviewController(FeedforwardController):
