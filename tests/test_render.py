@@ -21,10 +21,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from twr import render
+from twr import render, video
 from twr.errors import ConfigError
-from twr.render import RenderError, VideoRecorder
+from twr.render import RenderError
 from twr.robot import Robot
+from twr.video import VideoRecorder
 
 _UPDATE_DT = 0.01  # s, the simulation loop's default outer-loop period
 _B_OFFSET = (0.8, 0.35)  # m, TWR-B ahead and to the left of A: inside the chase view
@@ -138,10 +139,10 @@ def test_encoder_failure_is_raised_and_leaves_no_file(tmp_path, robot, monkeypat
     # ffmpeg's pipe breaks at the third frame, on the feed's thread, with a queue of
     # two frames: the error reaches the caller (from on_update or finish), the queue
     # never blocks it, and neither the video nor its partial file is left.
-    monkeypatch.setattr(render, "_QUEUE_BYTES", 1)
+    monkeypatch.setattr(video, "_QUEUE_BYTES", 1)
     path = tmp_path / "broken.mp4"
     rec = _recorder(path, fps=30.0, size=(160, 120), duration=1.0)
-    open_writer = render._open_video_writer
+    open_writer = video._open_video_writer
 
     def failing_writer(*args):
         writer, written = open_writer(*args), []
@@ -155,7 +156,7 @@ def test_encoder_failure_is_raised_and_leaves_no_file(tmp_path, robot, monkeypat
         writer.add_image = add_image
         return writer
 
-    monkeypatch.setattr(render, "_open_video_writer", failing_writer)
+    monkeypatch.setattr(video, "_open_video_writer", failing_writer)
 
     def run():
         with rec:  # aborts on an exception, as the CLI does
@@ -171,7 +172,7 @@ def test_encoder_failing_as_it_ends_is_raised_and_leaves_no_file(tmp_path, robot
     # finish() must raise that error, not wait for ever, and leave no file behind.
     path = tmp_path / "unfinished.mp4"
     rec = _recorder(path, fps=30.0, size=(160, 120), duration=0.5)
-    open_writer = render._open_video_writer
+    open_writer = video._open_video_writer
 
     def writer_failing_at_close(*args):
         writer = open_writer(*args)
@@ -184,7 +185,7 @@ def test_encoder_failing_as_it_ends_is_raised_and_leaves_no_file(tmp_path, robot
         writer.close = failing_close
         return writer
 
-    monkeypatch.setattr(render, "_open_video_writer", writer_failing_at_close)
+    monkeypatch.setattr(video, "_open_video_writer", writer_failing_at_close)
 
     def run():
         _drive(rec, robot, 0.5)
@@ -537,7 +538,7 @@ def test_feed_never_blocks_its_caller_after_an_error(close_error):
     frame = np.zeros((4, 4, 3), np.uint8)
     # Slower than the caller: the queue is full, the caller waiting on it, when it breaks.
     writer = _FakeWriter(fail_at=1, close_error=close_error, on_frame=lambda: time.sleep(0.05))
-    feed = render._FrameFeed(lambda: writer, frame_bytes=2**30)
+    feed = video._FrameFeed(lambda: writer, frame_bytes=2**30)
 
     def feed_frames():
         for _ in range(20):
@@ -554,14 +555,14 @@ def test_recorder_dropped_after_an_encoder_error_is_collected(tmp_path, robot, m
     # program that gives up on its video): the recorder must still be collected, and its
     # __del__ end the feed's thread and delete the partial file. The error the caller
     # got must not tie the recorder to the thread that holds the original.
-    open_writer = render._open_video_writer
+    open_writer = video._open_video_writer
 
     def breaking_writer(*args):
         writer = open_writer(*args)
         writer.add_image = lambda frame: (_ for _ in ()).throw(BrokenPipeError("ffmpeg exited"))
         return writer
 
-    monkeypatch.setattr(render, "_open_video_writer", breaking_writer)
+    monkeypatch.setattr(video, "_open_video_writer", breaking_writer)
     rec = _recorder(tmp_path / "broken.mp4", fps=30.0, size=(160, 120), duration=1.0)
     with pytest.raises(BrokenPipeError):
         _drive(rec, robot, 1.0)
@@ -578,7 +579,7 @@ def test_recorder_collected_on_the_feeds_own_thread_ends_it(tmp_path, robot, mon
     # A recorder in a reference cycle is freed by whichever thread runs the collector,
     # possibly the feed's own: its __del__ then cannot join that thread. It must still
     # end it and delete the partial file.
-    open_writer = render._open_video_writer
+    open_writer = video._open_video_writer
     armed = threading.Event()
 
     def collecting_writer(*args):
@@ -594,7 +595,7 @@ def test_recorder_collected_on_the_feeds_own_thread_ends_it(tmp_path, robot, mon
         writer.add_image = add_and_collect
         return writer
 
-    monkeypatch.setattr(render, "_open_video_writer", collecting_writer)
+    monkeypatch.setattr(video, "_open_video_writer", collecting_writer)
     rec = _recorder(tmp_path / "cycle.mp4", fps=30.0, size=(160, 120), duration=2.0)
     rec.cycle = rec
     plant = SimpleNamespace(robot=robot)
@@ -603,9 +604,9 @@ def test_recorder_collected_on_the_feeds_own_thread_ends_it(tmp_path, robot, mon
         robot.reset(x=0.5 * t, y=0.0, heading=0.0, speed=0.5)
         rec.on_update(t, plant, np.array([0.5 * t + _B_OFFSET[0], _B_OFFSET[1], 0.2]))
     feed, ran_on = rec._writer, []
-    original_del = render.VideoRecorder.__del__
+    original_del = video.VideoRecorder.__del__
     monkeypatch.setattr(
-        render.VideoRecorder,
+        video.VideoRecorder,
         "__del__",
         lambda self: (ran_on.append(threading.current_thread().name), original_del(self)),
     )
@@ -700,7 +701,7 @@ def test_stills_are_the_frames_of_their_time_from_each_camera(tmp_path):
 
     scenario = sc.resolve("paper-2").replace(duration=1.5)
     paths = {"chase": tmp_path / "chase.png", "top": tmp_path / "top.png"}
-    stills = render.StillRecorder(paths, at=1.0, size=(320, 240), quality="preview")
+    stills = video.StillRecorder(paths, at=1.0, size=(320, 240), quality="preview")
     reference, renderers = {}, {}
 
     def alongside(t, plant, posture_b):
@@ -730,4 +731,4 @@ def test_stills_are_the_frames_of_their_time_from_each_camera(tmp_path):
         np.testing.assert_array_equal(image, reference[camera])
     assert np.mean(np.abs(images["chase"].astype(int) - images["top"].astype(int))) > 10
     with pytest.raises(ConfigError, match="camera"):
-        render.StillRecorder({"front": tmp_path / "x.png"}, at=1.0)
+        video.StillRecorder({"front": tmp_path / "x.png"}, at=1.0)

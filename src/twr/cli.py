@@ -195,7 +195,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     recorder = None
     if args.video:
-        from twr.render import VideoRecorder, check_frame_size
+        from twr.render import check_frame_size
+        from twr.video import VideoRecorder
 
         check_frame_size(args.size, "--size")
         recorder = VideoRecorder(

@@ -61,7 +61,7 @@ def media_files(out: Path, *, video: bool = True) -> list[Path]:
 
 def make_stills(out: Path) -> list[Path]:
     """Renders :data:`STILL` from every camera into ``out``; returns the PNGs written."""
-    from twr.render import StillRecorder
+    from twr.video import StillRecorder
 
     name, kind, at = STILL
     recorder = StillRecorder(_still_paths(out), at)
@@ -80,7 +80,7 @@ def make_mujoco_media(out: Path, *, video: bool = True, fps: float = 30.0) -> li
         stem = _stem(out, name, kind)
         recorder = None
         if video:
-            from twr.render import VideoRecorder
+            from twr.video import VideoRecorder
 
             recorder = VideoRecorder(
                 stem.with_suffix(".mp4"), fps=fps, quality="preview", duration=scenario.duration
