@@ -110,8 +110,8 @@ def test_rgb_array_frames_come_from_the_video_renderer():
     env.reset(seed=0)
     try:
         frame = env.render()
-    except Exception as exc:  # no GL on this machine: the renderer's own tests say so too
-        pytest.skip(f"no off-screen rendering here: {exc}")
+    except Exception as exc:  # no GL on this machine: fail, saying so
+        pytest.fail(f"no off-screen rendering here: {exc}")
     env.step(np.zeros(2))
     assert frame.shape == (120, 160, 3) and frame.dtype == np.uint8
     assert frame.std() > 0  # a scene, not a blank buffer

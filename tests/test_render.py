@@ -37,12 +37,12 @@ def robot() -> Robot:
 
 
 def _recorder(path, **kwargs) -> VideoRecorder:
-    """Returns a recorder, skipping the test only if no GL backend exists."""
+    """Returns a recorder; the test fails, saying so, if no GL backend exists."""
     kwargs.setdefault("progress", False)
     try:
         return VideoRecorder(path, **kwargs)
     except RenderError as exc:
-        pytest.skip(f"no OpenGL backend: {exc}")
+        pytest.fail(f"no OpenGL backend (MUJOCO_GL=egl needs Mesa's EGL): {exc}")
 
 
 def _drive(rec: VideoRecorder, robot: Robot, duration: float, update_dt: float = _UPDATE_DT):
@@ -255,7 +255,7 @@ def test_frame_larger_than_the_framebuffer_limit_names_it(tmp_path, monkeypatch)
     try:
         limit = render.max_frame_side()
     except RenderError as exc:
-        pytest.skip(f"no OpenGL backend: {exc}")
+        pytest.fail(f"no OpenGL backend (MUJOCO_GL=egl needs Mesa's EGL): {exc}")
     assert limit >= 640  # the default frame fits
     monkeypatch.setattr(render, "_max_frame_side", 256)
     with pytest.raises(ConfigError) as info:
@@ -636,7 +636,7 @@ def _frame_and_ids(robot, posture_b, *, camera="chase", show_ghost=True):
             robot.model, (320, 240), camera=camera, show_ghost=show_ghost, show_traces=False
         )
     except RenderError as exc:
-        pytest.skip(f"no OpenGL backend: {exc}")
+        pytest.fail(f"no OpenGL backend (MUJOCO_GL=egl needs Mesa's EGL): {exc}")
     try:
         rgb = frames.render(0.0, robot.data, pa, np.asarray(posture_b, dtype=float))
         r = frames._renderer  # the scene just rendered, drawn again as geom ids
