@@ -1,8 +1,8 @@
 """What the lean limit costs on the references with speed changes (BENCHMARKS.md).
 
-The shaper slews the speed reference at the lean-limited acceleration g tan 8 deg
+The shaper slews the speed reference at the lean-limited acceleration g tan(8 deg)
 (``twr.shaping.LEAN_ACCEL``). Here the slew of each run's shaper is scaled by a factor
-(the tracking laws' braking bound and preview window stay those of 8 deg), to show how
+(the tracking laws' braking bound and preview window stay those of the limit), to show how
 much of each along-track error is that limit's.
 
 Usage: .venv/bin/python scripts/bench_lean.py
@@ -26,10 +26,10 @@ FACTORS = (1.0, 1.3, 1.6)
 
 
 def main() -> None:
-    warnings.simplefilter("ignore")  # a faster slew flags no reference; 8 deg ones may
+    warnings.simplefilter("ignore")  # the feasibility warnings judge the unscaled limit
     for factor in FACTORS:
-        lean = math.degrees(math.atan(factor * LEAN_ACCEL / GRAVITY))
-        print(f"slew x{factor:g}: {factor * LEAN_ACCEL:.2f} m/s^2, lean {lean:.1f} deg")
+        angle = math.degrees(math.atan(factor * LEAN_ACCEL / GRAVITY))
+        print(f"slew x{factor:g}: {factor * LEAN_ACCEL:.2f} m/s^2 = g tan {angle:.1f} deg")
         for name, kind in CASES:
             scenario = twr.load_scenario(name).with_controller(kind=kind)
             plant = make_plant("mujoco", scenario)

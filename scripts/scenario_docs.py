@@ -32,7 +32,9 @@ headings (the third number of a `start` posture), which are degrees CCW from +x;
 number may be written as an integer, but not as a string (except `"inf"` where allowed).
 `twr schema` prints the same structure as a JSON Schema (`twr.scenario.json_schema()`).
 
-Built in: `paper-1`, `paper-2`, `figure8` (`twr scenarios` lists them).
+Built in: `paper-1`, `paper-2`, `figure8`, and the TOML files of `src/twr/scenarios/`
+(`circle`, `reversal`, `reversal-turn`, `speed-steps`, `stop-go`); `twr scenarios` lists
+them.
 """
 
 

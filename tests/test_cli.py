@@ -285,7 +285,7 @@ def test_video_options_need_a_video(tmp_path, option, value):
 def test_a_frame_larger_than_the_framebuffer_names_the_limit(tmp_path):
     proc = twr("run", "paper-1", "--video", str(tmp_path / "v.mp4"), "--size", "99998x99998")
     if "no headless OpenGL backend" in proc.stderr:
-        pytest.skip(proc.stderr)
+        pytest.fail(proc.stderr)
     _one_line_exit_2(proc, "--size")
     assert "GL_MAX_RENDERBUFFER_SIZE" in proc.stderr and "offwidth" in proc.stderr
     assert list(tmp_path.iterdir()) == []
@@ -368,8 +368,6 @@ def test_progress_is_drawn_on_a_terminal_only():
 def test_a_video_run_draws_one_bar_on_a_terminal(tmp_path):
     video = tmp_path / "v.mp4"
     status, drawn = _on_a_terminal("run", "paper-1", "--duration", "1", "--video", str(video))
-    if "no headless OpenGL backend" in drawn:
-        pytest.skip(drawn)
     assert status == 0, drawn
     assert "rendering video: 100%" in drawn and "30/30" in drawn, drawn
     assert "simulating" not in drawn  # the video's bar stands for the run's
@@ -381,7 +379,11 @@ def test_a_video_run_draws_one_bar_on_a_terminal(tmp_path):
 def test_balance_refuses_what_it_cannot_hold_or_write_before_computing():
     proc = twr("balance", "--duration", "1e7")
     _one_line_exit_2(proc, "--duration")
-    assert "at most 12783 s at --rate 500 Hz" in proc.stderr
+    assert "at most 12782 s at --rate 500 Hz" in proc.stderr
+    # 1 GiB of three runs' samples at 500 Hz is 12782.6 s: the message states the largest
+    # whole second allowed, so the next one is refused.
+    proc = twr("balance", "--duration", "12783")
+    _one_line_exit_2(proc, "--duration")
     proc = twr("balance", "--plot", "/nonexistent/s.png")
     _one_line_exit_2(proc, "--plot")
     assert proc.stdout == ""  # the table would come first, had anything been computed

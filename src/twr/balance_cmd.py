@@ -202,7 +202,8 @@ def _check(tilt_deg: float, v_step: float, w_step: float, duration: float, rate_
     if duration > limit:
         raise ConfigError(
             "--duration",
-            f"must be at most {limit:.0f} s at --rate {rate_hz:g} Hz, got {duration:g}: every "
+            f"must be at most {math.floor(limit):.0f} s at --rate {rate_hz:g} Hz, got "
+            f"{duration:g}: every "
             f"update's sample is kept, and the three runs may hold {_MEMORY_BYTES >> 30} GiB",
         )
 

@@ -405,7 +405,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         "--repeats", type=int, default=5, help="repeats of each timed figure (default 5)"
     )
     parser.add_argument(
-        "--sweep-runs", type=int, default=32, help="runs of the sweep figure, 0 to skip it"
+        "--sweep-runs",
+        type=int,
+        default=32,
+        help="runs of the sweep figure, 0 to skip it (default 32)",
     )
     parser.add_argument("--no-render", action="store_true", help="skip the rendering figures")
     parser.add_argument(

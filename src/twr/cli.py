@@ -515,8 +515,8 @@ def program() -> int:
     code = main()
     viewer = sys.modules.get("twr.viewer")
     if viewer is not None and viewer.window_was_opened():
-        # After a viewer window, the interpreter's own teardown crashed (a segfault once
-        # every output was written, under Xvfb with Mesa): end without it.
+        # After a viewer window, the interpreter's own teardown can crash (GLFW's and
+        # Mesa's exit handlers under Xvfb) after every output is written: end without it.
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(code)

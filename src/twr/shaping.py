@@ -33,10 +33,12 @@ from twr.jit import njit
 GRAVITY = 9.81  # m/s^2
 
 _ACCEL_LEAN = math.radians(8.0)
-"""Lean angle that a sustained forward acceleration may need, rad.
+"""Angle whose tangent sets the sustained acceleration limit, g tan(8 deg), rad.
 
-A wheeled pendulum accelerating at a leans by atan(a / g); 8 deg gives
-a = g tan(8 deg) = 1.38 m/s^2, leaving pitch and torque headroom for balance."""
+A point-mass pendulum accelerating at a leans by atan(a / g): 8 deg at 1.38 m/s^2.
+The shipped robot, whose wheels' inertia and axle offset add to the lean, leans about
+12.5 deg at that acceleration (tan(theta) = a (M l + r M_eff) / (M g l),
+models/README.md), which leaves pitch and torque headroom for balance."""
 
 LEAN_ACCEL = GRAVITY * math.tan(_ACCEL_LEAN)
 """The sustained forward acceleration the lean allows, m/s^2 (1.38)."""

@@ -883,8 +883,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     )  # fmt: skip
     p.add_argument(
         "--out", default="sweep", metavar="DIR",
-        help="output directory: sweep.csv, sweep.json, summary.json, sweep.png, failures/ "
-        "(default sweep/)",
+        help="output directory: sweep.csv, sweep.json, summary.json, sweep.png, failures/, "
+        "worst/ (default sweep/)",
     )  # fmt: skip
     p.add_argument(
         "--resume", action="store_true",

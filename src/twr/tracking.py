@@ -18,13 +18,16 @@ with ``K = R^{-1} B^T P`` from the algebraic Riccati equation (45)-(47) of the
 linearized error dynamics (27)-(31). They differ in ``u_q`` and in where ``K``
 is designed:
 
-========== =========================================== ======================
-kind       u_q                                         K designed at
-========== =========================================== ======================
-paper      fixed (v_q, w_q) = (1 m/s, 0 rad/s), eq. 52 the same fixed point
-feedforward (v_b(t), w_b(t)) of the reference           the fixed point
-scheduled  (v_b(t), w_b(t))                            (v_b(t), 0)
-========== =========================================== ======================
+=========== =========================================== ==============================
+kind        u_q                                         K designed at
+=========== =========================================== ==============================
+paper       fixed (v_q, w_q) = (1 m/s, 0 rad/s), eq. 52 the same fixed point
+feedforward (v_b(t), w_b(t)) of the reference           the fixed point, at the sign of
+                                                        v_b
+scheduled   (v_b(t), w_b(t))                            (v_b(t), 0)
+preview     the reference's coming speed, planned for   as feedforward
+            the robot's delay (:class:`PreviewController`)
+=========== =========================================== ==============================
 
 ``kanayama`` is the nonlinear law of Kanayama et al. (1990), the paper's ref. [1].
 """
@@ -148,7 +151,8 @@ class TrackingController:
         When finite, the along-track correction ``v_a - v_ff`` is bounded by
         ``sqrt(2 accel_max |z_1|)``: the speed from which the robot can still stop
         at the reference within the remaining distance. Below
-        ``|z_1| = 2 accel_max / K_x^2`` (9 cm for the paper's gain at 1.38 m/s^2)
+        ``|z_1| = 2 accel_max / K_x^2`` (4.6 cm for the paper's gain at the 0.69
+        m/s^2 the balancing robot plans to brake with)
         the law is untouched. Without the bound a balancing robot, whose speed
         reference is slew-limited, overshoots and falls into a limit cycle.
     heading_gain_max
@@ -309,8 +313,9 @@ class ScheduledController(FeedforwardController):
     speed command to the lateral error (-4.6 1/s at 0.3 m/s and -0.6 rad/s, where the
     speed-only gain has none), and a balancing robot's speed follows its command about
     0.45 s late (:func:`twr.shaping.response_delays`) while its yaw rate follows in
-    6 ms: on a 0.3 m/s, 0.5 m radius circle that coupling grew into a 1-3 m limit
-    cycle, which the speed-only gain, steering with the yaw channel, does not have.
+    6 ms: on a 0.3 m/s, 0.5 m radius circle that coupling makes a 1-3 m limit cycle,
+    which the speed-only gain, steering with the yaw channel, does not have
+    (tests/test_references.py).
 
     At v_b = 0 the linearization is uncontrollable (the lateral error has no input).
     There, and wherever |v_b| is below 0.1 m/s, the gain is designed at v = 0.1 m/s
