@@ -352,6 +352,27 @@ def test_frame_sized_buffer_renders_the_pixels_of_the_model_sized_one(robot, qua
         big.close()
 
 
+def _frames_on_a_circle(robot, steps: int, every: int, **options) -> np.ndarray:
+    """Renders every ``every``-th of ``steps`` updates, 0.5 s apart, of TWR-A driving a
+    4 m circle with TWR-B 0.6 m off (the camera moves and turns between frames)."""
+    renderer = render.FrameRenderer(robot.model, (320, 240), **options)
+    out = []
+    try:
+        for k in range(steps):
+            t = 0.5 * k
+            robot.reset(
+                x=4 * math.cos(0.3 * t), y=4 * math.sin(0.3 * t), heading=0.3 * t + math.pi / 2
+            )
+            pa = robot.posture()
+            pb = np.array([pa[0] + 0.5, pa[1] + 0.3, pa[2]])
+            renderer.add_trace_points(pa, pb)
+            if k % every == every - 1:
+                out.append(renderer.render(t, robot.data, pa, pb).astype(int))
+    finally:
+        renderer.close()
+    return np.array(out)
+
+
 def test_preview_floor_renders_the_infinite_floor_within_a_few_levels(robot, monkeypatch):
     # Preview draws the infinite floor as a finite plane of the extent MuJoCo renders it
     # at, on 10 x 10 cells instead of 200 x 200 (_coarse_floors). The reference is the
@@ -361,22 +382,7 @@ def test_preview_floor_renders_the_infinite_floor_within_a_few_levels(robot, mon
     # and MuJoCo's horizon haze, which it draws above infinite planes alone (10 levels
     # at most, measured; faint at these chase-camera distances).
     def frames() -> np.ndarray:
-        renderer = render.FrameRenderer(robot.model, (320, 240), quality="preview")
-        out = []
-        try:
-            for k in range(40):
-                t = 0.5 * k
-                robot.reset(
-                    x=4 * math.cos(0.3 * t), y=4 * math.sin(0.3 * t), heading=0.3 * t + math.pi / 2
-                )
-                pa = robot.posture()
-                pb = np.array([pa[0] + 0.5, pa[1] + 0.3, pa[2]])
-                renderer.add_trace_points(pa, pb)
-                if k % 4 == 3:  # the chase camera pulls back and turns between frames
-                    out.append(renderer.render(t, robot.data, pa, pb).astype(int))
-        finally:
-            renderer.close()
-        return np.array(out)
+        return _frames_on_a_circle(robot, 40, 4, quality="preview")
 
     coarse = frames()
     monkeypatch.setattr(render, "_coarse_floors", lambda model: None)
@@ -395,22 +401,7 @@ def test_high_floor_renders_the_infinite_floor_with_its_haze(robot, monkeypatch,
     # from above, the floor's per-vertex specular highlight differs by 7 levels at most
     # on this grid and by 19 on the preview's 10 x 10 cells (measured).
     def frames() -> np.ndarray:
-        renderer = render.FrameRenderer(robot.model, (320, 240), quality="high", camera=camera)
-        out = []
-        try:
-            for k in range(24):
-                t = 0.5 * k
-                robot.reset(
-                    x=4 * math.cos(0.3 * t), y=4 * math.sin(0.3 * t), heading=0.3 * t + math.pi / 2
-                )
-                pa = robot.posture()
-                pb = np.array([pa[0] + 0.5, pa[1] + 0.3, pa[2]])
-                renderer.add_trace_points(pa, pb)
-                if k % 6 == 5:
-                    out.append(renderer.render(t, robot.data, pa, pb).astype(int))
-        finally:
-            renderer.close()
-        return np.array(out)
+        return _frames_on_a_circle(robot, 24, 6, quality="high", camera=camera)
 
     coarse = frames()
     monkeypatch.setattr(render, "_coarse_floors_keeping_haze", lambda model: frozenset())

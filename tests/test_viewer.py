@@ -37,6 +37,20 @@ def _env(**extra: str) -> dict[str, str]:
     return env
 
 
+def _view(folder, *args: str) -> subprocess.CompletedProcess:
+    """Runs ``twr view ARGS`` under Xvfb in ``folder``; fails the test unless it ends with 0."""
+    proc = subprocess.run(
+        [*_xvfb(), *TWR, "view", *args],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=_env(MUJOCO_GL="glfw"),
+        cwd=folder,
+    )
+    assert proc.returncode == 0, proc.stderr
+    return proc
+
+
 def _near(image: np.ndarray, rgb: tuple[float, ...], radius: float) -> np.ndarray:
     return np.linalg.norm(image - 255.0 * np.asarray(rgb), axis=2) < radius
 
@@ -46,17 +60,8 @@ def viewed(tmp_path_factory):
     """``twr view paper-1`` for 2 s at 4x real time, with a screenshot and its metrics."""
     folder = tmp_path_factory.mktemp("view")
     shot, metrics = folder / "s.png", folder / "view.json"
-    args = ["view", "paper-1", "--duration", "2", "--speed", "4"]
-    args += ["--screenshot", str(shot), "--metrics", str(metrics)]
-    proc = subprocess.run(
-        [*_xvfb(), *TWR, *args],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        env=_env(MUJOCO_GL="glfw"),
-        cwd=folder,
-    )
-    assert proc.returncode == 0, proc.stderr
+    args = ["paper-1", "--duration", "2", "--speed", "4"]
+    proc = _view(folder, *args, "--screenshot", str(shot), "--metrics", str(metrics))
     return folder, shot, metrics, proc
 
 
@@ -147,16 +152,18 @@ def test_the_top_camera_frames_both_robots(tmp_path):
     # 2 s, 3.3 m apart: a third of the window's width or more). The thresholds are those
     # of the chase screenshot's test, scaled down for robots seen from 7 m up.
     shot = tmp_path / "top.png"
-    args = ["view", "paper-2", "--duration", "2", "--speed", "4", "--camera", "top"]
-    proc = subprocess.run(
-        [*_xvfb(), *TWR, *args, "--screenshot", str(shot)],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        env=_env(MUJOCO_GL="glfw"),
-        cwd=tmp_path,
+    _view(
+        tmp_path,
+        "paper-2",
+        "--duration",
+        "2",
+        "--speed",
+        "4",
+        "--camera",
+        "top",
+        "--screenshot",
+        str(shot),
     )
-    assert proc.returncode == 0, proc.stderr
     image = np.asarray(Image.open(shot).convert("RGB"), dtype=float)
     red = image[:, :, 0] - np.maximum(image[:, :, 1], image[:, :, 2])
     a_rows, a_cols = np.nonzero(red > 50)
