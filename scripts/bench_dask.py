@@ -34,7 +34,7 @@ from pathlib import Path
 from typing import Any
 
 from twr import scenario as sc
-from twr import sweep
+from twr import sweep, sweep_plan
 from twr.bench import bare_steps_per_second
 
 HERE = Path(__file__).resolve().parent
@@ -68,7 +68,7 @@ def throughput(runs: int, workers: int, repeats: int, baseline: Path | None) -> 
 
     base = _base(20.0)
     steps = runs * round(base.duration / base.simulation.timestep)
-    plan = sweep.Plan(sc.to_dict(base), runs, 0, (1.0, 1.0), (), "mujoco", None)
+    plan = sweep_plan.Plan(sc.to_dict(base), runs, 0, (1.0, 1.0), (), "mujoco", None)
     old = _old_sweep(baseline) if baseline is not None else None
     if old is not None:  # its warm-up, as for the cluster's first sweep below
         old.run_sweep(base.replace(duration=0.5), workers, box=(1.0, 1.0), workers=workers)

@@ -13,7 +13,7 @@ import time
 import pytest
 
 from twr import scenario as sc
-from twr import sim, sweep
+from twr import sim, sweep, sweep_plan
 from twr.errors import ConfigError
 from twr.metrics import METRIC_KEYS
 from twr.sweep_report import format_summary, reproduce_command, wilson_interval
@@ -35,9 +35,9 @@ def _without_timing(rows: list[dict]) -> list[dict]:
     return [{k: v for k, v in r.items() if k not in _TIMING} for r in rows]
 
 
-def _plan(base: sc.Scenario, n: int, seed: int, **kw) -> sweep.Plan:
-    vary = tuple(sweep.parse_vary(v) for v in kw.pop("vary", ()))
-    return sweep.Plan(sc.to_dict(base), n, seed, kw.pop("box", None), vary, **kw)
+def _plan(base: sc.Scenario, n: int, seed: int, **kw) -> sweep_plan.Plan:
+    vary = tuple(sweep_plan.parse_vary(v) for v in kw.pop("vary", ()))
+    return sweep_plan.Plan(sc.to_dict(base), n, seed, kw.pop("box", None), vary, **kw)
 
 
 def test_50_random_starts_all_succeed(tmp_path):
@@ -268,9 +268,9 @@ def test_every_numeric_field_can_be_varied_on_its_grid():
         "controller.v_max=1:3",
     ]
     plan = _plan(base, 30, 0, vary=fields, plant="mujoco", run_timeout=None)
-    sweep._check_vary(plan.base, plan.vary, "mujoco")
+    sweep_plan.check_vary(plan.base, plan.vary, "mujoco")
     for i in range(30):
-        doc, drawn = sweep.draw_run(plan, i)
+        doc, drawn = sweep_plan.draw_run(plan, i)
         scenario = sc.from_dict(doc)  # each draw a valid scenario
         period_ms = 1000.0 / scenario.simulation.inner_rate_hz
         assert (
@@ -286,7 +286,7 @@ def test_every_numeric_field_can_be_varied_on_its_grid():
         assert scenario.robot.torque_limit == drawn["robot.torque_limit"]
         assert scenario.pushes[0].force_n == drawn["push.0.force_n"]
         assert scenario.ground.friction == drawn["ground.friction"]
-    assert sweep.draw_run(plan, 4) == sweep.draw_run(plan, 4)  # index alone
+    assert sweep_plan.draw_run(plan, 4) == sweep_plan.draw_run(plan, 4)  # index alone
 
 
 def test_summary_text_names_the_start_and_the_ranges():
