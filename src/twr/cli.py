@@ -134,12 +134,9 @@ def _video_options(args: argparse.Namespace) -> None:
     if args.video and args.plant != "mujoco":
         raise ConfigError("--video", "needs --plant mujoco (the kinematic plant has no scene)")
     if args.video:
-        from twr.render import CAMERAS
+        from twr.render import check_camera
 
-        if args.camera not in CAMERAS:
-            raise ConfigError(
-                "--camera", f"must be one of {', '.join(CAMERAS)}, got {args.camera!r}"
-            )
+        check_camera(args.camera, "--camera")
 
 
 def _scenario(args: argparse.Namespace) -> Any:
@@ -245,10 +242,9 @@ def _cmd_view(args: argparse.Namespace) -> int:
         {"--screenshot": args.screenshot, "--metrics": args.metrics},
         formats={"--screenshot": (".png",)},
     )
-    from twr.render import CAMERAS
+    from twr.render import check_camera
 
-    if args.camera not in CAMERAS:
-        raise ConfigError("--camera", f"must be one of {', '.join(CAMERAS)}, got {args.camera!r}")
+    check_camera(args.camera, "--camera")
     scenario = _scenario(args)
     from twr.viewer import LiveView, NoDisplay, WindowClosed, check_display
 

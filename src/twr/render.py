@@ -39,6 +39,14 @@ of ``high`` at 640x480 on llvmpipe); ``high`` keeps the model's visual defaults
 (shadows, reflections, 4x multisampling, haze), with infinite floors drawn on 100 x 100
 grid cells instead of MuJoCo's 200 x 200 and a shadow map of the frame's larger side."""
 
+
+def check_quality(quality: str) -> str:
+    """Returns ``quality`` if it is one of :data:`QUALITIES`; raises ConfigError otherwise."""
+    if quality not in QUALITIES:
+        raise ConfigError("quality", f"must be one of {', '.join(QUALITIES)}, got {quality!r}")
+    return quality
+
+
 _BACKENDS = ("egl", "osmesa")  # headless GL backends tried in this order
 
 ROBOT_A_RGB = (0.9, 0.35, 0.0)
@@ -478,8 +486,7 @@ class FrameRenderer:
         show_traces: bool = True,
     ) -> None:
         width, height = _check_size(size)
-        if quality not in QUALITIES:
-            raise ConfigError("quality", f"must be one of {', '.join(QUALITIES)}, got {quality!r}")
+        check_quality(quality)
         vis_model = copy.deepcopy(model)
         # The offscreen buffer the size of the frame, not the model's (1280x720): llvmpipe
         # pays for pixels of the buffer outside the frame too. The frames are the same to
@@ -561,6 +568,14 @@ CAMERAS = ("chase", "top", "side")
 """Cameras that follow the run: ``chase`` behind and above TWR-A, ``top`` straight down
 on both robots (the paper's x-y view: x to the right, y up), ``side`` beside TWR-A."""
 
+
+def check_camera(camera: str, field: str = "camera") -> str:
+    """Returns ``camera`` if it is one of :data:`CAMERAS`; raises ConfigError naming ``field``."""
+    if camera not in CAMERAS:
+        raise ConfigError(field, f"must be one of {', '.join(CAMERAS)}, got {camera!r}")
+    return camera
+
+
 _SIDE_ELEVATION_DEG = -8.0
 _TOP_MARGIN = 0.6  # m of floor framed around the two robots
 _TOP_HALF_MIN = 1.0  # m, the smallest half-height of floor framed from above
@@ -609,9 +624,7 @@ class CameraRig:
     """
 
     def __init__(self, mode: str = "chase", aspect: float = 4.0 / 3.0, fovy: float = 45.0):
-        if mode not in CAMERAS:
-            raise ConfigError("camera", f"must be one of {', '.join(CAMERAS)}, got {mode!r}")
-        self.mode = mode
+        self.mode = check_camera(mode)
         self._aspect = aspect
         self._tan = math.tan(math.radians(fovy) / 2.0)
         self._t: float | None = None

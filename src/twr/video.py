@@ -25,11 +25,11 @@ import numpy as np
 from twr.errors import ConfigError
 from twr.io import progress_bar
 from twr.render import (
-    CAMERAS,
-    QUALITIES,
     FrameRenderer,
     _check_size,
+    check_camera,
     check_frame_size,
+    check_quality,
     overlay_lines,
     robot_of,
 )
@@ -224,8 +224,7 @@ class VideoRecorder:
     ) -> None:
         if not (isinstance(fps, int | float) and math.isfinite(fps) and fps > 0):
             raise ConfigError("fps", f"must be a positive number, got {fps!r}")
-        if quality not in QUALITIES:
-            raise ConfigError("quality", f"must be one of {', '.join(QUALITIES)}, got {quality!r}")
+        check_quality(quality)
         if duration is not None and not (math.isfinite(duration) and duration > 0):
             raise ConfigError("duration", f"must be positive and finite, got {duration!r}")
         self.path = Path(path)
@@ -377,10 +376,8 @@ class StillRecorder:
         quality: str = "high",
     ) -> None:
         for camera in paths:
-            if camera not in CAMERAS:
-                raise ConfigError("camera", f"must be one of {', '.join(CAMERAS)}, got {camera!r}")
-        if quality not in QUALITIES:
-            raise ConfigError("quality", f"must be one of {', '.join(QUALITIES)}, got {quality!r}")
+            check_camera(camera)
+        check_quality(quality)
         self.paths = {camera: Path(path) for camera, path in paths.items()}
         self.at, self.size, self.quality = float(at), _check_size(size), quality
         self.written: list[Path] = []

@@ -29,8 +29,15 @@ from typing import Any  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from twr.errors import ConfigError, TwrError  # noqa: E402
-from twr.render import CAMERAS, CameraRig, Decor, overlay_lines, paint_robot, robot_of  # noqa: E402
+from twr.errors import TwrError  # noqa: E402
+from twr.render import (  # noqa: E402
+    CameraRig,
+    Decor,
+    check_camera,
+    overlay_lines,
+    paint_robot,
+    robot_of,
+)
 
 _SPACE = 32  # GLFW key code
 _SYNC_PERIOD = 1.0 / 60.0  # s of wall time between window updates, at most 60 a second
@@ -85,9 +92,7 @@ class LiveView:
     def __init__(
         self, speed: float = 1.0, screenshot: str | Path | None = None, camera: str = "chase"
     ) -> None:
-        if camera not in CAMERAS:
-            raise ConfigError("camera", f"must be one of {', '.join(CAMERAS)}, got {camera!r}")
-        self.camera = camera
+        self.camera = check_camera(camera)
         self._rig: CameraRig | None = None
         self.speed = float(speed)
         self.screenshot = None if screenshot is None else Path(screenshot)
