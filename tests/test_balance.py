@@ -12,6 +12,7 @@ import pytest
 from twr import balance_cmd
 from twr.balance import (
     BalanceController,
+    acceleration_trim,
     balance_controller_for,
     discretize_zoh,
     dlqr,
@@ -19,6 +20,7 @@ from twr.balance import (
 )
 from twr.errors import ConfigError, DesignError
 from twr.robot import BALANCE_STATE, DEFAULT_SCENE, Robot
+from twr.shaping import CommandShaper, response_delays, robot_limits
 
 RATE_HZ = 500.0
 DT = 1.0 / RATE_HZ
@@ -136,10 +138,10 @@ def test_gains_follow_the_model(controller):
     assert np.all(np.sign(heavy.K) == np.sign(controller.K))
 
 
-def _analytic_model(robot: Robot):
+def _analytic_parameters(robot: Robot) -> dict[str, float]:
     m = robot.model
     chassis, wheel = m.body("chassis"), m.body("left_wheel_body")
-    return wip_model(
+    return dict(
         body_mass=float(chassis.mass[0]),
         body_com_height=float(chassis.ipos[2]),
         body_pitch_inertia=float(chassis.inertia[1]),
@@ -151,6 +153,10 @@ def _analytic_model(robot: Robot):
         track_width=float(m.body("left_wheel_body").pos[1] - m.body("right_wheel_body").pos[1]),
         gravity=float(-m.opt.gravity[2]),
     )
+
+
+def _analytic_model(robot: Robot):
+    return wip_model(**_analytic_parameters(robot))
 
 
 def test_design_agrees_with_analytic_wip_model(robot, controller):
@@ -251,6 +257,46 @@ def test_step_is_the_allocated_state_feedback(controller):
 def test_reference_is_an_equilibrium(controller):
     """At s = s_ref(v, w) the law commands zero torque (no steady-state error)."""
     np.testing.assert_allclose(controller.step(controller.reference(1.3, -0.4), 1.3, -0.4), 0.0)
+
+
+def test_acceleration_trim_is_the_pendulum_closed_form(robot, controller):
+    """A steady acceleration a of the planar pendulum needs the lean
+    theta = a (M h + r M_w) / (M g h) and the torque r M_w a on the two wheels, with
+    M_w = M + 2 m_w + 2 I_w / r^2 (the mass matrix of wip_model). The zero-order hold
+    is exact for a constant torque, so on the analytic model the discrete trim is the
+    continuous one to rounding (1e-9); on MuJoCo's linearization within the 3 % of
+    the design test above."""
+    p = _analytic_parameters(robot)
+    m, h, r, g = p["body_mass"], p["body_com_height"], p["wheel_radius"], p["gravity"]
+    m_w = m + 2 * p["wheel_mass"] + 2 * p["wheel_spin_inertia"] / r**2
+    lean, torque = (m * h + r * m_w) / (m * g * h), r * m_w / 2
+    analytic = acceleration_trim(*discretize_zoh(*_analytic_model(robot), DT), DT)
+    np.testing.assert_allclose(analytic, (lean, torque), rtol=1e-9)
+    np.testing.assert_allclose(controller.trim, (lean, torque), rtol=0.03)
+
+
+@pytest.mark.parametrize("integral_weight", [0.0, 100.0])
+def test_a_commanded_acceleration_removes_the_ramp_lag(robot, integral_weight):
+    """A speed reference ramping at 0.5 m/s^2 on the analytic linear model, for 20 s (36
+    time constants of the slowest pole, -1.8 rad/s). Without the acceleration the loop
+    follows late: a unit-gain loop lags a ramp by the slope times the area above its
+    unit step response (shaping.response_delays' closed form), plus one period, as
+    the speed is read a step after the last reference (1e-6: the 20 s truncation).
+    With the trim it follows on time (1e-9 m/s: the trim is exact on this model)."""
+    ad, bd = discretize_zoh(*_analytic_model(robot), DT)
+    ctrl = BalanceController.design(ad, bd, DT, torque_limit=3.0, integral_weight=integral_weight)
+    limits = robot_limits(robot, v_max=1e9, w_max=1e9)
+    delay, _ = response_delays(ctrl, CommandShaper(limits, DT), horizon_s=20.0)
+    accel, steps = 0.5, int(20.0 / DT)
+    lags = []
+    for a_ref in (0.0, accel):
+        ctrl.reset()
+        s = np.zeros(4)
+        for k in range(steps):
+            s = ctrl.A @ s + ctrl.B @ ctrl.step(s, accel * k * DT, 0.0, a_ref)
+        lags.append(accel * steps * DT - s[FORWARD])
+    assert lags[0] == pytest.approx(accel * (delay + DT), rel=1e-6)
+    assert abs(lags[1]) < 1e-9
 
 
 # -- the `balance` command -------------------------------------------------------------

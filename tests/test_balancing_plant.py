@@ -53,6 +53,32 @@ def test_shaper_lead_has_unit_dc_gain_and_the_limits_hold():
     assert v == pytest.approx(2.0)
 
 
+def test_acceleration_reference_commits_to_long_ramps_only():
+    # The closed form of the shaping docstring: a command step of dv from rest is slewed
+    # at a per second, leaving the gap dv - a t; the reference is a clip(gap / (a T) - 1,
+    # 0, 1) in the step's direction (1e-9: rounding of the slewed sum). A change the
+    # slew closes within T never leans, and without a ramp time nothing does.
+    limits = CommandLimits(v_max=5.0, w_max=3.0, accel_max=1.0, braking_accel=0.5,
+                           lateral_accel_max=3.0, yaw_accel_max=40.0)  # fmt: skip
+    dt, ramp = 0.002, 0.2
+    for dv in (1.5, -1.5, 0.19):
+        shaper = CommandShaper(limits, dt, ramp_time=ramp)
+        shaper.reset(0.0)
+        leaned = 0
+        for k in range(1, 1000):
+            shaper.step(dv, 0.0)
+            gap = abs(dv) - min(k * limits.accel_max * dt, abs(dv))
+            share = min(max(gap / (limits.accel_max * ramp) - 1.0, 0.0), 1.0)
+            assert shaper.accel == pytest.approx(math.copysign(share, dv), abs=1e-9)
+            leaned += shaper.accel != 0.0
+        # Leaning while more than T of the ramp is left: (|dv| - a T) / (a dt) steps.
+        steps = max(abs(dv) - limits.accel_max * ramp, 0.0) / (limits.accel_max * dt)
+        assert leaned == pytest.approx(steps, abs=1)
+    plain = CommandShaper(limits, dt)
+    plain.step(1.5, 0.0)
+    assert plain.accel == 0.0
+
+
 def test_response_delays_are_the_areas_above_the_simulated_step_responses(plant):
     # An independent integration: a unit speed and yaw-rate command stepped through the
     # plant's own shaper (slew and rollover limits lifted, as the linear figure leaves

@@ -153,3 +153,28 @@ def test_a_slow_tight_circle_is_tracked_on_the_balancing_robot(kind):
     assert not metrics["fell"]
     assert metrics["final_position_error_m"] < 0.05
     assert metrics["rms_position_error_m"] < 0.2  # the start's 0.36 m, caught up once
+
+
+@pytest.mark.parametrize(
+    ("name", "kind", "goal"),
+    [("reversal-turn", "feedforward", 0.50), ("speed-steps", "preview", 0.37)],
+)
+def test_a_speed_change_is_led_by_the_lean(name, kind, goal):
+    # A speed change is a catch-up at the lean-limited acceleration, and what decides it
+    # is how soon the robot leans. With the shaper's acceleration reference the inner
+    # loop leans as a long ramp begins, and the RMS errors meet the goals of
+    # BENCHMARKS.md (0.50 m and 0.37 m). Without it (ramp_time = inf) the lean waits for
+    # a speed error to build: more than 20 % more RMS error (measured 0.58 against
+    # 0.31 m, and 0.39 against 0.30 m).
+    from twr.sim import make_plant
+
+    scenario = _scenario(name, kind=kind)
+    plant = make_plant("mujoco", scenario)
+    led = twr.simulate(scenario, plant=plant).metrics
+    plant = make_plant("mujoco", scenario)
+    plant.shaper.ramp_time = float("inf")
+    late = twr.simulate(scenario, plant=plant).metrics
+    assert not led["fell"] and not led["tracking_lost"]
+    assert led["rms_position_error_m"] <= goal
+    assert led["rms_position_error_m"] < late["rms_position_error_m"] / 1.2
+    assert led["final_position_error_m"] < 0.02

@@ -31,6 +31,21 @@ proportional law can only give out of a steady speed error. With
 
 with ``(K, k_i)`` the LQR gain of the augmented model ``(s, x_i)``. The integrator
 is frozen while a wheel saturates (anti-windup by conditional integration).
+
+A commanded acceleration ``a`` (the shaper's, :mod:`twr.shaping`) adds the trim of a
+steady acceleration on the same model (:func:`acceleration_trim`): the reference
+leans by :math:`\\theta_a a` and each wheel adds :math:`\\tau_a a`, so that a speed
+ramp is followed without the lag a proportional law needs to build its lean:
+
+.. math::
+
+    s_\\mathrm{ref} = (\\theta_a a, \\ 0, \\ v, \\ \\omega), \\qquad
+    \\tau = \\tau_a a - K (s - s_\\mathrm{ref}) .
+
+Balance comes first: the trim applies in full while the pitch is within
+:attr:`BalanceController.trim_pitch_limit` and fades out by twice it. Beyond the
+largest lean a commanded ramp needs, the robot is recovering from a disturbance (a
+push), and a lean reference would only take the torque that rights it.
 """
 
 from __future__ import annotations
@@ -122,6 +137,30 @@ def dlqr(
     return K, P
 
 
+def acceleration_trim(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[float, float]:
+    """Returns the trim (pitch rad, torque N m per wheel) per m/s^2 of steady acceleration.
+
+    On the discrete model ``s+ = A s + B tau`` with equal wheel torques: the state
+    whose pitch and pitch rate hold while the speed grows by ``a dt`` per step,
+    :math:`(A - I)\\,s + B\\,(\\tau, \\tau)^T = (0, 0, \\Delta t, \\cdot)^T` per unit of
+    ``a``, solved for (pitch, pitch rate, tau) at zero speed and yaw rate. For the
+    planar wheeled inverted pendulum of :func:`wip_model` it is
+    :math:`\\theta = a\\,(M h + r M_w) / (M g h)` with
+    :math:`M_w = M + 2 m_w + 2 I_w / r^2` (the wheels' torque is :math:`r M_w a`):
+    0.16 rad per m/s^2 for models/twr.xml.
+    """
+    a = np.asarray(A, dtype=float)
+    b = np.asarray(B, dtype=float).sum(axis=1)
+    step = a - np.eye(a.shape[0])
+    lhs = np.column_stack([step[:3, 0], step[:3, 1], b[:3]])
+    try:
+        pitch, _, torque = np.linalg.solve(lhs, np.array([0.0, 0.0, dt]))
+    except np.linalg.LinAlgError:
+        message = "the model has no steady acceleration: is it a wheeled pendulum?"
+        raise DesignError(message) from None
+    return float(pitch), float(torque)
+
+
 def augment_integral(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Returns the reduced model augmented with the integral of the speed error.
 
@@ -173,6 +212,13 @@ class BalanceController:
         ``s_ref`` directly (textbook LQI).
     integral_limit : float, keyword-only
         Clamp of the integrator state, m (+-); infinite by default.
+    trim : (float, float), keyword-only
+        Pitch (rad) and torque per wheel (N m) per m/s^2 of commanded acceleration
+        (:func:`acceleration_trim`); (0, 0), the default, ignores the acceleration.
+    trim_pitch_limit : float, keyword-only
+        Pitch, rad, up to which the trim applies in full (none from twice it on);
+        infinite by default. The balancing plant sets the lean of its largest
+        commanded acceleration.
     """
 
     def __init__(
@@ -184,17 +230,21 @@ class BalanceController:
         K_i: np.ndarray | None = None,
         reference_model: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
         integral_limit: float = math.inf,
+        trim: tuple[float, float] = (0.0, 0.0),
+        trim_pitch_limit: float = math.inf,
     ):
         # The compiled law's inputs (lqi_torques): gains [K | K_i], the reference model
         # [[A | B], [K_ref | 0]], the scalars and the state. The properties below write
         # through to them, so a changed gain or limit takes effect at the next step.
         self._gains = np.zeros((N_INPUT, N_AUGMENTED))
         self._model_matrix = np.zeros((N_STATE + N_INPUT, N_STATE + N_INPUT))
-        self._params = np.zeros(5)
+        self._params = np.zeros(8)
         self._state = np.zeros(_N_LQI_STATE)
         self.K = K
         self.K_i = K_i
         self.integral_limit = integral_limit
+        self.trim = trim
+        self.trim_pitch_limit = trim_pitch_limit
         self._model: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         if reference_model is not None:
             if K_i is None:
@@ -301,6 +351,7 @@ class BalanceController:
                 reference_model=(a, b, K_ref),
                 integral_limit=clamp / float(np.max(np.abs(K[:, N_STATE]))),
             )
+        ctrl.trim = acceleration_trim(a, b, dt)
         ctrl.A, ctrl.B, ctrl.Q, ctrl.R, ctrl.P = a, b, q, r, P
         ctrl.integral_weight = w
         return ctrl
@@ -354,6 +405,30 @@ class BalanceController:
         self._K_i = gain
         self._gains[:, N_STATE] = gain
         self._params[_HAS_INTEGRAL] = 1.0
+
+    @property
+    def trim(self) -> tuple[float, float]:
+        """Returns the pitch (rad) and wheel torque (N m) per m/s^2 of commanded acceleration."""
+        return float(self._params[_TRIM_PITCH]), float(self._params[_TRIM_TORQUE])
+
+    @trim.setter
+    def trim(self, value: tuple[float, float]) -> None:
+        pitch, torque = (float(x) for x in value)
+        if not (math.isfinite(pitch) and math.isfinite(torque)):
+            raise ConfigError("trim", f"must be two finite numbers, got {value!r}")
+        self._params[_TRIM_PITCH], self._params[_TRIM_TORQUE] = pitch, torque
+
+    @property
+    def trim_pitch_limit(self) -> float:
+        """Returns the pitch, rad, up to which the trim applies in full."""
+        return float(self._params[_TRIM_PITCH_LIMIT])
+
+    @trim_pitch_limit.setter
+    def trim_pitch_limit(self, value: float) -> None:
+        limit = float(value)
+        if not limit > 0.0:
+            raise ConfigError("trim_pitch_limit", f"must be > 0 rad, got {value!r}")
+        self._params[_TRIM_PITCH_LIMIT] = limit
 
     @property
     def torque_limit(self) -> float:
@@ -428,20 +503,24 @@ class BalanceController:
         zero = np.zeros_like(v)
         return np.stack([zero, zero, v, w], axis=-1)
 
-    def step(self, s: Sequence[float], v_ref: float, w_ref: float) -> np.ndarray:
+    def step(
+        self, s: Sequence[float], v_ref: float, w_ref: float, a_ref: float = 0.0
+    ) -> np.ndarray:
         """Returns the (left, right) wheel torques, N m, for the reduced state ``s``.
 
         The law is :func:`lqi_torques`; ``s`` is in ``BALANCE_STATE`` order, ``v_ref``
-        in m/s and ``w_ref`` in rad/s. :attr:`saturated` then tells whether a wheel
-        hit the limit.
+        in m/s, ``w_ref`` in rad/s and the commanded acceleration ``a_ref`` in m/s^2.
+        :attr:`saturated` then tells whether a wheel hit the limit.
         """
         s0, s1, s2, s3 = (float(x) for x in s)
-        left, right = lqi_torques(*self.kernel_inputs, s0, s1, s2, s3, float(v_ref), float(w_ref))
+        v, w, a = float(v_ref), float(w_ref), float(a_ref)
+        left, right = lqi_torques(*self.kernel_inputs, s0, s1, s2, s3, v, w, a)
         return np.array([left, right])
 
 
 # Layout of the LQI's scalar and state arrays (the compiled function's inputs).
 _DT, _TORQUE_LIMIT, _INTEGRAL_LIMIT, _HAS_INTEGRAL, _HAS_MODEL = range(5)
+_TRIM_PITCH, _TRIM_TORQUE, _TRIM_PITCH_LIMIT = 5, 6, 7
 _INTEGRAL, _STARTED, _MODEL, _SATURATED = 0, 1, 2, 6
 _N_LQI_STATE = 7
 LQI_SATURATED = _SATURATED
@@ -468,32 +547,40 @@ def allocate_torques(left: float, right: float, limit: float) -> tuple[float, fl
 
 
 @njit
-def lqi_torques(gains, model, params, state, s0, s1, s2, s3, v_ref, w_ref):
+def lqi_torques(gains, model, params, state, s0, s1, s2, s3, v_ref, w_ref, a_ref):
     """Returns the (left, right) wheel torques, N m, of the inner LQR; advances ``state``.
 
     Without integrator, :math:`\\tau = -K (s - s_\\mathrm{ref})`. With one, the
     law is the two-degree-of-freedom form :math:`\\tau = u_d - K (s - x_d) - k_i x_i`
     about a desired trajectory ``(x_d, u_d)``, and the integrator advances by
-    :math:`\\Delta t\\,(v - v_d)`, ``v_d`` the forward velocity of ``x_d``:
+    :math:`\\Delta t\\,(v - v_d)`, ``v_d`` the forward velocity of ``x_d``. The
+    reference holds the trim of the commanded acceleration ``a``
+    (:attr:`BalanceController.trim`), :math:`s_\\mathrm{ref} = (\\theta_a a, 0, v, \\omega)`,
+    in full while :math:`|\\theta| \\le \\theta_\\mathrm{lim}` (the trim pitch limit),
+    scaled by :math:`2 - |\\theta| / \\theta_\\mathrm{lim}` up to twice it, none beyond:
 
     - with a reference model (what :meth:`BalanceController.design` builds),
       ``(x_d, u_d)`` is the response of the proportional loop to the same commands,
       :math:`x_{d,k+1} = A x_{d,k} + B u_{d,k}`,
-      :math:`u_{d,k} = \\operatorname{clip}(-K_\\mathrm{ref}(x_{d,k} - s_\\mathrm{ref}))`,
+      :math:`u_{d,k} = \\operatorname{clip}(\\tau_a a - K_\\mathrm{ref}(x_{d,k} -
+      s_\\mathrm{ref}))`,
       started at the state of the first step. On the nominal model the robot
       follows it exactly and the integrator stays at zero: only a disturbance or a
       model error winds it, never the (non-minimum-phase) lag of the speed response,
       which the outer loop's position feedback already corrects;
-    - without, :math:`x_d = s_\\mathrm{ref}`, :math:`u_d = 0` (textbook LQI).
+    - without, :math:`x_d = s_\\mathrm{ref}`, :math:`u_d = \\tau_a a` (textbook LQI).
 
     Anti-windup: the integrator does not advance when that would drive a saturated
     wheel further into its limit (conditional integration), and it is clamped to
     +- the integral limit. Outputs are limited by :func:`allocate_torques`.
 
     Inputs are :attr:`BalanceController.kernel_inputs`, the state ``s`` in
-    ``BALANCE_STATE`` order and the references (m/s, rad/s).
+    ``BALANCE_STATE`` order and the references (m/s, rad/s, m/s^2).
     """
     limit = params[_TORQUE_LIMIT]
+    # Balance first: beyond the leans that ramps need, the robot is being righted.
+    room = min(max(2.0 - abs(s0) / params[_TRIM_PITCH_LIMIT], 0.0), 1.0)
+    lean, trim = params[_TRIM_PITCH] * a_ref * room, params[_TRIM_TORQUE] * a_ref * room
     if params[_HAS_MODEL] != 0.0:
         if state[_STARTED] == 0.0:
             state[_STARTED] = 1.0
@@ -501,11 +588,11 @@ def lqi_torques(gains, model, params, state, s0, s1, s2, s3, v_ref, w_ref):
         else:
             d0, d1 = state[_MODEL], state[_MODEL + 1]
             d2, d3 = state[_MODEL + 2], state[_MODEL + 3]
-        m0, m1, m2, m3 = d0, d1, d2 - v_ref, d3 - w_ref  # x_d - s_ref
+        m0, m1, m2, m3 = d0 - lean, d1, d2 - v_ref, d3 - w_ref  # x_d - s_ref
         k = model[N_STATE]
-        ul = -(k[0] * m0 + k[1] * m1 + k[2] * m2 + k[3] * m3)
+        ul = trim - (k[0] * m0 + k[1] * m1 + k[2] * m2 + k[3] * m3)
         k = model[N_STATE + 1]
-        ur = -(k[0] * m0 + k[1] * m1 + k[2] * m2 + k[3] * m3)
+        ur = trim - (k[0] * m0 + k[1] * m1 + k[2] * m2 + k[3] * m3)
         ul, ur = allocate_torques(ul, ur, limit)
         for i in range(N_STATE):
             a = model[i]
@@ -513,7 +600,7 @@ def lqi_torques(gains, model, params, state, s0, s1, s2, s3, v_ref, w_ref):
                 a[0] * d0 + a[1] * d1 + a[2] * d2 + a[3] * d3 + a[4] * ul + a[5] * ur
             )
     else:
-        d0, d1, d2, d3, ul, ur = 0.0, 0.0, v_ref, w_ref, 0.0, 0.0
+        d0, d1, d2, d3, ul, ur = lean, 0.0, v_ref, w_ref, trim, trim
     e0, e1, e2, e3 = s0 - d0, s1 - d1, s2 - d2, s3 - d3
     k, j = gains[0], gains[1]
     xi = state[_INTEGRAL]

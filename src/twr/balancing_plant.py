@@ -42,6 +42,7 @@ from twr.kinematics import Array, wrap_angle
 from twr.robot import Robot, balance_state_of, load_robot, scene_spec
 from twr.scenario import Scenario
 from twr.shaping import (
+    SHAPER_ACCEL,
     CommandShaper,
     response_delays,
     robot_limits,
@@ -61,14 +62,15 @@ _N_IO = 18
 
 @njit
 def inner_update(
-    xmat, qvel, warnings, ctrl, io, shaper, shaper_state, gains, model, params, state, v, w
+    xmat, qvel, warnings, ctrl, io, shaper, shaper_state, gains, model, params, state, v, w, a
 ):
     """One inner-loop update: checks for a fall, shapes the command, sets the LQR torques.
 
     Reads the true state (:func:`twr.robot.balance_state_of`); the LQR sees it, or the
     estimate in ``io`` when ``io`` says so. ``(v, w)`` is the held outer command, shaped
-    here by :func:`twr.shaping.shape_command` (``shaper``, ``shaper_state``), or
-    already shaped when ``io`` says so (a shaper of the user's own, called in Python).
+    here by :func:`twr.shaping.shape_command` (``shaper``, ``shaper_state``) into the
+    references (v, w, a); or ``(v, w, a)`` are already shaped when ``io`` says so (a
+    shaper of the user's own, called in Python).
     Returns :data:`OK` or the reason of a fall, with the fallen pitch in ``io``.
     ``gains`` to ``state`` are the LQI's (:attr:`twr.balance.BalanceController.
     kernel_inputs`); ``io`` also collects the peaks and the saturation count.
@@ -90,7 +92,8 @@ def inner_update(
             return FELL_ESTIMATE
     if io[_SHAPED] == 0.0:
         v, w = shape_command(shaper, shaper_state, v, w)
-    left, right = lqi_torques(gains, model, params, state, s0, s1, s2, s3, v, w)
+        a = shaper_state[SHAPER_ACCEL]
+    left, right = lqi_torques(gains, model, params, state, s0, s1, s2, s3, v, w, a)
     io[_PEAK_TORQUE] = max(io[_PEAK_TORQUE], abs(left), abs(right))
     io[_UPDATES] += 1.0
     io[_SATURATED] += state[LQI_SATURATED]
@@ -164,9 +167,12 @@ class BalancingPlant:
             self.robot = Robot(model)
             self._configure(self.robot, scenario)
         dt_inner = self._steps_per_inner * sim.timestep
+        pitch_pole = unstable_pole(self.balance.A, dt_inner)
         self.shaper = CommandShaper(
-            self.limits, dt_inner, lead_zero=unstable_pole(self.balance.A, dt_inner)
+            self.limits, dt_inner, lead_zero=pitch_pole, ramp_time=2.0 / pitch_pole
         )
+        # The trim leans in full up to the lean of the largest acceleration commanded.
+        self.balance.trim_pitch_limit = abs(self.balance.trim[0]) * self.limits.accel_max
         self.engine = jit.ENGINE
         self._pitch_limit = math.radians(sim.pitch_limit_deg)
         self._timestep = sim.timestep
@@ -225,7 +231,7 @@ class BalancingPlant:
         data = self.robot.data
         inner_update(
             *self.robot.state_views, data.warning.number, np.zeros_like(data.ctrl),
-            self._io.copy(), shaper, shaper_state, gains, model, params, state, 0.0, 0.0,
+            self._io.copy(), shaper, shaper_state, gains, model, params, state, 0.0, 0.0, 0.0,
         )  # fmt: skip
         CommandShaper(self.limits, self.shaper.dt).step(0.0, 0.0)
 
@@ -303,7 +309,7 @@ class BalancingPlant:
         # The stock shaper runs inside the kernel; any other is called here, as Python.
         own_shaper = type(shaper) is not CommandShaper
         io[_SHAPED] = float(own_shaper)
-        v_ref, w_ref = v, w
+        v_ref, w_ref, a_ref = v, w, 0.0
         estimator, sensors = self.estimator, self.sensors
         per_inner, step_fn = self._steps_per_inner, mujoco.mj_step
         # Counters in locals: this loop runs at the inner rate.
@@ -320,9 +326,10 @@ class BalancingPlant:
                     io[_MEASURED : _MEASURED + 4] = estimator.update(sensors.read(), torques)
                 if own_shaper:
                     v_ref, w_ref = shaper.step(v, w)
+                    a_ref = getattr(shaper, "accel", 0.0)
                 status = inner_update(
                     xmat, qvel, warnings, ctrl, io, shaper_params, shaper_state, gains,
-                    lqi_model, params, state, v_ref, w_ref,
+                    lqi_model, params, state, v_ref, w_ref, a_ref,
                 )  # fmt: skip
                 if status != OK:
                     self._physics_steps += step - start

@@ -4,7 +4,8 @@ The tracking law commands ``(v_a, w_a)`` at the outer rate. A balancing robot ca
 follow a speed step: it must lean before it accelerates. At every inner update
 :class:`CommandShaper` turns the held command into a feasible reference for the
 inner LQR. In order, on the speed: a lead compensator, the speed limit, the slew
-limit; on the yaw rate: the rate limit, the rollover limit, the slew limit.
+limit, and the acceleration the slewed speed is committed to; on the yaw rate: the
+rate limit, the rollover limit, the slew limit.
 
 The lead, :math:`C(s) = (1 + s/\omega_z) / (1 + s/\omega_p)`, is loop shaping for
 the cascade. A balancing robot must roll back before it rolls forward (its speed
@@ -14,6 +15,28 @@ on the linearized cascade (:func:`along_track_damping`) the along-track mode has
 damping ratio of 0.03 without the lead, and large transients end in a
 few-centimetre limit cycle. A lead with its zero at the pitch pole and its pole five
 times higher raises that damping to 0.31.
+
+The acceleration reference is for large speed changes. While the slew limit ramps
+the speed reference toward a target still :math:`\Delta v` away, the ramp goes on
+for :math:`|\Delta v| / a_\max`; the inner loop given that acceleration leans for it
+at once (:func:`twr.balance.acceleration_trim`) instead of waiting for a speed error
+to build. The reference is
+
+.. math::
+
+    a_\mathrm{ref} = a_\max \operatorname{sign}(\Delta v)
+    \operatorname{clip}\Big(\frac{|\Delta v|}{a_\max T} - 1, 0, 1\Big),
+    \qquad T = 2 / p,
+
+zero for a ramp with less than ``T`` left, the full slew for one with more than
+``2 T``. ``T`` is the delay of the balancing robot's right-half-plane zero at its
+pitch pole ``p`` (the all-pass :math:`(1 - s/p) / (1 + s/p)` delays by
+:math:`2 / p`, 0.22 s for models/twr.xml): a shorter ramp is over before a lean
+pays. For small signals, which the slew closes within a step or two, the reference
+stays zero, so on the linearized cascade the along-track mode keeps its damping
+(0.31, :func:`along_track_damping`); a lean taken from every change of the speed
+reference instead (its derivative, filtered over 0.05-0.3 s) makes that mode
+unstable at 0.6 of the model's lean.
 
 No MuJoCo here: the limits come from the robot's geometry (:func:`robot_limits`)
 and the shaping is a function of the inner period only.
@@ -93,17 +116,21 @@ def robot_limits(robot: _Geometry, v_max: float, w_max: float) -> CommandLimits:
 
 
 # Layout of the shaper's parameter and state arrays (the compiled function's inputs).
-_DECAY, _GAIN, _V_MAX, _DV, _W_MAX, _LATERAL, _DW = range(7)
-_LEAD, _V, _W = range(3)
+_DECAY, _GAIN, _V_MAX, _DV, _W_MAX, _LATERAL, _DW, _ACCEL, _RAMP_GAP = range(9)
+_LEAD, _V, _W, _A = range(4)
+SHAPER_ACCEL = _A
+"""Index of the acceleration reference, m/s^2, in the shaper's state array."""
 
 
 @njit
 def shape_command(params: np.ndarray, state: np.ndarray, v_cmd: float, w_cmd: float):
-    """Advances the shaper ``state`` (lead, v, w) one inner update toward the held command.
+    """Advances the shaper ``state`` (lead, v, w, a) one inner update toward the held command.
 
-    Returns the new (v_ref m/s, w_ref rad/s). ``params`` holds, in order: the lead's
-    decay per update and high-frequency gain, v_max, the speed slew per update,
-    w_max, the lateral acceleration limit and the yaw-rate slew per update.
+    Returns the new (v_ref m/s, w_ref rad/s); the acceleration reference (m/s^2) is
+    left in ``state[SHAPER_ACCEL]``. ``params`` holds, in order: the lead's decay per
+    update and high-frequency gain, v_max, the speed slew per update, w_max, the
+    lateral acceleration limit, the yaw-rate slew per update, the slew as an
+    acceleration and the gap (m/s) the slew closes in the ramp time.
     """
     # Discrete lead: q tracks v_cmd through a first-order lag at the lead pole;
     # out = q + (v_cmd - q) * pole / zero. With no lead, decay 0 and gain 1: out = v_cmd.
@@ -114,12 +141,23 @@ def shape_command(params: np.ndarray, state: np.ndarray, v_cmd: float, w_cmd: fl
     v = min(max(v, -params[_V_MAX]), params[_V_MAX])
     dv = params[_DV]
     state[_V] += min(max(v - state[_V], -dv), dv)
+    # The ramp's acceleration, once what is left of it outlasts the ramp time.
+    gap = v - state[_V]
+    share = min(max(abs(gap) / params[_RAMP_GAP] - 1.0, 0.0), 1.0)
+    state[_A] = math.copysign(params[_ACCEL] * share, gap) if share > 0.0 else 0.0
     # Lateral acceleration v w bounded: the robot would roll over sideways first.
     w_lim = min(params[_W_MAX], params[_LATERAL] / max(abs(state[_V]), 1e-6))
     w = min(max(w_cmd, -w_lim), w_lim)
     dw = params[_DW]
     state[_W] += min(max(w - state[_W], -dw), dw)
     return state[_V], state[_W]
+
+
+def _ramp(value: float) -> float:
+    ramp = float(value)
+    if not ramp > 0.0:
+        raise ConfigError("ramp_time", f"must be > 0 s (inf for none), got {value!r}")
+    return ramp
 
 
 class CommandShaper:
@@ -135,6 +173,9 @@ class CommandShaper:
         Zero of the speed lead, rad/s (the robot's pitch pole); ``inf`` for no lead.
     lead_ratio
         Pole over zero of the lead.
+    ramp_time
+        Shortest ramp left, s, that the acceleration reference commits to (it does in
+        full from twice that); ``inf`` for none. The plant uses 2 / pitch pole.
 
     Every attribute may be changed between calls and takes effect at the next
     :meth:`step`; a subclass may override :meth:`step`, which the plant calls at
@@ -148,12 +189,14 @@ class CommandShaper:
         *,
         lead_zero: float = math.inf,
         lead_ratio: float = LEAD_RATIO,
+        ramp_time: float = math.inf,
     ):
-        self._params = np.zeros(7)
-        self._state = np.zeros(3)
+        self._params = np.zeros(9)
+        self._state = np.zeros(4)
         self._dt = float(dt)
         self._lead_zero = float(lead_zero)
         self._lead_ratio = float(lead_ratio)
+        self._ramp_time = _ramp(ramp_time)
         self.limits = limits
 
     def _pack(self) -> None:
@@ -164,7 +207,7 @@ class CommandShaper:
             decay, gain = 0.0, 1.0
         self._params[:] = (
             decay, gain, lim.v_max, lim.accel_max * dt, lim.w_max, lim.lateral_accel_max,
-            lim.yaw_accel_max * dt,
+            lim.yaw_accel_max * dt, lim.accel_max, lim.accel_max * self._ramp_time,
         )  # fmt: skip
 
     @property
@@ -203,6 +246,16 @@ class CommandShaper:
         self._pack()
 
     @property
+    def ramp_time(self) -> float:
+        """Returns the shortest ramp left, s, that the acceleration reference commits to."""
+        return self._ramp_time
+
+    @ramp_time.setter
+    def ramp_time(self, value: float) -> None:
+        self._ramp_time = _ramp(value)
+        self._pack()
+
+    @property
     def v(self) -> float:
         """Returns the shaped speed reference, m/s."""
         return float(self._state[_V])
@@ -212,9 +265,14 @@ class CommandShaper:
         """Returns the shaped yaw-rate reference, rad/s."""
         return float(self._state[_W])
 
+    @property
+    def accel(self) -> float:
+        """Returns the acceleration reference of the last step, m/s^2 (0 for small signals)."""
+        return float(self._state[_A])
+
     def reset(self, v: float = 0.0, w: float = 0.0) -> None:
         """Starts the shaped reference at (v m/s, w rad/s), at rest in the lead."""
-        self._state[:] = (v, v, w)
+        self._state[:] = (v, v, w, 0.0)
 
     def step(self, v_cmd: float, w_cmd: float) -> tuple[float, float]:
         """Returns the next (v_ref m/s, w_ref rad/s) toward the command."""
