@@ -3,7 +3,9 @@
 The shaper slews the speed reference at the lean-limited acceleration g tan(8 deg)
 (``twr.shaping.LEAN_ACCEL``). Here the slew of each run's shaper is scaled by a factor
 (the tracking laws' braking bound and preview window stay those of the limit), to show how
-much of each along-track error is that limit's.
+much of each along-track error is that limit's. The first block runs the limit as it is
+without the shaper's acceleration reference (``ramp_time = inf``): the robot then leans
+only once a speed error has built.
 
 Usage: .venv/bin/python scripts/bench_lean.py
 """
@@ -27,14 +29,17 @@ FACTORS = (1.0, 1.3, 1.6)
 
 def main() -> None:
     warnings.simplefilter("ignore")  # the feasibility warnings judge the unscaled limit
-    for factor in FACTORS:
+    for factor, ramp in ((1.0, False), *((f, True) for f in FACTORS)):
         angle = math.degrees(math.atan(factor * LEAN_ACCEL / GRAVITY))
-        print(f"slew x{factor:g}: {factor * LEAN_ACCEL:.2f} m/s^2 = g tan {angle:.1f} deg")
+        label = "" if ramp else ", no acceleration reference"
+        print(f"slew x{factor:g}: {factor * LEAN_ACCEL:.2f} m/s^2 = g tan {angle:.1f} deg{label}")
         for name, kind in CASES:
             scenario = twr.load_scenario(name).with_controller(kind=kind)
             plant = make_plant("mujoco", scenario)
             limits = plant.shaper.limits
             plant.shaper.limits = dataclasses.replace(limits, accel_max=factor * limits.accel_max)
+            if not ramp:
+                plant.shaper.ramp_time = math.inf
             m = twr.simulate(scenario, plant=plant).metrics
             print(
                 f"  {name} {kind}: rms {m['rms_position_error_m']:.3f} m, "

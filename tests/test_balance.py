@@ -275,6 +275,23 @@ def test_acceleration_trim_is_the_pendulum_closed_form(robot, controller):
     np.testing.assert_allclose(controller.trim, (lean, torque), rtol=0.03)
 
 
+def test_the_trim_fades_out_beyond_its_pitch_limit(robot):
+    """The proportional law with a commanded acceleration, against its equations written
+    here with numpy: the trim in full up to the pitch limit, scaled by 2 - |pitch| / limit
+    up to twice it, none beyond (1e-12: rounding)."""
+    ctrl = balance_controller_for(robot, RATE_HZ)
+    ctrl.trim_pitch_limit = 0.2
+    lean, torque = ctrl.trim
+    rng = np.random.default_rng(5)
+    for pitch in (0.0, 0.1, -0.2, 0.25, -0.3, 0.39, 0.45, -1.0):
+        s = np.array([pitch, *rng.normal(size=3)])
+        v, w, a = (float(x) for x in rng.normal(size=3))
+        room = min(max(2.0 - abs(pitch) / 0.2, 0.0), 1.0)
+        raw = torque * a * room - ctrl.K @ (s - [lean * a * room, 0.0, v, w])
+        expect = _allocated(raw, ctrl.torque_limit)
+        np.testing.assert_allclose(ctrl.step(s, v, w, a), expect, atol=1e-12)
+
+
 @pytest.mark.parametrize("integral_weight", [0.0, 100.0])
 def test_a_commanded_acceleration_removes_the_ramp_lag(robot, integral_weight):
     """A speed reference ramping at 0.5 m/s^2 on the analytic linear model, for 20 s (36

@@ -56,24 +56,34 @@ def test_shaper_lead_has_unit_dc_gain_and_the_limits_hold():
 def test_acceleration_reference_commits_to_long_ramps_only():
     # The closed form of the shaping docstring: a command step of dv from rest is slewed
     # at a per second, leaving the gap dv - a t; the reference is a clip(gap / (a T) - 1,
-    # 0, 1) in the step's direction (1e-9: rounding of the slewed sum). A change the
-    # slew closes within T never leans, and without a ramp time nothing does.
+    # 0, 1) in the step's direction, reached at a / T per second, so a min(t / T, that)
+    # (its fall with the gap has that same rate). 1e-9: rounding of the slewed sum. A
+    # change the slew closes within T never leans, and without a ramp time nothing does.
     limits = CommandLimits(v_max=5.0, w_max=3.0, accel_max=1.0, braking_accel=0.5,
                            lateral_accel_max=3.0, yaw_accel_max=40.0)  # fmt: skip
-    dt, ramp = 0.002, 0.2
+    dt, ramp, a = 0.002, 0.2, limits.accel_max
     for dv in (1.5, -1.5, 0.19):
         shaper = CommandShaper(limits, dt, ramp_time=ramp)
         shaper.reset(0.0)
         leaned = 0
         for k in range(1, 1000):
             shaper.step(dv, 0.0)
-            gap = abs(dv) - min(k * limits.accel_max * dt, abs(dv))
-            share = min(max(gap / (limits.accel_max * ramp) - 1.0, 0.0), 1.0)
-            assert shaper.accel == pytest.approx(math.copysign(share, dv), abs=1e-9)
+            gap = abs(dv) - min(k * a * dt, abs(dv))
+            share = min(max(gap / (a * ramp) - 1.0, 0.0), 1.0, k * dt / ramp)
+            assert shaper.accel == pytest.approx(math.copysign(a * share, dv), abs=1e-9)
             leaned += shaper.accel != 0.0
         # Leaning while more than T of the ramp is left: (|dv| - a T) / (a dt) steps.
-        steps = max(abs(dv) - limits.accel_max * ramp, 0.0) / (limits.accel_max * dt)
+        steps = max(abs(dv) - a * ramp, 0.0) / (a * dt)
         assert leaned == pytest.approx(steps, abs=1)
+    # A command reversed mid-ramp turns the reference round at a / T per second.
+    shaper = CommandShaper(limits, dt, ramp_time=ramp)
+    shaper.reset(0.0)
+    previous, changes = 0.0, []
+    for k in range(600):
+        shaper.step(1.5 if k < 300 else -1.5, 0.0)
+        changes.append(abs(shaper.accel - previous))
+        previous = shaper.accel
+    assert max(changes) == pytest.approx(a * dt / ramp, rel=1e-9) and previous == -a
     plain = CommandShaper(limits, dt)
     plain.step(1.5, 0.0)
     assert plain.accel == 0.0

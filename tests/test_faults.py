@@ -10,8 +10,8 @@ from twr import scenario as sc
 from twr.robot import DEFAULT_SCENE, Robot
 from twr.sim import simulate
 
-MAX_PUSH_N = 108.59
-"""Largest 0.1 s forward push survived on paper-1 (feedforward) at t = 10 s, N (10.9 N s).
+MAX_PUSH_N = 105.47
+"""Largest 0.1 s forward push survived on paper-1 (feedforward) at t = 10 s, N (10.5 N s).
 
 Bisected to 0.4 N (BENCHMARKS.md, "Robustness"). The tests below use half
 of it and three times it: margins wide enough that a faster, equivalent hot path
@@ -47,6 +47,21 @@ def test_slope_tilts_gravity_by_the_slope():
     assert np.linalg.norm(g) == pytest.approx(9.81, rel=1e-12)
     assert g == pytest.approx([0.0, -9.81 * math.sin(math.radians(5.0)), -9.81 * math.cos(
         math.radians(5.0))], abs=1e-12)  # fmt: skip
+
+
+def test_a_push_is_righted_before_the_robot_leans_for_a_ramp():
+    # 95 N for 0.1 s from behind throws the robot forward at 4.5 m/s and its chassis 40
+    # deg back, while the outer law slows its command, which the shaper slews down as a
+    # long ramp. With the ramp's lean in full the inner loop aims for 13 deg back, the
+    # righting torque is gone and the robot falls (measured: at 10.24 s); faded out
+    # beyond the largest lean a ramp needs (balance first), it rights itself.
+    from twr.sim import make_plant
+
+    scenario = _push(95.0)
+    assert not simulate(scenario).metrics["fell"]
+    plant = make_plant("mujoco", scenario)
+    plant.balance.trim_pitch_limit = math.inf
+    assert simulate(scenario, plant=plant).metrics["fell"]
 
 
 def test_push_is_applied_for_its_duration_at_the_chassis():

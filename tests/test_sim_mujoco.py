@@ -113,19 +113,19 @@ def test_pose_noise_reaches_the_law_but_not_the_log():
 
 
 def test_a_far_start_facing_away_saturates_the_yaw_and_still_balances():
-    # 6 m from the path and facing away from it (run 10 of `twr sweep paper-1 --n 200
-    # --box 14 14 --seed 1`, its start as drawn), with the heading gain unlimited: the
-    # law's yaw demand saturates both wheels in opposition for 1.6 s. Clipping each
-    # wheel alone leaves no common torque for pitch and the robot tips over at 2.9 s
-    # (measured with allocate_torques made a per-wheel clip); the balance-first
-    # allocation keeps it upright and the run settles (at 10.6 s, measured). The
+    # 8.6 m from TWR-B and facing 120 deg away from it (run 166 of `twr sweep paper-1
+    # --n 200 --box 14 14 --seed 1`, its start as drawn), with the heading gain
+    # unlimited: the law's yaw demand saturates the wheels in opposition for 0.4 s.
+    # Clipping each wheel alone leaves no common torque for pitch and the robot tips
+    # over at 6.1 s (measured with allocate_torques made a per-wheel clip); the
+    # balance-first allocation keeps it upright and the run settles (at 10.4 s). The
     # chattering transient is sensitive to the start, so the start is the drawn one.
     # 0.05 m is the settling band of the metrics.
     from twr.sim import make_plant, tracking_controller
 
     doc = sc.to_dict(sc.resolve("paper-1"))
     doc["controller"]["kind"] = "feedforward"
-    doc["robot"]["start"] = [5.143038414598635, -3.4257158144395863, -59.30955497370513]
+    doc["robot"]["start"] = [-5.723277785068871, -4.354516661841879, 159.22617329711187]
     scenario = sc.from_dict(doc)
     plant = make_plant("mujoco", scenario)
     law = tracking_controller(scenario, plant)
@@ -136,9 +136,9 @@ def test_a_far_start_facing_away_saturates_the_yaw_and_still_balances():
     assert metrics["final_position_error_m"] < 0.05
 
 
-_FAR_STARTS = (  # runs 56 and 98 of `twr sweep paper-1 --n 200 --box 14 14 --seed 1`
+_FAR_STARTS = (  # runs 56 and 179 of `twr sweep paper-1 --n 200 --box 14 14 --seed 1`
     [7.632725042873578, -3.6587723379360586, 38.08136477132777],
-    [-5.8602346145797775, -4.115923875412764, 127.71695100880879],
+    [7.1438630005723835, -4.190617141251745, 113.37419244242784],
 )
 
 

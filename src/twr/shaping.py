@@ -29,14 +29,19 @@ to build. The reference is
     \qquad T = 2 / p,
 
 zero for a ramp with less than ``T`` left, the full slew for one with more than
-``2 T``. ``T`` is the delay of the balancing robot's right-half-plane zero at its
-pitch pole ``p`` (the all-pass :math:`(1 - s/p) / (1 + s/p)` delays by
-:math:`2 / p`, 0.22 s for models/twr.xml): a shorter ramp is over before a lean
-pays. For small signals, which the slew closes within a step or two, the reference
-stays zero, so on the linearized cascade the along-track mode keeps its damping
-(0.31, :func:`along_track_damping`); a lean taken from every change of the speed
-reference instead (its derivative, filtered over 0.05-0.3 s) makes that mode
-unstable at 0.6 of the model's lean.
+``2 T``; the reference moves toward that value by at most :math:`a_\max / T` per
+second, so that a lean builds over ``T`` and a ramp that turns round (the command
+reversing mid-ramp) does not step the lean reference by twice the full lean, which
+saturates the wheels and makes them slip. ``T`` is the delay of the balancing
+robot's right-half-plane zero at its pitch pole ``p`` (the all-pass
+:math:`(1 - s/p) / (1 + s/p)` delays by :math:`2 / p`, 0.22 s for models/twr.xml):
+a shorter ramp is over before a lean pays.
+
+For small signals, which the slew closes within a step or two, the reference stays
+zero, so on the linearized cascade the along-track mode keeps its damping (0.31,
+:func:`along_track_damping`); a lean taken from every change of the speed reference
+instead (its derivative, filtered over 0.05-0.3 s) makes that mode unstable at 0.6
+of the model's lean.
 
 No MuJoCo here: the limits come from the robot's geometry (:func:`robot_limits`)
 and the shaping is a function of the inner period only.
@@ -116,7 +121,7 @@ def robot_limits(robot: _Geometry, v_max: float, w_max: float) -> CommandLimits:
 
 
 # Layout of the shaper's parameter and state arrays (the compiled function's inputs).
-_DECAY, _GAIN, _V_MAX, _DV, _W_MAX, _LATERAL, _DW, _ACCEL, _RAMP_GAP = range(9)
+_DECAY, _GAIN, _V_MAX, _DV, _W_MAX, _LATERAL, _DW, _ACCEL, _RAMP_GAP, _JERK = range(10)
 _LEAD, _V, _W, _A = range(4)
 SHAPER_ACCEL = _A
 """Index of the acceleration reference, m/s^2, in the shaper's state array."""
@@ -130,7 +135,8 @@ def shape_command(params: np.ndarray, state: np.ndarray, v_cmd: float, w_cmd: fl
     left in ``state[SHAPER_ACCEL]``. ``params`` holds, in order: the lead's decay per
     update and high-frequency gain, v_max, the speed slew per update, w_max, the
     lateral acceleration limit, the yaw-rate slew per update, the slew as an
-    acceleration and the gap (m/s) the slew closes in the ramp time.
+    acceleration, the gap (m/s) the slew closes in the ramp time and the acceleration
+    reference's change per update.
     """
     # Discrete lead: q tracks v_cmd through a first-order lag at the lead pole;
     # out = q + (v_cmd - q) * pole / zero. With no lead, decay 0 and gain 1: out = v_cmd.
@@ -141,10 +147,13 @@ def shape_command(params: np.ndarray, state: np.ndarray, v_cmd: float, w_cmd: fl
     v = min(max(v, -params[_V_MAX]), params[_V_MAX])
     dv = params[_DV]
     state[_V] += min(max(v - state[_V], -dv), dv)
-    # The ramp's acceleration, once what is left of it outlasts the ramp time.
+    # The ramp's acceleration, once what is left of it outlasts the ramp time, reached
+    # over the ramp time.
     gap = v - state[_V]
     share = min(max(abs(gap) / params[_RAMP_GAP] - 1.0, 0.0), 1.0)
-    state[_A] = math.copysign(params[_ACCEL] * share, gap) if share > 0.0 else 0.0
+    target = math.copysign(params[_ACCEL] * share, gap) if share > 0.0 else 0.0
+    jerk = params[_JERK]
+    state[_A] += min(max(target - state[_A], -jerk), jerk)
     # Lateral acceleration v w bounded: the robot would roll over sideways first.
     w_lim = min(params[_W_MAX], params[_LATERAL] / max(abs(state[_V]), 1e-6))
     w = min(max(w_cmd, -w_lim), w_lim)
@@ -175,7 +184,8 @@ class CommandShaper:
         Pole over zero of the lead.
     ramp_time
         Shortest ramp left, s, that the acceleration reference commits to (it does in
-        full from twice that); ``inf`` for none. The plant uses 2 / pitch pole.
+        full from twice that), and the time it takes to reach the full slew; ``inf``
+        for none. The plant uses 2 / pitch pole.
 
     Every attribute may be changed between calls and takes effect at the next
     :meth:`step`; a subclass may override :meth:`step`, which the plant calls at
@@ -191,7 +201,7 @@ class CommandShaper:
         lead_ratio: float = LEAD_RATIO,
         ramp_time: float = math.inf,
     ):
-        self._params = np.zeros(9)
+        self._params = np.zeros(10)
         self._state = np.zeros(4)
         self._dt = float(dt)
         self._lead_zero = float(lead_zero)
@@ -208,6 +218,7 @@ class CommandShaper:
         self._params[:] = (
             decay, gain, lim.v_max, lim.accel_max * dt, lim.w_max, lim.lateral_accel_max,
             lim.yaw_accel_max * dt, lim.accel_max, lim.accel_max * self._ramp_time,
+            lim.accel_max * dt / self._ramp_time,
         )  # fmt: skip
 
     @property
