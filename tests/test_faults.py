@@ -10,8 +10,8 @@ from twr import scenario as sc
 from twr.robot import DEFAULT_SCENE, Robot
 from twr.sim import simulate
 
-MAX_PUSH_N = 105.47
-"""Largest 0.1 s forward push survived on paper-1 (feedforward) at t = 10 s, N (10.5 N s).
+MAX_PUSH_N = 108.59
+"""Largest 0.1 s forward push survived on paper-1 (feedforward) at t = 10 s, N (10.9 N s).
 
 Bisected to 0.4 N (BENCHMARKS.md, "Robustness"). The tests below use half
 of it and three times it: margins wide enough that a faster, equivalent hot path
