@@ -550,7 +550,7 @@ def allocate_torques(left: float, right: float, limit: float) -> tuple[float, fl
 def lqi_torques(gains, model, params, state, s0, s1, s2, s3, v_ref, w_ref, a_ref):
     """Returns the (left, right) wheel torques, N m, of the inner LQR; advances ``state``.
 
-    Without integrator, :math:`\\tau = -K (s - s_\\mathrm{ref})`. With one, the
+    Without integrator, :math:`\\tau = \\tau_a a - K (s - s_\\mathrm{ref})`. With one, the
     law is the two-degree-of-freedom form :math:`\\tau = u_d - K (s - x_d) - k_i x_i`
     about a desired trajectory ``(x_d, u_d)``, and the integrator advances by
     :math:`\\Delta t\\,(v - v_d)`, ``v_d`` the forward velocity of ``x_d``. The
