@@ -41,7 +41,7 @@ For small signals, which the slew closes within a step or two, the reference sta
 zero, so on the linearized cascade the along-track mode keeps its damping (0.31,
 :func:`along_track_damping`); a lean taken from every change of the speed reference
 instead (its derivative, filtered over 0.05-0.3 s) makes that mode unstable at 0.6
-of the model's lean.
+of the model's lean (``scripts/bench_lean_derivative.py``).
 
 No MuJoCo here: the limits come from the robot's geometry (:func:`robot_limits`)
 and the shaping is a function of the inner period only.
