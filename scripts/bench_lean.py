@@ -38,6 +38,8 @@ def main() -> None:
             plant = make_plant("mujoco", scenario)
             limits = plant.shaper.limits
             plant.shaper.limits = dataclasses.replace(limits, accel_max=factor * limits.accel_max)
+            # The trim leans in full up to the lean of the (scaled) largest acceleration.
+            plant.balance.trim_pitch_limit = factor * plant.balance.trim_pitch_limit
             if not ramp:
                 plant.shaper.ramp_time = math.inf
             m = twr.simulate(scenario, plant=plant).metrics

@@ -3,7 +3,7 @@
 The linearized along-track cascade of ``twr.shaping.along_track_damping`` (the paper's
 along-track gain, the shaper's lead, the inner LQR on the reduced model), with a lean
 reference from the derivative of the shaped speed, filtered over Tf:
-a = G (v_ref - v_f) / Tf, v_f' = (v_ref - v_f) / Tf, and the inner reference
+v_f' = (v_ref - v_f) / Tf, a = G (v_ref - v_f) / Tf, and the inner reference
 (theta_a a, 0, v_ref, 0) with the torque tau_a a (twr.balance.acceleration_trim). Prints
 the smallest damping ratio of the loop for lean gains G (1 = the model's own trim): the
 shaper's acceleration reference is zero for small signals, which keeps G = 0.
@@ -31,7 +31,8 @@ def damping(balance, gain: float, lean_gain: float, filter_s: float) -> float:
     size = n + 3
     unit = np.eye(size)
     v_ref = gain * LEAD_RATIO * unit[n] + (1.0 - LEAD_RATIO) * unit[n + 1]
-    accel = lean_gain * (v_ref - unit[n + 2]) / filter_s
+    rate = (v_ref - unit[n + 2]) / filter_s  # the filtered derivative of v_ref
+    accel = lean_gain * rate
     s_ref = np.zeros((n, size))
     s_ref[0], s_ref[2] = theta_a * accel, v_ref
     u = np.outer([1.0, 1.0], tau_a * accel) - k @ (unit[:n] - s_ref)
@@ -39,7 +40,7 @@ def damping(balance, gain: float, lean_gain: float, filter_s: float) -> float:
     m[:n] = a @ unit[:n] + b @ u
     m[n] = unit[n] - dt * unit[2]
     m[n + 1] = decay * unit[n + 1] + (1.0 - decay) * gain * unit[n]
-    m[n + 2] = unit[n + 2] + dt * accel
+    m[n + 2] = unit[n + 2] + dt * rate
     eig = np.linalg.eigvals(m)
     poles = np.log(eig[np.abs(eig) > 1e-12].astype(complex)) / dt
     poles = poles[np.abs(poles) > 1e-9]

@@ -298,8 +298,9 @@ def test_a_commanded_acceleration_removes_the_ramp_lag(robot, integral_weight):
     time constants of the slowest pole, -1.8 rad/s). Without the acceleration the loop
     follows late: a unit-gain loop lags a ramp by the slope times the area above its
     unit step response (shaping.response_delays' closed form), plus one period, as
-    the speed is read a step after the last reference (1e-6: the 20 s truncation).
-    With the trim it follows on time (1e-9 m/s: the trim is exact on this model)."""
+    the speed is read a step after the last reference (measured 1e-12 apart; 1e-9:
+    rounding over 10,000 steps). With the trim it follows on time (1e-9 m/s: the trim
+    is exact on this model)."""
     ad, bd = discretize_zoh(*_analytic_model(robot), DT)
     ctrl = BalanceController.design(ad, bd, DT, torque_limit=3.0, integral_weight=integral_weight)
     limits = robot_limits(robot, v_max=1e9, w_max=1e9)
@@ -312,7 +313,7 @@ def test_a_commanded_acceleration_removes_the_ramp_lag(robot, integral_weight):
         for k in range(steps):
             s = ctrl.A @ s + ctrl.B @ ctrl.step(s, accel * k * DT, 0.0, a_ref)
         lags.append(accel * steps * DT - s[FORWARD])
-    assert lags[0] == pytest.approx(accel * (delay + DT), rel=1e-6)
+    assert lags[0] == pytest.approx(accel * (delay + DT), rel=1e-9)
     assert abs(lags[1]) < 1e-9
 
 

@@ -75,15 +75,19 @@ def test_acceleration_reference_commits_to_long_ramps_only():
         # Leaning while more than T of the ramp is left: (|dv| - a T) / (a dt) steps.
         steps = max(abs(dv) - a * ramp, 0.0) / (a * dt)
         assert leaned == pytest.approx(steps, abs=1)
-    # A command reversed mid-ramp turns the reference round at a / T per second.
+    # A command reversed mid-ramp (at +a) turns the reference round at a / T per
+    # second: from +a to -a in 2 T, through zero at T.
     shaper = CommandShaper(limits, dt, ramp_time=ramp)
     shaper.reset(0.0)
-    previous, changes = 0.0, []
-    for k in range(600):
-        shaper.step(1.5 if k < 300 else -1.5, 0.0)
-        changes.append(abs(shaper.accel - previous))
-        previous = shaper.accel
-    assert max(changes) == pytest.approx(a * dt / ramp, rel=1e-9) and previous == -a
+    for _ in range(300):
+        shaper.step(1.5, 0.0)
+    assert shaper.accel == a
+    turn = []
+    for _ in range(2 * round(ramp / dt)):
+        shaper.step(-1.5, 0.0)
+        turn.append(shaper.accel)
+    expected = [a - (k + 1) * a * dt / ramp for k in range(len(turn))]
+    assert turn == pytest.approx(expected, abs=1e-9)
     plain = CommandShaper(limits, dt)
     plain.step(1.5, 0.0)
     assert plain.accel == 0.0

@@ -51,9 +51,9 @@ def test_slope_tilts_gravity_by_the_slope():
 
 def test_a_push_is_righted_before_the_robot_leans_for_a_ramp():
     # 95 N for 0.1 s from behind throws the robot forward at 4.5 m/s and its chassis 40
-    # deg back, while the outer law slows its command, which the shaper slews down as a
-    # long ramp. With the ramp's lean in full the inner loop aims for 13 deg back, the
-    # righting torque is gone and the robot falls (measured: at 10.24 s); faded out
+    # deg back (measured), while the outer law slows its command, which the shaper slews
+    # down as a long ramp. With the ramp's lean in full the inner loop aims 13 deg back,
+    # the righting torque is gone and the robot falls (measured: at 10.24 s); faded out
     # beyond the largest lean a ramp needs (balance first), it rights itself.
     from twr.sim import make_plant
 

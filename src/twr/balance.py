@@ -413,10 +413,13 @@ class BalanceController:
 
     @trim.setter
     def trim(self, value: tuple[float, float]) -> None:
-        pitch, torque = (float(x) for x in value)
-        if not (math.isfinite(pitch) and math.isfinite(torque)):
+        try:
+            values = np.asarray(value, dtype=float).ravel()
+        except (TypeError, ValueError):
+            values = np.zeros(0)
+        if values.shape != (2,) or not np.all(np.isfinite(values)):
             raise ConfigError("trim", f"must be two finite numbers, got {value!r}")
-        self._params[_TRIM_PITCH], self._params[_TRIM_TORQUE] = pitch, torque
+        self._params[_TRIM_PITCH], self._params[_TRIM_TORQUE] = values
 
     @property
     def trim_pitch_limit(self) -> float:

@@ -171,8 +171,10 @@ class BalancingPlant:
         self.shaper = CommandShaper(
             self.limits, dt_inner, lead_zero=pitch_pole, ramp_time=2.0 / pitch_pole
         )
-        # The trim leans in full up to the lean of the largest acceleration commanded.
-        self.balance.trim_pitch_limit = abs(self.balance.trim[0]) * self.limits.accel_max
+        # The trim leans in full up to the lean of the largest acceleration commanded
+        # (set here, from the limits the plant starts with).
+        largest = abs(self.balance.trim[0]) * self.limits.accel_max
+        self.balance.trim_pitch_limit = largest if largest > 0.0 else math.inf
         self.engine = jit.ENGINE
         self._pitch_limit = math.radians(sim.pitch_limit_deg)
         self._timestep = sim.timestep

@@ -37,11 +37,12 @@ robot's right-half-plane zero at its pitch pole ``p`` (the all-pass
 :math:`(1 - s/p) / (1 + s/p)` delays by :math:`2 / p`, 0.22 s for models/twr.xml):
 a shorter ramp is over before a lean pays.
 
-For small signals, which the slew closes within a step or two, the reference stays
-zero, so on the linearized cascade the along-track mode keeps its damping (0.31,
-:func:`along_track_damping`); a lean taken from every change of the speed reference
-instead (its derivative, filtered over 0.05-0.3 s) makes that mode unstable at 0.6
-of the model's lean (``scripts/bench_lean_derivative.py``).
+The reference stays zero while the gap is under :math:`a_\max T` (0.30 m/s here):
+near the path, where the command changes by less than that over the lead's gain
+(0.06 m/s per update), the linearized cascade's along-track mode keeps its damping
+(0.31, :func:`along_track_damping`). A lean taken from every change of the speed
+reference instead (its derivative, filtered over 0.05-0.3 s) makes that mode
+unstable at 0.6 of the model's lean (``scripts/bench_lean_derivative.py``).
 
 No MuJoCo here: the limits come from the robot's geometry (:func:`robot_limits`)
 and the shaping is a function of the inner period only.
@@ -65,8 +66,9 @@ _ACCEL_LEAN = math.radians(8.0)
 
 A point-mass pendulum accelerating at a leans by atan(a / g): 8 deg at 1.38 m/s^2.
 The shipped robot, whose wheels' inertia and axle offset add to the lean, leans about
-12.5 deg at that acceleration (tan(theta) = a (M l + r M_eff) / (M g l),
-models/README.md), which leaves pitch and torque headroom for balance."""
+13 deg at that acceleration (12.9 deg by :func:`twr.balance.acceleration_trim` on its
+linearization; tan(theta) = a (M l + r M_eff) / (M g l), models/README.md), which
+leaves pitch and torque headroom for balance."""
 
 LEAN_ACCEL = GRAVITY * math.tan(_ACCEL_LEAN)
 """The sustained forward acceleration the lean allows, m/s^2 (1.38)."""
@@ -121,7 +123,7 @@ def robot_limits(robot: _Geometry, v_max: float, w_max: float) -> CommandLimits:
 
 
 # Layout of the shaper's parameter and state arrays (the compiled function's inputs).
-_DECAY, _GAIN, _V_MAX, _DV, _W_MAX, _LATERAL, _DW, _ACCEL, _RAMP_GAP, _JERK = range(10)
+_DECAY, _GAIN, _V_MAX, _DV, _W_MAX, _LATERAL, _DW, _ACCEL, _PER_GAP, _JERK = range(10)
 _LEAD, _V, _W, _A = range(4)
 SHAPER_ACCEL = _A
 """Index of the acceleration reference, m/s^2, in the shaper's state array."""
@@ -135,8 +137,8 @@ def shape_command(params: np.ndarray, state: np.ndarray, v_cmd: float, w_cmd: fl
     left in ``state[SHAPER_ACCEL]``. ``params`` holds, in order: the lead's decay per
     update and high-frequency gain, v_max, the speed slew per update, w_max, the
     lateral acceleration limit, the yaw-rate slew per update, the slew as an
-    acceleration, the gap (m/s) the slew closes in the ramp time and the acceleration
-    reference's change per update.
+    acceleration, one over the gap (m/s) the slew closes in the ramp time and the
+    acceleration reference's change per update (both 0 for no acceleration reference).
     """
     # Discrete lead: q tracks v_cmd through a first-order lag at the lead pole;
     # out = q + (v_cmd - q) * pole / zero. With no lead, decay 0 and gain 1: out = v_cmd.
@@ -150,7 +152,7 @@ def shape_command(params: np.ndarray, state: np.ndarray, v_cmd: float, w_cmd: fl
     # The ramp's acceleration, once what is left of it outlasts the ramp time, reached
     # over the ramp time.
     gap = v - state[_V]
-    share = min(max(abs(gap) / params[_RAMP_GAP] - 1.0, 0.0), 1.0)
+    share = min(max(abs(gap) * params[_PER_GAP] - 1.0, 0.0), 1.0)
     target = math.copysign(params[_ACCEL] * share, gap) if share > 0.0 else 0.0
     jerk = params[_JERK]
     state[_A] += min(max(target - state[_A], -jerk), jerk)
@@ -215,10 +217,13 @@ class CommandShaper:
             decay, gain = math.exp(-self._lead_ratio * self._lead_zero * dt), self._lead_ratio
         else:
             decay, gain = 0.0, 1.0
+        accel, ramp = lim.accel_max, self._ramp_time
+        # No acceleration reference without a ramp time or a finite, non-zero slew.
+        leans = math.isfinite(ramp) and math.isfinite(accel) and accel > 0.0
+        per_gap, jerk = (1.0 / (accel * ramp), accel * dt / ramp) if leans else (0.0, 0.0)
         self._params[:] = (
-            decay, gain, lim.v_max, lim.accel_max * dt, lim.w_max, lim.lateral_accel_max,
-            lim.yaw_accel_max * dt, lim.accel_max, lim.accel_max * self._ramp_time,
-            lim.accel_max * dt / self._ramp_time,
+            decay, gain, lim.v_max, accel * dt, lim.w_max, lim.lateral_accel_max,
+            lim.yaw_accel_max * dt, accel, per_gap, jerk,
         )  # fmt: skip
 
     @property
