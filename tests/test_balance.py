@@ -292,6 +292,12 @@ def test_the_trim_fades_out_beyond_its_pitch_limit(robot):
         np.testing.assert_allclose(ctrl.step(s, v, w, a), expect, atol=1e-12)
 
 
+@pytest.mark.parametrize("trim", [(0.1,), (0.1, 0.2, 0.3), (math.nan, 0.2), "ab"])
+def test_a_bad_trim_is_a_config_error(controller, trim):
+    with pytest.raises(ConfigError, match="trim"):
+        controller.trim = trim
+
+
 @pytest.mark.parametrize("integral_weight", [0.0, 100.0])
 def test_a_commanded_acceleration_removes_the_ramp_lag(robot, integral_weight):
     """A speed reference ramping at 0.5 m/s^2 on the analytic linear model, for 20 s (36

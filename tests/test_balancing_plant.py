@@ -6,6 +6,7 @@ import pytest
 
 from twr import scenario as sc
 from twr.balancing_plant import BalancingPlant
+from twr.errors import ConfigError
 from twr.shaping import CommandLimits, CommandShaper, along_track_damping, unstable_pole
 from twr.tracking import lqr_gain
 
@@ -125,3 +126,23 @@ def test_response_delays_are_the_areas_above_the_simulated_step_responses(plant)
     assert speed == pytest.approx(area[0], abs=1e-9)
     assert yaw == pytest.approx(area[1], abs=1e-9)
     assert 0.1 < speed < 2.0 and 0.0 < yaw < 0.05  # a lagging speed, a fast yaw loop
+
+
+@pytest.mark.parametrize("accel_max", [0.0, math.inf])
+def test_no_acceleration_reference_without_a_finite_slew(accel_max):
+    # A slew of 0 (no speed change at all) or of inf (speed steps) leaves no ramp to
+    # lean for: the reference stays 0, with no division by zero in the compiled step.
+    limits = CommandLimits(v_max=2.0, w_max=3.0, accel_max=accel_max, braking_accel=0.5,
+                           lateral_accel_max=3.0, yaw_accel_max=40.0)  # fmt: skip
+    shaper = CommandShaper(limits, 0.002, ramp_time=0.2)
+    for _ in range(10):
+        shaper.step(1.5, 0.0)
+        assert shaper.accel == 0.0
+
+
+@pytest.mark.parametrize("ramp", [0.0, -1.0, float("nan")])
+def test_a_ramp_time_must_be_positive(ramp):
+    limits = CommandLimits(v_max=2.0, w_max=3.0, accel_max=1.0, braking_accel=0.5,
+                           lateral_accel_max=3.0, yaw_accel_max=40.0)  # fmt: skip
+    with pytest.raises(ConfigError, match="ramp_time"):
+        CommandShaper(limits, 0.002, ramp_time=ramp)
