@@ -7,6 +7,7 @@ error first fell below 5 cm; "after 5 s" is the largest position error from t = 
 Usage: .venv/bin/python scripts/bench_goals.py
 """
 
+import functools
 import warnings
 
 import numpy as np
@@ -18,6 +19,7 @@ from twr.shaping import LEAN_ACCEL
 from twr.tracking import KINDS
 
 
+@functools.cache  # each (scenario, law) is run once, for its row and for the last one
 def run(name: str, kind: str):
     return twr.simulate(twr.load_scenario(name).with_controller(kind=kind))
 
