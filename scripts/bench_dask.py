@@ -5,7 +5,7 @@
   worker's time (the wall time per task times the workers);
 - sweep throughput, physics steps/s of paper-1 runs (the paper's law, 20 s at 1 ms) on the
   local cluster without its start, over single-thread bare ``mj_step``
-  (``twr.bench.bare_steps_per_second``) and, with ``--baseline``, over the process pool
+  (``twr.bench.perf.bare_steps_per_second``) and, with ``--baseline``, over the process pool
   ``twr sweep`` had before Dask (its sweep.py saved to a file, see below);
 - client peak RSS of a 1,000- and a 10,000-run sweep of 0.5 s kinematic runs, each in a
   fresh process (scripts/bench_sweep_memory.py);
@@ -13,7 +13,7 @@
 
     git show COMMIT:src/twr/sweep.py > /tmp/old_sweep.py
     git show COMMIT:src/twr/sweep_report.py > /tmp/old_sweep_report.py
-    sed -i 's/from twr.sweep_report import/from old_sweep_report import/' /tmp/old_sweep.py
+    sed -i 's/from twr.sweep.report import/from old_sweep_report import/' /tmp/old_sweep.py
     .venv/bin/python scripts/bench_dask.py [--runs 16] [--baseline /tmp/old_sweep.py]
 """
 
@@ -33,9 +33,10 @@ import time
 from pathlib import Path
 from typing import Any
 
-from twr import scenario as sc
-from twr import sweep, sweep_plan
-from twr.bench import bare_steps_per_second
+from twr.bench.perf import bare_steps_per_second
+from twr.config import scenario as sc
+from twr.sweep import plan as sweep_plan
+from twr.sweep import run as sweep
 
 HERE = Path(__file__).resolve().parent
 BIN = Path(sys.executable).parent

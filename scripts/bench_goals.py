@@ -13,10 +13,10 @@ import warnings
 import numpy as np
 
 import twr
-from twr import scenario as sc
-from twr.media import preview_bound
-from twr.shaping import LEAN_ACCEL
-from twr.tracking import KINDS
+from twr.config import scenario as sc
+from twr.control.laws import KINDS
+from twr.control.shaping import LEAN_ACCEL
+from twr.experiments.media import preview_bound
 
 
 @functools.cache  # each (scenario, law) is run once, for its row and for the last one

@@ -1,7 +1,7 @@
 """What the lean limit costs on the references with speed changes (BENCHMARKS.md).
 
 The shaper slews the speed reference at the lean-limited acceleration g tan(8 deg)
-(``twr.shaping.LEAN_ACCEL``). Here the slew of each run's shaper is scaled by a factor
+(``twr.control.shaping.LEAN_ACCEL``). Here the slew of each run's shaper is scaled by a factor
 (the tracking laws' braking bound and preview window stay those of the limit), to show how
 much of each along-track error is that limit's. The first block runs the limit as it is
 without the shaper's acceleration reference (``ramp_time = inf``): the robot then leans
@@ -15,8 +15,8 @@ import math
 import warnings
 
 import twr
-from twr.shaping import GRAVITY, LEAN_ACCEL
-from twr.sim import make_plant
+from twr.control.shaping import GRAVITY, LEAN_ACCEL
+from twr.sim.loop import make_plant
 
 CASES = (
     ("reversal-turn", "feedforward"),

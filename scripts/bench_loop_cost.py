@@ -15,11 +15,11 @@ import time
 import mujoco
 
 import twr
-from twr.balancing_plant import BalancingPlant
+from twr.sim.balancing import BalancingPlant
 
 _FIRST_CALL = """
 import time, numpy as np
-from twr.robot import chassis_euler
+from twr.model.robot import chassis_euler
 t = time.perf_counter(); chassis_euler(np.eye(3).ravel()); print(time.perf_counter() - t)
 """
 

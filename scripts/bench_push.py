@@ -8,8 +8,8 @@ frame (0 = from behind), and bisects the force between survival and fall to 0.5 
 
 import sys
 
-from twr import scenario as sc
-from twr.sim import simulate
+from twr.config import scenario as sc
+from twr.sim.loop import simulate
 
 
 def fell(force_n: float, direction_deg: float) -> bool:

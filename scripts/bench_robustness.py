@@ -3,8 +3,8 @@
 Usage: .venv/bin/python scripts/bench_robustness.py
 """
 
-from twr import scenario as sc
-from twr.sim import simulate
+from twr.config import scenario as sc
+from twr.sim.loop import simulate
 
 MISMATCHES = (
     {"chassis_mass_scale": 0.8},

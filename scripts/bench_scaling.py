@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 import os
 
-from twr.sweep import run_sweep
+from twr.sweep.run import run_sweep
 
 _STEPS = 20000  # physics steps of one run: 20 s at 1 ms
 

@@ -14,8 +14,8 @@ import argparse
 import os
 import resource
 
-from twr import scenario as sc
-from twr.sweep import run_sweep
+from twr.config import scenario as sc
+from twr.sweep.run import run_sweep
 
 
 def main() -> None:

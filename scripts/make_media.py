@@ -3,7 +3,7 @@
 import sys
 
 from twr.cli import program_environment
-from twr.media import main
+from twr.experiments.media import main
 
 if __name__ == "__main__":
     program_environment()  # as the twr command runs (MuJoCo's timers off)

@@ -19,8 +19,8 @@ import math
 import numpy as np
 
 import twr
-from twr import scenario as sc
-from twr.tracking import PAPER_Q
+from twr.config import scenario as sc
+from twr.control.laws import PAPER_Q
 
 
 def cost(scenario: sc.Scenario, q: tuple[float, float, float]) -> float:

@@ -9,8 +9,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from twr import balance_cmd
-from twr.balance import (
+from twr.control.balance import (
     BalanceController,
     acceleration_trim,
     balance_controller_for,
@@ -18,9 +17,10 @@ from twr.balance import (
     dlqr,
     wip_model,
 )
-from twr.errors import ConfigError, DesignError
-from twr.robot import BALANCE_STATE, DEFAULT_SCENE, Robot
-from twr.shaping import CommandShaper, response_delays, robot_limits
+from twr.control.shaping import CommandShaper, response_delays, robot_limits
+from twr.core.errors import ConfigError, DesignError
+from twr.experiments import steps as balance_cmd
+from twr.model.robot import BALANCE_STATE, DEFAULT_SCENE, Robot
 
 RATE_HZ = 500.0
 DT = 1.0 / RATE_HZ
@@ -225,7 +225,7 @@ def test_torque_allocation_keeps_the_balance_torque():
     # Closed-form properties: within the limit nothing changes; beyond it both wheels are
     # within the limit and the common (balancing) torque is the demanded one, clipped,
     # however large the differential (yaw) demand; the yaw torque keeps its sign.
-    from twr.balance import allocate_torques
+    from twr.control.balance import allocate_torques
 
     rng = np.random.default_rng(11)
     limit = 3.0

@@ -4,11 +4,11 @@ import math
 
 import pytest
 
-from twr import scenario as sc
-from twr.balancing_plant import BalancingPlant
-from twr.errors import ConfigError
-from twr.shaping import CommandLimits, CommandShaper, along_track_damping, unstable_pole
-from twr.tracking import lqr_gain
+from twr.config import scenario as sc
+from twr.control.laws import lqr_gain
+from twr.control.shaping import CommandLimits, CommandShaper, along_track_damping, unstable_pole
+from twr.core.errors import ConfigError
+from twr.sim.balancing import BalancingPlant
 
 
 @pytest.fixture(scope="module")
@@ -103,7 +103,7 @@ def test_response_delays_are_the_areas_above_the_simulated_step_responses(plant)
 
     import numpy as np
 
-    from twr.shaping import response_delays
+    from twr.control.shaping import response_delays
 
     balance = plant.balance
     a, b, k, dt = balance.A, balance.B, balance.command_gain, balance.dt

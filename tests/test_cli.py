@@ -13,9 +13,9 @@ import time
 
 import pytest
 
-from twr.errors import ConfigError
-from twr.io import check_outputs
-from twr.metrics import METRIC_KEYS
+from twr.core.errors import ConfigError
+from twr.core.io import check_outputs
+from twr.sim.metrics import METRIC_KEYS
 
 TWR = [sys.executable, "-m", "twr"]
 
@@ -429,7 +429,7 @@ def test_every_option_of_every_command_has_help():
 
 
 def test_schema_prints_the_scenario_json_schema():
-    from twr import scenario
+    from twr.config import scenario
 
     proc = twr("schema")
     assert proc.returncode == 0, proc.stderr
@@ -443,7 +443,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def test_committed_media_metrics_leave_out_the_wall_clock():
-    from twr.media import WALL_CLOCK_KEYS
+    from twr.experiments.media import WALL_CLOCK_KEYS
 
     expected = tuple(k for k in METRIC_KEYS if k not in WALL_CLOCK_KEYS)
     media = os.path.join(ROOT, "media")
@@ -510,7 +510,7 @@ def test_the_top_camera_frames_both_robots_from_above(tmp_path):
     import imageio_ffmpeg
     import numpy as np
 
-    from twr.render import ROBOT_A_RGB
+    from twr.viz.render import ROBOT_A_RGB
 
     video = tmp_path / "top.mp4"
     proc = twr("run", "paper-2", "--duration", "1", "--video", str(video), "--camera", "top",

@@ -1,4 +1,4 @@
-"""The Gymnasium environment twr/Tracking-v0 (twr.env)."""
+"""The Gymnasium environment twr/Tracking-v0 (twr.env.tracking)."""
 
 import math
 import warnings
@@ -9,11 +9,12 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import twr
-from twr import scenario as sc
-from twr.env import OBSERVATION, TrackingEnv
-from twr.errors import ConfigError
-from twr.kinematics import body_error
-from twr.sim import tracking_controller
+from twr.config import scenario as sc
+from twr.control.observation import Observation
+from twr.core.errors import ConfigError
+from twr.core.kinematics import body_error
+from twr.env.tracking import OBSERVATION, TrackingEnv
+from twr.sim.loop import tracking_controller
 
 _SHORT = sc.resolve("paper-2").replace(duration=3.0)
 
@@ -37,7 +38,11 @@ def _drive_with_the_law(scenario):
     obs, info = env.reset(seed=0)
     scale = np.array([env.plant.limits.v_max, env.plant.limits.w_max])
     while True:
-        u = law.command(info["posture_a"], info["posture_b"], info["v_b"], info["w_b"])
+        seen = Observation(
+            info["t"], tuple(info["posture_a"]), tuple(info["posture_b"]), info["v_b"],
+            info["w_b"], env.reference,
+        )  # fmt: skip
+        u = law.command(seen)
         obs, reward, terminated, truncated, info = env.step(np.asarray(u) / scale)
         if terminated or truncated:
             return info, terminated, truncated

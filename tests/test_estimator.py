@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from twr import scenario as sc
-from twr.estimator import KalmanEstimator
-from twr.robot import Robot
-from twr.sim import simulate
+from twr.config import scenario as sc
+from twr.control.estimator import KalmanEstimator
+from twr.model.robot import Robot
+from twr.sim.loop import simulate
 
 # A consumer MEMS IMU sampled at the 500 Hz inner rate: MPU-6050-class gyro noise
 # density 0.005 deg/s/sqrt(Hz) to BMI088's 0.014 deg/s/sqrt(Hz) over a 250 Hz bandwidth
@@ -51,13 +51,14 @@ def test_kalman_converges_on_its_own_model():
     # Exact measurements of the nominal linear model: the estimate must converge to the
     # state from a wrong start (error below 1e-6 of the initial one after 2 s).
     robot = Robot()
-    from twr.balance import balance_controller_for
+    from twr.control.balance import balance_controller_for
 
     ctrl = balance_controller_for(robot, 500.0)
     dt, r, b = 0.002, robot.rolling_radius, robot.track_width
     kf = KalmanEstimator(
-        ctrl.A, ctrl.B, dt=dt, sensors=sc.SensorsConfig(), wheel_radius=r, track_width=b
-    )
+        ctrl.A, ctrl.B, dt=dt, gyro_noise=0.0, accel_noise=0.0, encoder_counts=0,
+        wheel_radius=r, track_width=b, gravity=9.81,
+    )  # fmt: skip
     kf.reset(speed=0.3)  # truth starts at rest
     rng = np.random.default_rng(0)
     x = np.zeros(4)
@@ -102,7 +103,7 @@ def test_same_seed_same_log_other_seed_differs():
 
 
 def test_estimate_is_refused_a_true_kind_with_noise():
-    from twr.errors import ConfigError
+    from twr.core.errors import ConfigError
 
     with pytest.raises(ConfigError, match="estimator.kind"):
         _paper1(sensors=MEMS)

@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from twr import faults
-from twr import scenario as sc
-from twr.robot import DEFAULT_SCENE, Robot
-from twr.sim import simulate
+from twr.config import scenario as sc
+from twr.model.robot import DEFAULT_SCENE, Robot
+from twr.sim import world as faults
+from twr.sim.loop import simulate
 
 MAX_PUSH_N = 108.59
 """Largest 0.1 s forward push survived on paper-1 (feedforward) at t = 10 s, N (10.9 N s).
@@ -55,7 +55,7 @@ def test_a_push_is_righted_before_the_robot_leans_for_a_ramp():
     # down as a long ramp. With the ramp's lean in full the inner loop aims 13 deg back,
     # the righting torque is gone and the robot falls (measured: at 10.24 s); faded out
     # beyond the largest lean a ramp needs (balance first), it rights itself.
-    from twr.sim import make_plant
+    from twr.sim.loop import make_plant
 
     scenario = _push(95.0)
     assert not simulate(scenario).metrics["fell"]
@@ -70,7 +70,7 @@ def test_push_is_applied_for_its_duration_at_the_chassis():
     # 0.64 m/s at the axle), so only the direction (+x, world frame) and the order of
     # magnitude are certain.
     s = _paper1(push=[{"force_n": 20.0, "start_s": 1.0, "duration_s": 0.1, "frame": "world"}])
-    from twr.balancing_plant import BalancingPlant
+    from twr.sim.balancing import BalancingPlant
 
     plant = BalancingPlant(s)
     plant.reset(np.array([0.0, 0.0, 0.0]), 0.0)
@@ -126,8 +126,8 @@ def test_slope_is_held_by_the_integral_action(direction_deg):
 
 
 def test_ideal_scenario_simulates_the_nominal_robot_with_true_state():
-    from twr import jit
-    from twr.balancing_plant import BalancingPlant
+    from twr.core import jit
+    from twr.sim.balancing import BalancingPlant
 
     plant = BalancingPlant(_paper1())
     assert plant.robot is plant.nominal and plant.estimator is None

@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 import twr
-from twr import jit
-from twr import scenario as sc
-from twr._models import model_path
-from twr.balancing_plant import BalancingPlant
-from twr.shaping import CommandShaper
+from twr.config import scenario as sc
+from twr.control.shaping import CommandShaper
+from twr.core import jit
+from twr.model.files import model_path
+from twr.sim.balancing import BalancingPlant
 
 _RUN = """
 import json, sys, twr
@@ -56,7 +56,7 @@ class _StandStill:
     def reset(self):
         self.calls = 0
 
-    def command(self, posture_a, posture_b, v_b, w_b):
+    def command(self, obs):
         self.calls += 1
         return 0.0, 0.0
 
@@ -103,7 +103,7 @@ def _speed(plant: BalancingPlant, scenario: sc.Scenario, law) -> float:
 
 
 class _Constant:
-    def command(self, posture_a, posture_b, v_b, w_b):
+    def command(self, obs):
         return 0.8, 0.0
 
 
@@ -138,15 +138,15 @@ def test_the_library_api_is_visible():
 
 
 _CONSTANT_SPEED = """
-import numpy as np, twr, twr.scenario
+import numpy as np, twr, twr.config.scenario
 class Constant:
-    def command(self, posture_a, posture_b, v_b, w_b):
+    def command(self, obs):
         return 0.8, 0.0
-doc = twr.scenario.to_dict(twr.load_scenario("paper-1"))
+doc = twr.config.scenario.to_dict(twr.load_scenario("paper-1"))
 doc.update(duration=6.0)
 doc["reference"] = {"start": [0.0, 0.0, 0.0], "shape": "line", "v": 1.0}
 doc["robot"].update(start=[0.0, 0.0, 0.0], speed=0.0)
-r = twr.simulate(twr.scenario.from_dict(doc), controller=Constant())
+r = twr.simulate(twr.config.scenario.from_dict(doc), controller=Constant())
 print(float(np.mean(r.log["v_a"][-100:])))
 """
 
@@ -176,8 +176,8 @@ def test_an_edit_to_a_kernel_another_kernel_calls_takes_effect(tmp_path):
         return float(done.stdout.split()[-1])
 
     assert speed() == pytest.approx(0.8, abs=0.02)
-    assert list((package / "__pycache__").glob("balancing_plant.inner_update-*.nbi"))
-    source = package / "shaping.py"
+    assert list((package / "sim" / "__pycache__").glob("balancing.inner_update-*.nbi"))
+    source = package / "control" / "shaping.py"
     text = source.read_text()
     assert "params[_V_MAX]" in text
     source.write_text(text.replace("params[_V_MAX]", "(0.2 * params[_V_MAX])"))

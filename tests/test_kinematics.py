@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from twr import kinematics as kin
+from twr.core import kinematics as kin
 
 
 def test_wrap_angle_range_and_pi():

@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from twr import metrics as met
-from twr import scenario as sc
-from twr.balancing_plant import BalancingPlant
-from twr.sim import simulate
+from twr.config import scenario as sc
+from twr.sim import metrics as met
+from twr.sim.balancing import BalancingPlant
+from twr.sim.loop import simulate
 
 
 def _log(t, e_x, e_y=None, e_psi=None, pitch=None):

@@ -10,14 +10,15 @@ import numpy as np
 import pytest
 
 import twr
-from twr import faults, sweep
-from twr import scenario as sc
-from twr._models import model_path
-from twr.balance import discretize_zoh, wip_model
-from twr.balancing_plant import BalancingPlant
-from twr.errors import ConfigError, DesignError, ModelError, TwrError
-from twr.robot import DEFAULT_SCENE, Robot, load_robot, load_scene, scene_spec
-from twr.shaping import unstable_pole
+from twr.config import scenario as sc
+from twr.control.balance import discretize_zoh, wip_model
+from twr.control.shaping import unstable_pole
+from twr.core.errors import ConfigError, DesignError, ModelError, TwrError
+from twr.model.files import model_path
+from twr.model.robot import DEFAULT_SCENE, Robot, load_robot, load_scene, scene_spec
+from twr.sim import world as faults
+from twr.sim.balancing import BalancingPlant
+from twr.sweep import run as sweep
 
 TWR_XML = model_path("twr.xml").read_text()
 MINI = model_path("mini.xml")

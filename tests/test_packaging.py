@@ -4,8 +4,8 @@ import re
 import tomllib
 from pathlib import Path
 
-from twr._models import model_path
-from twr.robot import DEFAULT_SCENE
+from twr.model.files import model_path
+from twr.model.robot import DEFAULT_SCENE
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -5,8 +5,8 @@ import math
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from twr import kinematics as kin
-from twr import reference as ref
+from twr.core import kinematics as kin
+from twr.core import reference as ref
 
 
 def test_segments_match_numerical_integration_across_breakpoints():

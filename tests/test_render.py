@@ -1,4 +1,4 @@
-"""Tests of twr.render: the MP4 decodes to the frames asked for, shows the ghost, and
+"""Tests of twr.viz.render: the MP4 decodes to the frames asked for, shows the ghost, and
 never leaves a partial file behind.
 
 The recorder is driven without the simulation loop: a fake plant holding a real
@@ -21,11 +21,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from twr import render, video
-from twr.errors import ConfigError
-from twr.render import RenderError
-from twr.robot import Robot
-from twr.video import VideoRecorder
+from twr.core.errors import ConfigError
+from twr.model.robot import Robot
+from twr.viz import render, video
+from twr.viz.render import RenderError
+from twr.viz.video import VideoRecorder
 
 _UPDATE_DT = 0.01  # s, the simulation loop's default outer-loop period
 _B_OFFSET = (0.8, 0.35)  # m, TWR-B ahead and to the left of A: inside the chase view
@@ -290,7 +290,7 @@ def test_draw_text_inks_its_colour_on_a_darkened_panel():
 
 
 def _distance_to_polyline(p, points) -> float:
-    from twr.render import _off_segment
+    from twr.viz.render import _off_segment
 
     return min(
         _off_segment(p[0], p[1], *a, *b) for a, b in zip(points[:-1], points[1:], strict=True)
@@ -302,7 +302,7 @@ def test_trace_is_the_path_within_its_tolerance_with_few_vertices():
     # by chords within a tolerance e needs chords of length ~ sqrt(8 R e) (sagitta
     # L^2 / 8R = e): the trace must keep every sampled point within e and use about
     # that many vertices.
-    from twr.render import _TRACE_RUN, _TRACE_TOLERANCE, _Trace
+    from twr.viz.render import _TRACE_RUN, _TRACE_TOLERANCE, _Trace
 
     line = _Trace()
     for k in range(400):  # 8 m at 2 cm
@@ -687,8 +687,8 @@ def test_stills_are_the_frames_of_their_time_from_each_camera(tmp_path):
     # path), and the two cameras show different views.
     from PIL import Image
 
-    from twr import scenario as sc
-    from twr.sim import simulate
+    from twr.config import scenario as sc
+    from twr.sim.loop import simulate
 
     scenario = sc.resolve("paper-2").replace(duration=1.5)
     paths = {"chase": tmp_path / "chase.png", "top": tmp_path / "top.png"}

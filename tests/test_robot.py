@@ -8,10 +8,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from twr.balance import balance_controller_for
-from twr.errors import ModelError
-from twr.kinematics import wrap_angle
-from twr.robot import BALANCE_STATE, DEFAULT_SCENE, Robot
+from twr.control.balance import balance_controller_for
+from twr.core.errors import ModelError
+from twr.core.kinematics import wrap_angle
+from twr.model.robot import BALANCE_STATE, DEFAULT_SCENE, Robot
 
 RATE_HZ = 500.0
 DT = 1.0 / RATE_HZ
@@ -208,7 +208,7 @@ def test_reduced_model_keeps_full_closed_loop_poles(robot, controller):
 def test_mujoco_timers_off_change_no_physics_and_stop_the_clock():
     # The timers only read a clock around each stage: a driven, turning robot must take
     # the same steps to the last bit with them off, and data.timer must stop filling.
-    from twr.robot import mujoco_timers
+    from twr.model.robot import mujoco_timers
 
     def drive() -> tuple[np.ndarray, float]:
         robot = Robot()
@@ -236,9 +236,9 @@ def test_the_model_without_constraint_islands_moves_as_with_them():
     # pushed robot that then falls over with its motors off and lies on the floor (the
     # chassis in contact too), must end in the same state to the last bit with islands
     # on as with them off.
-    from twr import scenario as sc
-    from twr.balancing_plant import BalancingPlant
-    from twr.sim import simulate
+    from twr.config import scenario as sc
+    from twr.sim.balancing import BalancingPlant
+    from twr.sim.loop import simulate
 
     island = int(mujoco.mjtDisableBit.mjDSBL_ISLAND)
     assert Robot().model.opt.disableflags & island  # as shipped
@@ -272,7 +272,7 @@ def test_the_environment_turns_the_timers_off_at_the_first_robot(setting, clocke
     import sys
 
     code = (
-        "import mujoco; from twr.robot import Robot; r = Robot(); "
+        "import mujoco; from twr.model.robot import Robot; r = Robot(); "
         "mujoco.mj_step(r.model, r.data, nstep=5); "
         "print(r.data.timer[mujoco.mjtTimer.mjTIMER_STEP].duration > 0)"
     )
@@ -287,7 +287,7 @@ def test_the_environment_turns_the_timers_off_at_the_first_robot(setting, clocke
 def test_an_unreachable_mujoco_library_leaves_the_timers_on(monkeypatch):
     # Where the bindings' libmujoco cannot be found (another platform's file name), the
     # setting must not stop the robot from being built: the timers simply stay on.
-    from twr import robot
+    from twr.model import robot
 
     def missing() -> str:
         raise OSError("no libmujoco.so")
@@ -302,7 +302,7 @@ def test_calling_the_cli_from_python_leaves_the_environment_alone(monkeypatch, c
     # Only twr's programs set TWR_MUJOCO_TIMERS (for themselves and their children).
     import os
 
-    from twr import cli
+    import twr.cli as cli
 
     monkeypatch.delenv("TWR_MUJOCO_TIMERS", raising=False)
     assert cli.main(["scenarios"]) == 0

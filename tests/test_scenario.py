@@ -8,10 +8,10 @@ from pathlib import Path
 
 import pytest
 
-from twr import reference as ref
-from twr import scenario as sc
-from twr.errors import ConfigError
-from twr.tracking import KINDS
+from twr.config import scenario as sc
+from twr.control.laws import KINDS
+from twr.core import reference as ref
+from twr.core.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]
 

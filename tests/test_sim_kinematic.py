@@ -6,11 +6,12 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from twr import kinematics as kin
-from twr import paper
-from twr import scenario as sc
-from twr.sim import simulate
-from twr.tracking import make_controller
+from twr.config import scenario as sc
+from twr.control.laws import make_controller
+from twr.control.observation import Observation
+from twr.core import kinematics as kin
+from twr.experiments import paper
+from twr.sim.loop import simulate
 
 
 @pytest.fixture(scope="module")
@@ -59,7 +60,8 @@ def test_sampled_loop_matches_continuous_closed_loop():
 
     def rhs(t, pa):
         vb, wb = reference.velocity(t)
-        u = controller.command(pa, reference.posture(t), vb, wb)
+        pb = tuple(reference.posture(t))
+        u = controller.command(Observation(t, tuple(pa), pb, vb, wb, reference))
         return kin.unicycle_rates(pa, u[0], u[1])
 
     t_eval = log["t"][::50]

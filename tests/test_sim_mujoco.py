@@ -8,8 +8,8 @@ import sys
 import numpy as np
 import pytest
 
-from twr import scenario as sc
-from twr.sim import simulate
+from twr.config import scenario as sc
+from twr.sim.loop import simulate
 
 
 @pytest.fixture(scope="module")
@@ -88,7 +88,7 @@ def test_provoked_fall_is_reported_with_outputs(tmp_path):
 
 
 def test_inf_limit_refused_on_mujoco():
-    from twr.errors import ConfigError
+    from twr.core.errors import ConfigError
 
     s = sc.BUILTIN["paper-1"][1].with_controller(v_max=float("inf"))
     with pytest.raises(ConfigError, match="controller.v_max"):
@@ -121,7 +121,7 @@ def test_a_far_start_facing_away_saturates_the_yaw_and_still_balances():
     # balance-first allocation keeps it upright and the run settles (at 10.4 s). The
     # chattering transient is sensitive to the start, so the start is the drawn one.
     # 0.05 m is the settling band of the metrics.
-    from twr.sim import make_plant, tracking_controller
+    from twr.sim.loop import make_plant, tracking_controller
 
     doc = sc.to_dict(sc.resolve("paper-1"))
     doc["controller"]["kind"] = "feedforward"
@@ -150,7 +150,7 @@ def test_the_heading_gain_limit_is_what_keeps_far_starts_upright(kind, start):
     # half the 10 ms outer period and the 6 ms yaw delay at a 60 deg phase margin): the
     # yaw command chatters between +-w_max and the robot tips over. With the limit the
     # same start settles (0.05 m: the settling band of the metrics).
-    from twr.sim import make_plant, tracking_controller
+    from twr.sim.loop import make_plant, tracking_controller
 
     doc = sc.to_dict(sc.resolve("paper-1"))
     doc["controller"]["kind"] = kind

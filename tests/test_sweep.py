@@ -12,11 +12,13 @@ import time
 
 import pytest
 
-from twr import scenario as sc
-from twr import sim, sweep, sweep_plan
-from twr.errors import ConfigError
-from twr.metrics import METRIC_KEYS
-from twr.sweep_report import format_summary, reproduce_command, wilson_interval
+from twr.config import scenario as sc
+from twr.core.errors import ConfigError
+from twr.sim import loop as sim
+from twr.sim.metrics import METRIC_KEYS
+from twr.sweep import plan as sweep_plan
+from twr.sweep import run as sweep
+from twr.sweep.report import format_summary, reproduce_command, wilson_interval
 
 
 def _base(**top) -> sc.Scenario:
@@ -151,7 +153,7 @@ _REAL_SIMULATE = sim.simulate
 
 def test_exceptions_are_rows(monkeypatch, tmp_path):
     # The local cluster's workers are forked from this process when it starts, so
-    # they run the patched twr.sim.simulate.
+    # they run the patched twr.sim.loop.simulate.
     monkeypatch.setattr(sim, "simulate", _raise_on_some)
     result = sweep.run_sweep(
         BASE, 10, seed=1, box=(2.0, 2.0), workers=2, plant="kinematic", out=tmp_path

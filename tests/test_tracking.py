@@ -5,9 +5,17 @@ import math
 import numpy as np
 import pytest
 
-from twr import paper
-from twr import tracking as trk
-from twr.errors import ConfigError, DesignError
+from twr.control import laws as trk
+from twr.control.observation import Observation
+from twr.core.errors import ConfigError, DesignError
+from twr.experiments import paper
+
+
+def _command(law, posture_a, posture_b, v_b, w_b, t=0.0):
+    """Returns the law's command for one observation (the reference is unused by these laws)."""
+    obs = Observation(t, tuple(posture_a), tuple(posture_b), v_b, w_b, reference=None)
+    return law.command(obs)
+
 
 
 def test_paper_gain_and_eigenvalues_match_eq_54():
@@ -33,7 +41,7 @@ def test_gain_equals_python_control_lqr():
     # installed python-control solves by another algorithm (SLICOT sb02md).
     import control
 
-    from twr.kinematics import error_jacobians
+    from twr.core.kinematics import error_jacobians
 
     rng = np.random.default_rng(7)
     points = [(1.0, 0.0, trk.PAPER_Q, trk.PAPER_R)]
@@ -61,13 +69,13 @@ def test_gain_equals_python_control_lqr():
 def test_feedforward_zero_error_gives_reference_velocity():
     c = trk.make_controller("feedforward")
     p = np.array([0.3, -1.0, 2.0])
-    np.testing.assert_allclose(c.command(p, p, 0.7, -0.4), [0.7, -0.4], atol=1e-15)
+    np.testing.assert_allclose(_command(c, p, p, 0.7, -0.4), [0.7, -0.4], atol=1e-15)
 
 
 def test_paper_law_ignores_reference_velocity():
     c = trk.make_controller("paper")
     p = np.array([0.3, -1.0, 2.0])
-    np.testing.assert_allclose(c.command(p, p, 0.7, -0.4), [1.0, 0.0], atol=1e-15)
+    np.testing.assert_allclose(_command(c, p, p, 0.7, -0.4), [1.0, 0.0], atol=1e-15)
 
 
 @pytest.mark.parametrize("kind", ["paper", "feedforward", "scheduled"])
@@ -84,7 +92,7 @@ def test_linear_laws_are_eq_32_as_a_matrix_product(kind):
                       [0, 0, 1]]) @ diff  # fmt: skip
         u_q = (1.0, 0.0) if kind == "paper" else (vb, wb)
         k = trk.lqr_gain(*(trk.PAPER_DESIGN_POINT if kind != "scheduled" else (vb, 0.0)))[0]
-        np.testing.assert_allclose(c.command(pa, pb, vb, wb), u_q - k @ z, atol=1e-12)
+        np.testing.assert_allclose(_command(c, pa, pb, vb, wb), u_q - k @ z, atol=1e-12)
 
 
 def test_braking_bound_is_the_stopping_speed():
@@ -92,20 +100,20 @@ def test_braking_bound_is_the_stopping_speed():
     # which the robot stops within z_1 at accel_max: sqrt(2 a z_1), a closed form.
     a = 0.69
     c = trk.make_controller("feedforward", accel_max=a)
-    v, w = c.command([0.0, 0.0, 0.0], [4.0, 0.0, 0.0], 0.5, 0.0)
+    v, w = _command(c, [0.0, 0.0, 0.0], [4.0, 0.0, 0.0], 0.5, 0.0)
     assert v == pytest.approx(0.5 + np.sqrt(2 * a * 4.0), rel=1e-12)
     assert w == pytest.approx(0.0, abs=1e-12)
 
 
 def test_limits_clip():
     c = trk.make_controller("paper", v_max=0.5, w_max=0.25)
-    u = c.command([0, 0, 0], [10, 10, 1.0], 1.0, 0.0)
+    u = _command(c, [0, 0, 0], [10, 10, 1.0], 1.0, 0.0)
     assert abs(u[0]) == pytest.approx(0.5) and abs(u[1]) == pytest.approx(0.25)
 
 
 def test_scheduled_at_standstill_is_finite_and_stabilizing():
     c = trk.make_controller("scheduled")
-    u = c.command([0.0, 0.0, 0.0], [0.1, 0.2, 0.3], 0.0, 0.0)
+    u = _command(c, [0.0, 0.0, 0.0], [0.1, 0.2, 0.3], 0.0, 0.0)
     assert np.all(np.isfinite(u))
     with pytest.raises(DesignError):
         trk.lqr_gain(0.0, 0.0)  # the uncontrollable point itself is refused loudly
@@ -115,7 +123,7 @@ def test_scheduled_gain_equals_paper_gain_at_paper_point():
     c = trk.make_controller("scheduled")
     p, q = np.array([1.0, 1.0, 0.2]), np.array([1.1, 0.9, 0.3])
     ff = trk.make_controller("feedforward")
-    np.testing.assert_allclose(c.command(p, q, 1.0, 0.0), ff.command(p, q, 1.0, 0.0), atol=1e-9)
+    np.testing.assert_allclose(_command(c, p, q, 1.0, 0.0), _command(ff, p, q, 1.0, 0.0), atol=1e-9)
 
 
 def test_bad_weights_and_kind_raise_config_errors():

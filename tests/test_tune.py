@@ -4,8 +4,8 @@ import importlib.util
 from pathlib import Path
 
 import twr
-from twr import scenario as sc
-from twr.tracking import PAPER_Q
+from twr.config import scenario as sc
+from twr.control.laws import PAPER_Q
 
 _SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "tune_q.py"
 

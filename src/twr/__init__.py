@@ -16,7 +16,7 @@ Use from Python::
 ``command(posture_a, posture_b, v_b, w_b) -> (v, w)`` as the tracking law.
 
 Importing twr registers the Gymnasium environment ``twr/Tracking-v0``
-(:class:`twr.env.TrackingEnv`, docs/env.md) without importing Gymnasium, which
+(:class:`twr.env.tracking.TrackingEnv`, docs/env.md) without importing Gymnasium, which
 costs a hundred times the rest of ``import twr``: at once if Gymnasium is already
 imported, else as Gymnasium's own import ends.
 """
@@ -31,14 +31,14 @@ _os.environ.setdefault("MUJOCO_GL", "egl")
 __version__ = "0.1.0"
 
 ENV_ID = "twr/Tracking-v0"
-"""Gymnasium id of :class:`twr.env.TrackingEnv`: ``gymnasium.make(twr.ENV_ID, scenario=...)``."""
+"""Gymnasium id of :class:`twr.env.tracking.TrackingEnv` (``gymnasium.make(twr.ENV_ID)``)."""
 
 
 def _register_env() -> None:
     import gymnasium
 
     if ENV_ID not in gymnasium.registry:
-        gymnasium.register(id=ENV_ID, entry_point="twr.env:TrackingEnv")
+        gymnasium.register(id=ENV_ID, entry_point="twr.env.tracking:TrackingEnv")
 
 
 class _RegisterOnGymnasiumImport:
@@ -76,9 +76,9 @@ __all__ = ["RunResult", "Scenario", "__version__", "load_scenario", "simulate"]
 def load_scenario(name_or_path: str):
     """Returns the scenario of a built-in name (``twr scenarios``) or a TOML file's path.
 
-    Raises :class:`twr.errors.ConfigError` naming the field of a bad file.
+    Raises :class:`twr.core.errors.ConfigError` naming the field of a bad file.
     """
-    from twr.scenario import resolve
+    from twr.config.scenario import resolve
 
     return resolve(str(name_or_path))
 
@@ -90,16 +90,17 @@ def simulate(scenario, plant="mujoco", controller=None, **kwargs):
     ``command(posture_a, posture_b, v_b, w_b) -> (v, w)`` and optionally ``reset()``:
     postures ``(x m, y m, psi rad)``, velocities in m/s and rad/s. The result has
     ``.metrics`` (the metrics JSON keys) and ``.log`` (columns of the run log).
-    Further keywords (``progress``, ``on_update``) go to :func:`twr.sim.simulate`.
+    Further keywords (``progress``, ``on_update``) go to :func:`twr.sim.loop.simulate`.
     """
-    from twr.sim import simulate as _simulate
+    from twr.sim.loop import simulate as _simulate
 
     return _simulate(scenario, plant=plant, controller=controller, **kwargs)
 
 
 def __getattr__(name: str):
     if name in ("RunResult", "Scenario"):
-        from twr import scenario, sim
+        from twr.config import scenario
+        from twr.sim import loop as sim
 
         return {"RunResult": sim.RunResult, "Scenario": scenario.Scenario}[name]
     raise AttributeError(f"module 'twr' has no attribute {name!r}")

@@ -1,0 +1,245 @@
+"""``twr/Tracking-v0``: the tracking task as a Gymnasium environment.
+
+The agent is the outer (tracking) loop: at each outer update it commands the forward
+speed and yaw rate of TWR-A, which the balancing plant (:class:`twr.sim.balancing.
+BalancingPlant`: command shaping, inner LQI, MuJoCo physics) holds for one outer
+period, exactly as :func:`twr.simulate` does with a tracking law: each step is one
+update of the same :class:`twr.sim.loop.OuterLoop`, and the episode ends with the same
+metrics (in ``info["metrics"]`` of the last step); ``tests/test_env.py`` drives it with
+the paper's law and checks that the metrics equal ``twr.simulate``'s.
+
+Action, ``Box(-1, 1, (2,))``: the command ``(v, w)`` over the robot's limits
+(``plant.limits.v_max`` m/s, ``plant.limits.w_max`` rad/s, the scenario's
+``controller.v_max`` and ``w_max``); values outside [-1, 1] are clipped.
+
+Observation, ``Box(-inf, inf, (9,), float64)``:
+
+=====  ===========  =====  ================================================================
+index  name         unit   meaning
+=====  ===========  =====  ================================================================
+0      ``e_1``      m      posture error B - A along TWR-A's heading (body frame)
+1      ``e_2``      m      posture error B - A to TWR-A's left (body frame)
+2      ``e_3``      rad    heading error psi_B - psi_A, wrapped to (-pi, pi]
+3      ``v_b``      m/s    reference forward speed
+4      ``w_b``      rad/s  reference yaw rate
+5      ``pitch``    rad    chassis pitch, positive leaning forward
+6      ``pitch_rate`` rad/s  its rate
+7      ``v_a``      m/s    TWR-A's forward velocity (axle midpoint, along its heading)
+8      ``w_a``      rad/s  TWR-A's yaw rate
+=====  ===========  =====  ================================================================
+
+The posture errors use the posture the tracking law would see (with the scenario's
+``[sensors]`` pose noise, if any); pitch and velocities are the true ones.
+
+Reward, per outer period ``dt``: ``-dt (|e_xy|^2 / d^2 + e_3^2 / h^2 + effort_weight
+|a|^2)`` with ``d`` = :data:`twr.sim.metrics.SETTLING_POSITION_M` and ``h`` =
+:data:`twr.sim.metrics.SETTLING_HEADING_DEG` (in rad): one second at the settling bounds
+costs 1 each. A fall or lost tracking also costs ``FAIL_COST`` per second left.
+
+Termination: a fall (the plant's pitch limit, a non-finite state, a MuJoCo warning) or
+tracking lost as :func:`twr.sim.metrics.lost_time` defines it (beyond its bounds for
+:data:`twr.sim.metrics.LOST_MIN_S`). Truncation: the scenario's duration.
+
+``info``: ``t`` (s), ``posture_a`` (as the law sees it), ``posture_b``, ``v_b``, ``w_b``
+(what :meth:`twr.sim.loop.Controller.command` takes), and at the end ``metrics``, ``log``
+and ``fall_reason``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from twr.config.scenario import Scenario, resolve
+from twr.core.errors import ConfigError, TwrWarning
+from twr.core.kinematics import body_error, posture_error
+from twr.sim import metrics as met
+from twr.sim.loop import OuterLoop, reference_violations
+
+FAIL_COST = (1.0 / met.SETTLING_POSITION_M) ** 2 * 0.25
+"""Cost per second left of a fall or lost tracking, 1/s: that of a 0.5 m error
+((0.5 / d)^2 with d the settling radius, 100 for d = 5 cm)."""
+
+OBSERVATION = ("e_1", "e_2", "e_3", "v_b", "w_b", "pitch", "pitch_rate", "v_a", "w_a")
+"""Names of the observation's entries, in order (units in the module docstring)."""
+
+
+class TrackingEnv(gym.Env):
+    """TWR-A tracking TWR-B, the agent commanding (v, w) at the outer rate.
+
+    See the module docstring for the action, observation (table with units), reward,
+    termination and ``info``.
+
+    Parameters
+    ----------
+    scenario : str or Scenario
+        A built-in name, a TOML path or a :class:`~twr.config.scenario.Scenario`; its robot
+        model, faults, rates and duration make the episode.
+    start_box : (dx m, dy m, dpsi deg) or None
+        Half-widths of a uniform box around the scenario's start posture of TWR-A,
+        drawn at every :meth:`reset` from the generator seeded by ``reset(seed=)``;
+        None starts at the scenario's posture.
+    effort_weight : float
+        Weight of ``|action|^2`` in the reward.
+    render_mode : None or "rgb_array"
+        ``"rgb_array"``: :meth:`render` returns the frame of
+        :class:`twr.viz.render.FrameRenderer`, as in the videos.
+    render_size : (int, int)
+        Frame (width, height), pixels.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 100}
+    """``render_fps`` is the instance's outer rate (one frame per step); 100 Hz by default."""
+
+    def __init__(
+        self,
+        scenario: str | Scenario = "paper-1",
+        *,
+        start_box: tuple[float, float, float] | None = None,
+        effort_weight: float = 0.01,
+        render_mode: str | None = None,
+        render_size: tuple[int, int] = (640, 480),
+    ):
+        from twr.sim.balancing import BalancingPlant
+
+        self.scenario = scenario if isinstance(scenario, Scenario) else resolve(str(scenario))
+        if render_mode not in (None, "rgb_array"):
+            raise ConfigError("render_mode", f"must be None or 'rgb_array', got {render_mode!r}")
+        if start_box is not None:
+            box = np.asarray(start_box, dtype=float)
+            if box.shape != (3,) or not np.all(np.isfinite(box)) or np.any(box < 0):
+                raise ConfigError("start_box", f"needs 3 finite numbers >= 0, got {start_box!r}")
+            self._box = box * (1.0, 1.0, math.pi / 180.0)
+        else:
+            self._box = None
+        if not (math.isfinite(effort_weight) and effort_weight >= 0):
+            raise ConfigError("effort_weight", f"must be a finite number >= 0, got {effort_weight}")
+        self.effort_weight = float(effort_weight)
+        self.render_mode = render_mode
+        self.metadata = {**self.metadata, "render_fps": self.scenario.controller.rate_hz}
+        self._render_size = render_size
+        self._renderer = None
+        self.plant = BalancingPlant(self.scenario)
+        self.reference = self.scenario.reference.build()
+        self._violations = reference_violations(self.scenario, self.plant, self.reference)
+        for line in self._violations:
+            warnings.warn(f"reference infeasible {line}", TwrWarning, stacklevel=2)
+        self._scale = np.array([self.plant.limits.v_max, self.plant.limits.w_max])
+        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float64)
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(9,), dtype=np.float64)
+        self._loop = OuterLoop(self.scenario, self.plant, self.reference)
+        self._errors = np.full((len(self._loop.rows), 3), np.nan)  # t s, |e_xy| m, e_psi deg
+        self._pos_d2 = 1.0 / met.SETTLING_POSITION_M**2
+        self._head_d2 = 1.0 / math.radians(met.SETTLING_HEADING_DEG) ** 2
+        self._period = self._loop.steps_per_update * self._loop.dt
+        self._done = True
+
+    # -- twr.sim.loop.OuterLoop, one outer update per step ----------------------------------------
+
+    def _snapshot(self) -> None:
+        """Reads the state at the current update: the observation and the errors."""
+        loop = self._loop
+        loop.observe()
+        e = body_error(loop.seen, loop.pb)
+        v_a, w_a, pitch = loop.readings[:3]
+        pitch_rate = self.plant.pitch_rate()
+        self._obs = np.array([*e, loop.vb, loop.wb, pitch, pitch_rate, v_a, w_a], dtype=np.float64)
+        ex, ey, epsi = posture_error(loop.pa, loop.pb)
+        self._errors[loop.k] = (loop.t, math.hypot(ex, ey), math.degrees(epsi))
+
+    def _info(self) -> dict[str, Any]:
+        loop = self._loop
+        return {
+            "t": loop.t,
+            "posture_a": list(loop.seen),
+            "posture_b": list(loop.pb),
+            "v_b": loop.vb,
+            "w_b": loop.wb,
+        }
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        start = np.asarray(self.scenario.robot.start, dtype=float)
+        if self._box is not None:
+            start = start + self.np_random.uniform(-self._box, self._box)
+        self.plant.reset(start, self.scenario.robot.speed)
+        self._loop = OuterLoop(self.scenario, self.plant, self.reference)
+        self._errors[:] = np.nan
+        self._wall0 = time.perf_counter()
+        self._snapshot()
+        self._done = False
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        return self._obs.copy(), self._info()
+
+    def step(self, action):
+        if self._done:
+            raise RuntimeError("the episode has ended: call reset()")
+        a = np.clip(np.asarray(action, dtype=np.float64).reshape(2), -1.0, 1.0)
+        v, w = (a * self._scale).tolist()
+        loop, plant = self._loop, self.plant
+        loop.act((v, w))
+        self._snapshot()
+        _, pos, head = self._errors[loop.k]
+        reward = -self._period * (
+            pos * pos * self._pos_d2
+            + math.radians(head) ** 2 * self._head_d2
+            + self.effort_weight * float(a @ a)
+        )
+        lost = self._lost()
+        terminated = bool(plant.fell or lost)
+        truncated = not terminated and loop.step >= loop.total_steps
+        if terminated:
+            left = max(0.0, self.scenario.duration - loop.t)
+            reward -= FAIL_COST * left
+        info = self._info()
+        if terminated or truncated:
+            self._done = True
+            info.update(self._finish())
+        return self._obs.copy(), float(reward), terminated, truncated, info
+
+    def _lost(self) -> bool:
+        """Returns True if tracking is lost now (:func:`twr.sim.metrics.lost_time` so far)."""
+        # lost_time's own first test (away from B at the last sample), without its cost.
+        k = self._loop.k
+        _, pos, head = self._errors[k]
+        bound = 2.0 * self._errors[0, 1] + met.LOST_MARGIN_M
+        if not (pos > bound or abs(head) > met.LOST_HEADING_DEG):
+            return False
+        t, pos, head = self._errors[: k + 1].T
+        return met.lost_time(t, pos, head) is not None
+
+    def _finish(self) -> dict[str, Any]:
+        """Logs the last row and returns the run's metrics, log and fall reason."""
+        loop = self._loop
+        loop.done = True  # an ended episode (a lost one too) logs its last row, no command
+        loop.act((math.nan, math.nan))
+        log = loop.log()
+        wall = time.perf_counter() - self._wall0
+        metrics = loop.metrics(log, self.scenario, "agent", wall, self._violations)
+        return {"metrics": metrics, "log": log, "fall_reason": self.plant.fall_reason}
+
+    # -- rendering --------------------------------------------------------------------------
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        from twr.viz.render import FrameRenderer
+
+        if self._renderer is None:
+            self._renderer = FrameRenderer(self.plant.robot.model, self._render_size)
+        loop = self._loop
+        pa, pb = np.array(loop.pa), np.array(loop.pb)
+        self._renderer.add_trace_points(pa, pb)
+        return self._renderer.render(loop.t, self.plant.robot.data, pa, pb)
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
