@@ -15,6 +15,7 @@ import pytest
 
 from twr.core.errors import ConfigError
 from twr.core.io import check_outputs
+from twr.core.jit import COMPILE_NOTICE
 from twr.sim.metrics import METRIC_KEYS
 
 TWR = [sys.executable, "-m", "twr"]
@@ -484,7 +485,8 @@ def test_an_infeasible_reference_is_one_warning_line_and_a_lost_summary(tmp_path
     proc = twr("run", str(toml))
     assert proc.returncode == 0, proc.stderr  # a lost robot is a result, not a failure
     assert "Traceback" not in proc.stderr
-    lines = proc.stderr.strip().splitlines()
+    # numba's compilation notice is a true line of its own when the cache is cold.
+    lines = [line for line in proc.stderr.strip().splitlines() if line != COMPILE_NOTICE]
     warnings = [line for line in lines if line.startswith("twr: warning: ")]
     assert warnings and len(warnings) == len(lines), proc.stderr  # one line each, nothing else
     assert any("infeasible" in line and "v_max" in line for line in warnings), proc.stderr

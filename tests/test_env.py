@@ -121,3 +121,33 @@ def test_rgb_array_frames_come_from_the_video_renderer():
     assert frame.shape == (120, 160, 3) and frame.dtype == np.uint8
     assert frame.std() > 0  # a scene, not a blank buffer
     env.close()
+
+
+@pytest.mark.parametrize(
+    "action", [[math.nan, 0.0], [0.0, math.inf], [0.5], [0.1, 0.2, 0.3], "go", None]
+)
+def test_an_action_that_is_not_two_finite_numbers_is_refused(action):
+    # Never a NaN reward: the step is refused before anything moves, and the episode
+    # goes on from where it was (the next valid step is the one a fresh episode makes).
+    env = TrackingEnv(_SHORT)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action must be two finite numbers"):
+        env.step(action)
+    fresh = TrackingEnv(_SHORT)
+    fresh.reset(seed=0)
+    obs, reward, *_ = env.step(np.array([0.2, 0.0]))
+    obs_fresh, reward_fresh, *_ = fresh.step(np.array([0.2, 0.0]))
+    np.testing.assert_array_equal(obs, obs_fresh)
+    assert reward == reward_fresh and math.isfinite(reward)
+
+
+def test_an_action_beyond_the_box_is_the_clipped_action():
+    # docs/env.md: a finite value outside [-1, 1] is clipped; the command, the next state
+    # and the reward's effort are those of the clipped action, bit for bit.
+    wide, clipped = TrackingEnv(_SHORT), TrackingEnv(_SHORT)
+    wide.reset(seed=0)
+    clipped.reset(seed=0)
+    a = wide.step(np.array([7.0, -3.0]))
+    b = clipped.step(np.array([1.0, -1.0]))
+    np.testing.assert_array_equal(a[0], b[0])
+    assert a[1] == b[1]

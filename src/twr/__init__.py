@@ -12,8 +12,11 @@ Use from Python::
     result = twr.simulate(scenario, plant="mujoco")
     result.metrics["max_position_error_m"], result.log["e_x"]
 
-``simulate(..., controller=obj)`` runs any object with
-``command(posture_a, posture_b, v_b, w_b) -> (v, w)`` as the tracking law.
+``simulate(scenario, controller="preview")`` runs a built-in law instead of the
+scenario's, and ``simulate(..., controller=obj)`` any object with ``command(obs) ->
+(v, w)`` (:class:`twr.control.observation.Observation`: the time, both postures,
+TWR-B's velocities and its whole trajectory). Every public name is listed in
+``twr.__all__``.
 
 Importing twr registers the Gymnasium environment ``twr/Tracking-v0``
 (:class:`twr.env.tracking.TrackingEnv`, docs/env.md) without importing Gymnasium, which
@@ -70,41 +73,65 @@ if "gymnasium" in _sys.modules:
 elif _RegisterOnGymnasiumImport not in _sys.meta_path:
     _sys.meta_path.insert(0, _RegisterOnGymnasiumImport)
 
-__all__ = ["RunResult", "Scenario", "__version__", "load_scenario", "simulate"]
+_EXPORTS = {
+    # a run
+    "simulate": "twr.sim.run",
+    "RunResult": "twr.sim.run",
+    "make_plant": "twr.sim.run",
+    "scenario_law": "twr.sim.run",
+    "write_log_csv": "twr.sim.run",
+    # scenarios
+    "Scenario": "twr.config.scenario",
+    "BUILTIN": "twr.config.scenario",
+    # what a law sees, and the interfaces to plug in
+    "Observation": "twr.control.observation",
+    "Controller": "twr.control.observation",
+    "Shaper": "twr.control.observation",
+    "ReferenceView": "twr.control.observation",
+    "Plant": "twr.sim.plant",
+    # the built-in pieces, to subclass or tune
+    "KINDS": "twr.control.laws",
+    "make_controller": "twr.control.laws",
+    "CommandShaper": "twr.control.shaping",
+    "CommandLimits": "twr.control.shaping",
+    "KinematicPlant": "twr.sim.kinematic",
+    "BalancingPlant": "twr.sim.balancing",
+    "Reference": "twr.core.reference",
+    # the log and the metrics
+    "LOG_COLUMNS": "twr.sim.runlog",
+    "UNITS": "twr.sim.runlog",
+    "METRIC_KEYS": "twr.sim.metrics",
+    "VERDICTS": "twr.sim.metrics",
+    # errors
+    "TwrError": "twr.core.errors",
+    "ConfigError": "twr.core.errors",
+    "ModelError": "twr.core.errors",
+    "TwrWarning": "twr.core.errors",
+}
+"""Public names: each is loaded from its module on first use, so ``import twr`` stays cheap."""
+
+__all__ = sorted(["ENV_ID", "__version__", "load_scenario", *_EXPORTS])
 
 
 def load_scenario(name_or_path: str):
     """Returns the scenario of a built-in name (``twr scenarios``) or a TOML file's path.
 
-    Raises :class:`twr.core.errors.ConfigError` naming the field of a bad file.
+    Raises :class:`twr.core.errors.ConfigError` naming the field of a bad file. A scenario
+    is frozen: change it with ``scenario.replace(duration=5.0)`` or
+    ``scenario.with_controller(kind="preview")``, which validate again.
     """
     from twr.config.scenario import resolve
 
     return resolve(str(name_or_path))
 
 
-def simulate(scenario, plant="mujoco", controller=None, **kwargs):
-    """Runs ``scenario`` on ``plant`` (``"mujoco"`` or ``"kinematic"``) and returns a RunResult.
-
-    ``controller`` is None for the scenario's own tracking law, or any object with
-    ``command(posture_a, posture_b, v_b, w_b) -> (v, w)`` and optionally ``reset()``:
-    postures ``(x m, y m, psi rad)``, velocities in m/s and rad/s. The result has
-    ``.metrics`` (the metrics JSON keys) and ``.log`` (columns of the run log).
-    Further keywords (``progress``, ``on_update``) go to :func:`twr.sim.loop.simulate`.
-    """
-    from twr.sim.loop import simulate as _simulate
-
-    return _simulate(scenario, plant=plant, controller=controller, **kwargs)
-
-
 def __getattr__(name: str):
-    if name in ("RunResult", "Scenario"):
-        from twr.config import scenario
-        from twr.sim import loop as sim
+    if name in _EXPORTS:
+        import importlib
 
-        return {"RunResult": sim.RunResult, "Scenario": scenario.Scenario}[name]
+        return getattr(importlib.import_module(_EXPORTS[name]), name)
     raise AttributeError(f"module 'twr' has no attribute {name!r}")
 
 
 def __dir__():
-    return sorted(__all__)
+    return __all__

@@ -103,15 +103,27 @@ def _cmd_schema(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _verdict_text(m: dict, fall_reason: str) -> str:
+    """Returns the run's verdict in words: the one word of the metrics, and when or why."""
+    verdict = m["verdict"]
+    if verdict == "FELL":
+        return f"FELL at {m['fall_time_s']:.2f} s ({fall_reason})"
+    if verdict == "LOST":
+        return f"LOST at {m['tracking_lost_time_s']:.2f} s"
+    if verdict == "TRACKING":
+        return f"TRACKING (settled at {m['settling_time_s']:.2f} s)"
+    return (
+        f"NOT CONVERGED (final error {m['final_position_error_m']:.3g} m, "
+        f"{m['final_heading_error_deg']:.3g} deg)"
+    )
+
+
 def _summary(metrics: dict, fall_reason: str = "") -> str:
     m = metrics
-    status = f"FELL at {m['fall_time_s']:.2f} s ({fall_reason})" if m["fell"] else "no fall"
-    if m.get("tracking_lost"):
-        status += f", tracking LOST at {m['tracking_lost_time_s']:.2f} s"
     settle = "never" if m["settling_time_s"] is None else f"{m['settling_time_s']:.2f} s"
     return (
-        f"{m['scenario']}: {m['controller']} on {m['plant']}, {m['duration_s']:.2f} s simulated, "
-        f"{status}\n"
+        f"{m['scenario']}: {m['controller']} on {m['plant']}, {m['duration_s']:.2f} s simulated: "
+        f"{_verdict_text(m, fall_reason)}\n"
         f"  position error  rms {m['rms_position_error_m']:.4f} m"
         f"  max {m['max_position_error_m']:.4f} m  final {m['final_position_error_m']:.4f} m\n"
         f"  heading error   max {m['max_heading_error_deg']:.3f} deg  "

@@ -22,18 +22,18 @@ import hashlib
 import inspect
 import os
 import sys
-import threading
 import types
 from collections.abc import Callable
 from pathlib import Path
 
 import numba
-from numba.core import caching
+from numba.core import caching, event
 
 ENGINE = "python" if numba.config.DISABLE_JIT else "jit"
 """``"jit"`` when the control functions run compiled, ``"python"`` under NUMBA_DISABLE_JIT=1."""
 
-_NOTICE_AFTER_S = 1.0  # loading cached code takes a fraction of this; compiling, seconds
+COMPILE_NOTICE = "twr: compiling the control kernels (once: the machine code is cached)..."
+"""The line :func:`warm_up` writes on stderr when numba compiles, not when it loads the cache."""
 
 
 @functools.cache
@@ -128,22 +128,32 @@ def njit(function: Callable) -> Callable:
     return dispatcher
 
 
-def warm_up(compile_all: Callable[[], None]) -> None:
-    """Calls ``compile_all`` (which calls each kernel once); says so on stderr if it compiles.
+class _CompileNotice(event.Listener):
+    """Writes :data:`COMPILE_NOTICE` once, at the first compilation numba starts."""
 
-    Loading cached code is quick; compiling is not, so a notice appears only when the
-    call is still running after a second.
+    def __init__(self) -> None:
+        self.shown = False
+
+    def on_start(self, event: event.Event) -> None:
+        if not self.shown:
+            self.shown = True
+            print(COMPILE_NOTICE, file=sys.stderr, flush=True)
+
+    def on_end(self, event: event.Event) -> None:
+        pass
+
+
+def warm_up(compile_all: Callable[[], None]) -> bool:
+    """Calls ``compile_all`` (which calls each kernel once); returns whether numba compiled.
+
+    Loading cached machine code is quick; compiling takes seconds, so when numba's cache
+    misses (and only then: numba's own ``numba:compile`` event says so), :data:`COMPILE_NOTICE`
+    is written on stderr as the compilation starts.
     """
     if ENGINE != "jit":
         compile_all()
-        return
-    notice = threading.Timer(
-        _NOTICE_AFTER_S,
-        lambda: print("twr: compiling the control kernel, once...", file=sys.stderr, flush=True),
-    )
-    notice.daemon = True
-    notice.start()
-    try:
+        return False
+    notice = _CompileNotice()
+    with event.install_listener("numba:compile", notice):
         compile_all()
-    finally:
-        notice.cancel()
+    return notice.shown

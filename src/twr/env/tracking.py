@@ -10,7 +10,10 @@ the paper's law and checks that the metrics equal ``twr.simulate``'s.
 
 Action, ``Box(-1, 1, (2,))``: the command ``(v, w)`` over the robot's limits
 (``plant.limits.v_max`` m/s, ``plant.limits.w_max`` rad/s, the scenario's
-``controller.v_max`` and ``w_max``); values outside [-1, 1] are clipped.
+``controller.v_max`` and ``w_max``). A finite value outside [-1, 1] is clipped to it (the
+command the robot gets, and the effort the reward charges, are those of the clipped
+action); an action that is not two finite numbers (NaN, inf, a wrong shape) raises
+``ValueError`` naming it, and the episode is left as it was.
 
 Observation, ``Box(-inf, inf, (9,), float64)``:
 
@@ -49,17 +52,18 @@ from __future__ import annotations
 
 import math
 import time
-import warnings
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
 from twr.config.scenario import Scenario, resolve
-from twr.core.errors import ConfigError, TwrWarning
+from twr.core import timing
+from twr.core.errors import ConfigError
 from twr.core.kinematics import body_error, posture_error
 from twr.sim import metrics as met
-from twr.sim.loop import OuterLoop, reference_violations
+from twr.sim.outer import OuterLoop
+from twr.sim.run import warn_before_run
 
 FAIL_COST = (1.0 / met.SETTLING_POSITION_M) ** 2 * 0.25
 """Cost per second left of a fall or lost tracking, 1/s: that of a 0.5 m error
@@ -126,20 +130,27 @@ class TrackingEnv(gym.Env):
         self._renderer = None
         self.plant = BalancingPlant(self.scenario)
         self.reference = self.scenario.reference.build()
-        self._violations = reference_violations(self.scenario, self.plant, self.reference)
-        for line in self._violations:
-            warnings.warn(f"reference infeasible {line}", TwrWarning, stacklevel=2)
+        self._violations = warn_before_run(self.scenario, self.plant, self.reference)
         self._scale = np.array([self.plant.limits.v_max, self.plant.limits.w_max])
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float64)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(9,), dtype=np.float64)
-        self._loop = OuterLoop(self.scenario, self.plant, self.reference)
+        self._steps = timing.rate_steps(
+            self.scenario.controller.rate_hz, self.plant.timestep, "controller.rate_hz"
+        )
+        self._loop = self._outer_loop()
         self._errors = np.full((len(self._loop.rows), 3), np.nan)  # t s, |e_xy| m, e_psi deg
         self._pos_d2 = 1.0 / met.SETTLING_POSITION_M**2
         self._head_d2 = 1.0 / math.radians(met.SETTLING_HEADING_DEG) ** 2
         self._period = self._loop.steps_per_update * self._loop.dt
         self._done = True
 
-    # -- twr.sim.loop.OuterLoop, one outer update per step ----------------------------------------
+    # -- twr.sim.outer.OuterLoop, one outer update per step --------------------------------
+
+    def _outer_loop(self) -> OuterLoop:
+        return OuterLoop(
+            self.plant, self.reference, duration=self.scenario.duration,
+            steps_per_update=self._steps,
+        )  # fmt: skip
 
     def _snapshot(self) -> None:
         """Reads the state at the current update: the observation and the errors."""
@@ -168,7 +179,7 @@ class TrackingEnv(gym.Env):
         if self._box is not None:
             start = start + self.np_random.uniform(-self._box, self._box)
         self.plant.reset(start, self.scenario.robot.speed)
-        self._loop = OuterLoop(self.scenario, self.plant, self.reference)
+        self._loop = self._outer_loop()
         self._errors[:] = np.nan
         self._wall0 = time.perf_counter()
         self._snapshot()
@@ -181,7 +192,7 @@ class TrackingEnv(gym.Env):
     def step(self, action):
         if self._done:
             raise RuntimeError("the episode has ended: call reset()")
-        a = np.clip(np.asarray(action, dtype=np.float64).reshape(2), -1.0, 1.0)
+        a = _checked_action(action)
         v, w = (a * self._scale).tolist()
         loop, plant = self._loop, self.plant
         loop.act((v, w))
@@ -206,11 +217,9 @@ class TrackingEnv(gym.Env):
 
     def _lost(self) -> bool:
         """Returns True if tracking is lost now (:func:`twr.sim.metrics.lost_time` so far)."""
-        # lost_time's own first test (away from B at the last sample), without its cost.
         k = self._loop.k
         _, pos, head = self._errors[k]
-        bound = 2.0 * self._errors[0, 1] + met.LOST_MARGIN_M
-        if not (pos > bound or abs(head) > met.LOST_HEADING_DEG):
+        if not met.lost_now(pos, head, self._errors[0, 1]):
             return False
         t, pos, head = self._errors[: k + 1].T
         return met.lost_time(t, pos, head) is not None
@@ -222,7 +231,10 @@ class TrackingEnv(gym.Env):
         loop.act((math.nan, math.nan))
         log = loop.log()
         wall = time.perf_counter() - self._wall0
-        metrics = loop.metrics(log, self.scenario, "agent", wall, self._violations)
+        metrics = loop.metrics(
+            log, scenario=self.scenario.name, controller="agent", wall=wall,
+            feasible=not self._violations,
+        )  # fmt: skip
         return {"metrics": metrics, "log": log, "fall_reason": self.plant.fall_reason}
 
     # -- rendering --------------------------------------------------------------------------
@@ -243,3 +255,15 @@ class TrackingEnv(gym.Env):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+
+def _checked_action(action: Any) -> np.ndarray:
+    """Returns the action as two floats clipped to [-1, 1]; ValueError if it is not two
+    finite numbers."""
+    try:
+        a = np.asarray(action, dtype=np.float64)
+    except (TypeError, ValueError):
+        a = np.full(0, np.nan)
+    if a.shape not in ((2,), (1, 2), (2, 1)) or not np.all(np.isfinite(a)):
+        raise ValueError(f"action must be two finite numbers (v, w) in [-1, 1], got {action!r}")
+    return np.clip(a.reshape(2), -1.0, 1.0)

@@ -1,4 +1,17 @@
-"""Run metrics: the keys of the metrics JSON (``docs/cli.md``), computed from a run's log."""
+"""Run metrics: the keys of the metrics JSON (``docs/cli.md``), computed from a run's log.
+
+Every run ends in one of four verdicts (:data:`VERDICTS`), in this order of precedence:
+
+``FELL``
+    the robot fell (the plant's pitch limit, a non-finite state, a MuJoCo warning);
+``LOST``
+    tracking was lost for good (:func:`lost_time`);
+``NOT CONVERGED``
+    neither, but the errors are not within the settling bounds at the end of the run;
+``TRACKING``
+    the errors entered the settling bounds and stayed there to the end
+    (:func:`settling_time`).
+"""
 
 from __future__ import annotations
 
@@ -24,12 +37,17 @@ LOST_HEADING_DEG = 90.0
 LOST_MIN_S = 2.0
 """How long the error must stay beyond a lost bound, to the end of the run, s."""
 
+VERDICTS = ("TRACKING", "NOT CONVERGED", "LOST", "FELL")
+"""The verdicts of a run (module docstring), best first."""
+
 METRIC_KEYS = (
     "scenario",
     "plant",
     "controller",
     "engine",
     "duration_s",
+    "verdict",
+    "converged",
     "fell",
     "fall_time_s",
     "rms_position_error_m",
@@ -78,7 +96,7 @@ def lost_time(t: Array, position_error: Array, heading_error_deg: Array) -> floa
     """
     if len(t) == 0:
         return None
-    bound = 2.0 * position_error[0] + LOST_MARGIN_M
+    bound = lost_bound(float(position_error[0]))
     with np.errstate(invalid="ignore"):
         away = (position_error > bound) | (np.abs(heading_error_deg) > LOST_HEADING_DEG)
     if not away[-1]:
@@ -86,6 +104,27 @@ def lost_time(t: Array, position_error: Array, heading_error_deg: Array) -> floa
     inside = np.flatnonzero(~away)
     start = float(t[0] if len(inside) == 0 else t[inside[-1] + 1])
     return start if t[-1] - start >= LOST_MIN_S else None
+
+
+def verdict(*, fell: bool, lost: bool, settled: bool) -> str:
+    """Returns the run's verdict (:data:`VERDICTS`): a fall, then lost, then settled or not."""
+    if fell:
+        return "FELL"
+    if lost:
+        return "LOST"
+    return "TRACKING" if settled else "NOT CONVERGED"
+
+
+def lost_bound(start_error: float) -> float:
+    """Returns the position error beyond which tracking counts as lost, m, for a run that
+    started ``start_error`` m from the reference: twice that plus :data:`LOST_MARGIN_M`."""
+    return 2.0 * start_error + LOST_MARGIN_M
+
+
+def lost_now(position_error: float, heading_error_deg: float, start_error: float) -> bool:
+    """Returns whether one sample is beyond the lost bounds of :func:`lost_time` (the
+    quick test a running episode makes before it asks :func:`lost_time` about the run)."""
+    return position_error > lost_bound(start_error) or abs(heading_error_deg) > LOST_HEADING_DEG
 
 
 def _finite_max(values: Array) -> float:
@@ -137,12 +176,15 @@ def compute(
     torques = np.concatenate([log["torque_left"], log["torque_right"]])
     ok = np.isfinite(pos) & np.isfinite(head_deg)
     lost = lost_time(t[ok], pos[ok], head_deg[ok])
+    settled = settling_time(t, pos, head_deg)
     metrics = {
         "scenario": scenario,
         "plant": plant,
         "controller": controller,
         "engine": engine,
         "duration_s": duration,
+        "verdict": verdict(fell=bool(fell), lost=lost is not None, settled=settled is not None),
+        "converged": settled is not None and not fell and lost is None,
         "fell": bool(fell),
         "fall_time_s": None if fall_time_s is None else float(fall_time_s),
         "rms_position_error_m": rms,
@@ -152,7 +194,7 @@ def compute(
         "max_abs_error_y_m": _finite_max(e_y),
         "max_heading_error_deg": _finite_max(head_deg),
         "final_heading_error_deg": float(abs(head_deg[last])),
-        "settling_time_s": settling_time(t, pos, head_deg),
+        "settling_time_s": settled,
         "reference_feasible": bool(reference_feasible),
         "tracking_lost": lost is not None,
         "tracking_lost_time_s": lost,

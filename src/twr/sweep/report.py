@@ -73,7 +73,7 @@ def _percentiles(values: list[float]) -> dict[str, float] | None:
     return out
 
 
-_TEXT = ("error", "scenario", "plant", "controller", "engine")
+_TEXT = ("error", "scenario", "plant", "controller", "engine", "verdict")
 
 
 def _value(column: str, text: str) -> Any:
