@@ -541,3 +541,20 @@ def test_model_picks_the_robot_and_a_missing_one_is_named(tmp_path):
     _one_line_exit_2(twr("run", "paper-1", "--model", "no-such.xml", "--metrics", str(out)),
                      "--model")  # fmt: skip
     assert not out.exists()
+
+
+def test_a_model_on_the_kinematic_plant_is_refused(tmp_path):
+    # The kinematic plant never loads a model, so a broken one would pass unnoticed.
+    broken = tmp_path / "broken.xml"
+    broken.write_text("<mujoco><worldbody><body name='chassis'>")
+    _one_line_exit_2(_kinematic_run("--model", str(broken)), "--model")
+
+
+def test_a_scenario_s_model_on_the_kinematic_plant_is_one_warning(tmp_path):
+    toml = tmp_path / "mini.toml"
+    toml.write_text('name = "mini"\nduration = 0.5\n[robot]\nmodel = "mini"\n')
+    proc = twr("run", str(toml), "--plant", "kinematic")
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("twr: warning: the kinematic plant ignores")
+    assert "[robot] model" in lines[0]

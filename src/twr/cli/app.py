@@ -156,6 +156,11 @@ def _scenario(args: argparse.Namespace) -> Any:
     from twr.config import scenario as sc
 
     scenario = sc.resolve(args.scenario)
+    if args.model is not None and args.plant != "mujoco":
+        raise ConfigError(
+            "--model", "applies to the balancing robot (--plant mujoco): the kinematic plant "
+            "has no model"
+        )
     if args.model is not None:
         try:
             scenario = sc.with_model(scenario, args.model)
