@@ -195,6 +195,7 @@ class ReferenceConfig(_Config):
     )
     segments: Segments = Field(
         (ref.Segment(1.0, 1.0, 0.0),),
+        json_schema_extra={"default": [{"duration": 1.0, "v": 1.0, "w": 0.0}]},
         description=(
             "Constant-velocity pieces in order; past the last, the last holds (or, if periodic, "
             "the list repeats). Not with shape."
