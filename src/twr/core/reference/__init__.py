@@ -21,8 +21,17 @@ from twr.core.reference.segments import (
     figure8_segments,
     line_segments,
 )
+from twr.core.reference.waypoints import waypoint_segments
+
+
+def __getattr__(name: str):
+    if name == "SampledTrajectory":
+        from twr.core.reference.sampled import SampledTrajectory
+
+        return SampledTrajectory
+    raise AttributeError(f"module 'twr.core.reference' has no attribute {name!r}")
 
 __all__ = [
     "PERIODIC_SHAPES", "SHAPES", "Reference", "Segment", "circle_segments",
-    "figure8_segments", "line_segments",
+    "figure8_segments", "line_segments", "waypoint_segments",
 ]  # fmt: skip
