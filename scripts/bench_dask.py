@@ -35,8 +35,9 @@ from typing import Any
 
 from twr.bench.perf import bare_steps_per_second
 from twr.config import scenario as sc
+from twr.sweep import chunk, cluster, store
 from twr.sweep import plan as sweep_plan
-from twr.sweep import run as sweep
+from twr.sweep.stream import stream
 
 HERE = Path(__file__).resolve().parent
 BIN = Path(sys.executable).parent
@@ -75,7 +76,7 @@ def throughput(runs: int, workers: int, repeats: int, baseline: Path | None) -> 
         old.run_sweep(base.replace(duration=0.5), workers, box=(1.0, 1.0), workers=workers)
     figures: dict[str, Any] = {"steps": steps, "bare": [], "dask": [], "pool": []}
     t0 = time.perf_counter()
-    with sweep._client(None, workers, plan) as client:
+    with cluster.client(None, min(workers, runs), lambda: chunk.warm_up(plan)) as client:
         figures["start"] = time.perf_counter() - t0
         client.gather(client.map(_noop, range(2 * workers), pure=False))  # tasks warm
         tasks, window, count = as_completed(), 2 * workers, 1000
@@ -92,10 +93,10 @@ def throughput(runs: int, workers: int, repeats: int, baseline: Path | None) -> 
         for _ in range(repeats):
             figures["bare"].append(bare_steps_per_second())
             with tempfile.TemporaryDirectory() as tmp:
-                out = sweep._Csv(Path(tmp) / "sweep.csv")
+                out = store.RowWriter(Path(tmp) / store.CSV_FILE)
                 out.start(plan.columns, fresh=True)
                 t0 = time.perf_counter()
-                sweep._stream(client, plan, 0, 0, out, None)
+                stream(client, plan, 0, 0, out, None, chunk.run_chunk)
                 figures["dask"].append(steps / (time.perf_counter() - t0))
                 out.close()
             if old is not None:

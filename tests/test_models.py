@@ -18,7 +18,7 @@ from twr.model.files import model_path
 from twr.model.robot import DEFAULT_SCENE, Robot, load_robot, load_scene, scene_spec
 from twr.sim import world as faults
 from twr.sim.balancing import BalancingPlant
-from twr.sweep import run as sweep
+from twr.sweep import chunk
 
 TWR_XML = model_path("twr.xml").read_text()
 MINI = model_path("mini.xml")
@@ -236,7 +236,7 @@ def test_faults_work_on_a_user_model():
 
 def test_a_sweep_row_runs_a_scenario_with_a_model():
     s = sc.with_model(sc.resolve("paper-1").replace(duration=2.0), "mini")
-    row = sweep.run_row(sc.to_dict(s), "mujoco")
+    row = chunk.run_row(sc.to_dict(s), "mujoco")
     assert row["error"] == "" and row["max_position_error_m"] is not None
     assert math.isfinite(row["max_position_error_m"])
 

@@ -16,6 +16,7 @@ from twr.config import scenario as sc
 from twr.core.errors import ConfigError
 from twr.sim import loop as sim
 from twr.sim.metrics import METRIC_KEYS
+from twr.sweep import chunk, timeout
 from twr.sweep import plan as sweep_plan
 from twr.sweep import run as sweep
 from twr.sweep.report import format_summary, reproduce_command, wilson_interval
@@ -117,7 +118,7 @@ def test_rows_depend_on_the_seed_and_the_index_alone(plant, n, duration, tmp_pat
     one = sweep.run_sweep(base, n, seed=5, workers=1, out=tmp_path / "one", **kw).rows
     two = sweep.run_sweep(base, n, seed=5, workers=2, out=tmp_path / "two", **kw).rows
     plan = _plan(base, n, 5, run_timeout=None, **kw)
-    alone = [sweep.run_chunk(plan, i, i + 1)[0] for i in reversed(range(n))][::-1]
+    alone = [chunk.run_chunk(plan, i, i + 1)[0] for i in reversed(range(n))][::-1]
     assert [list(r) for r in one] == [list(r) for r in two] == [plan.columns] * n
     assert _without_timing(one) == _without_timing(two)
     assert _without_timing(one) == _without_timing([{k: r[k] for k in plan.columns} for r in alone])
@@ -129,7 +130,7 @@ def test_rows_depend_on_the_seed_and_the_index_alone(plant, n, duration, tmp_pat
 
 def test_run_row_is_one_run_as_data():
     doc = sc.to_dict(_base(duration=2.0))
-    row = sweep.run_row(doc, "kinematic", 7, {"robot.speed": 0.0})
+    row = chunk.run_row(doc, "kinematic", 7, {"robot.speed": 0.0})
     assert row["run"] == 7 and row["seed"] == doc["seed"] and row["robot.speed"] == 0.0
     assert set(METRIC_KEYS) <= set(row) and row["error"] == ""
     expected = sim.simulate(sc.from_dict(doc), plant="kinematic").metrics
@@ -137,7 +138,7 @@ def test_run_row_is_one_run_as_data():
         k: v for k, v in expected.items() if k not in _TIMING
     }
     doc["controller"]["kind"] = "nothing"  # a document that does not parse is a failed row
-    bad = sweep.run_row(doc, "kinematic")
+    bad = chunk.run_row(doc, "kinematic")
     assert bad["error"].startswith("ConfigError") and not bad["success"]
     assert all(bad[k] is None for k in METRIC_KEYS)
 
@@ -206,8 +207,8 @@ def test_the_watchdog_raises_in_its_thread_and_never_later():
 
     def spin():
         try:
-            sweep.call_with_timeout(lambda: [None for _ in iter(int, 1)], 0.05)
-        except sweep.RunTimeout as exc:
+            timeout.call_with_timeout(lambda: [None for _ in iter(int, 1)], 0.05)
+        except timeout.RunTimeout as exc:
             errors.append(exc)
 
     thread = threading.Thread(target=spin)
@@ -221,8 +222,8 @@ def test_the_watchdog_raises_in_its_thread_and_never_later():
     outcomes = set()
     for _ in range(300):
         try:
-            outcomes.add(sweep.call_with_timeout(work, 2e-5))
-        except sweep.RunTimeout:
+            outcomes.add(timeout.call_with_timeout(work, 2e-5))
+        except timeout.RunTimeout:
             outcomes.add("timeout")
         sum(range(20000))  # where a late exception would land
     assert outcomes <= {sum(range(2000)), "timeout"}

@@ -429,10 +429,9 @@ def build_parser() -> argparse.ArgumentParser:
         from twr.experiments import steps as balance_cmd
 
         balance_cmd.add_parser(sub)
-    if importlib.util.find_spec("twr.sweep.run") is not None:
-        from twr.sweep import run as sweep
+    from twr.cli import sweep as sweep_cmd
 
-        sweep.add_parser(sub)
+    sweep_cmd.add_parser(sub)
     return parser
 
 

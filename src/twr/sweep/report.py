@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-import csv
 import heapq
 import math
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -13,14 +12,16 @@ import numpy as np
 
 from twr.config import scenario as sc
 from twr.sim.metrics import SETTLING_POSITION_M
+from twr.sweep.store import CSV_FILE, read_rows
 
 if TYPE_CHECKING:
-    from twr.sweep.run import Plan, SweepResult
+    from twr.sweep.plan import Plan
+    from twr.sweep.result import SweepResult
 
 SUCCESS_POSITION_M = SETTLING_POSITION_M
 """A run succeeds if it neither falls nor raises and ends within this position error, m."""
 
-OUTPUT_FILES = ("sweep.csv", "summary.json", "sweep.png")
+OUTPUT_FILES = (CSV_FILE, "summary.json", "sweep.png")
 """The files a sweep writes in its folder, besides failures/run-NNNN.toml."""
 
 _PERCENTILES = (50, 90, 95, 99)
@@ -71,32 +72,6 @@ def _percentiles(values: list[float]) -> dict[str, float] | None:
     out = {f"p{p}": float(np.percentile(a, p)) for p in _PERCENTILES}
     out["max"] = float(a.max())
     return out
-
-
-_TEXT = ("error", "scenario", "plant", "controller", "engine")
-
-
-def _value(column: str, text: str) -> Any:
-    """Returns the value of a CSV cell as it was in the row (the CSV holds repr's)."""
-    if column == "error":
-        return text  # "" for a run without one
-    if text == "":
-        return None
-    if column in _TEXT:
-        return text
-    if text in ("True", "False"):
-        return text == "True"
-    try:
-        return int(text)
-    except ValueError:
-        return float(text)
-
-
-def read_rows(path: Path) -> Iterator[dict[str, Any]]:
-    """Yields the rows of a sweep.csv one by one, with the values they were written with."""
-    with Path(path).open(newline="", encoding="utf-8") as f:
-        for row in csv.DictReader(f):
-            yield {k: _value(k, v) for k, v in row.items()}
 
 
 def summarize(
@@ -269,7 +244,7 @@ def plot_sweep(result: SweepResult, path: Path, varied: list[str]) -> None:
     from matplotlib.ticker import MaxNLocator
 
     keep = ("success", "x0_m", "y0_m", "heading0_deg", "final_position_error_m", *varied[:1])
-    rows = [{k: r[k] for k in keep} for r in read_rows(path.parent / "sweep.csv")]
+    rows = [{k: r[k] for k in keep} for r in read_rows(path.parent / CSV_FILE)]
     ncols = 3 if varied else 2
     fig, axes = plt.subplots(1, ncols, figsize=(5.2 * ncols, 4.6))
     ax = axes[0]
