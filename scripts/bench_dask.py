@@ -5,23 +5,18 @@
   worker's time (the wall time per task times the workers);
 - sweep throughput, physics steps/s of paper-1 runs (the paper's law, 20 s at 1 ms) on the
   local cluster without its start, over single-thread bare ``mj_step``
-  (``twr.bench.perf.bare_steps_per_second``) and, with ``--baseline``, over the process pool
-  ``twr sweep`` had before Dask (its sweep.py saved to a file, see below);
+  (``twr.bench.perf.bare_steps_per_second``);
 - client peak RSS of a 1,000- and a 10,000-run sweep of 0.5 s kinematic runs, each in a
   fresh process (scripts/bench_sweep_memory.py);
 - rows lost and duplicated when one of two ``dask worker`` processes is killed mid-sweep.
 
-    git show COMMIT:src/twr/sweep.py > /tmp/old_sweep.py
-    git show COMMIT:src/twr/sweep_report.py > /tmp/old_sweep_report.py
-    sed -i 's/from twr.sweep.report import/from old_sweep_report import/' /tmp/old_sweep.py
-    .venv/bin/python scripts/bench_dask.py [--runs 16] [--baseline /tmp/old_sweep.py]
+    .venv/bin/python scripts/bench_dask.py [--runs 16] [--repeats 3] [--no-memory]
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
-import importlib.util
 import os
 import signal
 import socket
@@ -51,30 +46,16 @@ def _noop(x: int) -> int:
     return x
 
 
-def _old_sweep(path: Path) -> Any:
-    """Returns the module of the sweep.py at ``path`` (the process pool's)."""
-    sys.path.insert(0, str(path.parent))
-    spec = importlib.util.spec_from_file_location("old_sweep", path)
-    old = importlib.util.module_from_spec(spec)
-    sys.modules["old_sweep"] = old
-    spec.loader.exec_module(old)
-    return old
-
-
-def throughput(runs: int, workers: int, repeats: int, baseline: Path | None) -> dict:
+def throughput(runs: int, workers: int, repeats: int) -> dict:
     """Returns the cluster's start s, a task's overhead s, and per repeat the steps/s of
-    bare mj_step, of the sweep on the local cluster (its start excluded) and, with a
-    baseline, of the same sweep on its process pool (its start included), measured
+    bare mj_step and of the sweep on the local cluster (its start excluded), measured
     back to back within each repeat."""
     from distributed import as_completed
 
     base = _base(20.0)
     steps = runs * round(base.duration / base.simulation.timestep)
     plan = sweep_plan.Plan(sc.to_dict(base), runs, 0, (1.0, 1.0), (), "mujoco", None)
-    old = _old_sweep(baseline) if baseline is not None else None
-    if old is not None:  # its warm-up, as for the cluster's first sweep below
-        old.run_sweep(base.replace(duration=0.5), workers, box=(1.0, 1.0), workers=workers)
-    figures: dict[str, Any] = {"steps": steps, "bare": [], "dask": [], "pool": []}
+    figures: dict[str, Any] = {"steps": steps, "bare": [], "dask": []}
     t0 = time.perf_counter()
     with cluster.client(None, min(workers, runs), lambda: chunk.warm_up(plan)) as client:
         figures["start"] = time.perf_counter() - t0
@@ -99,10 +80,6 @@ def throughput(runs: int, workers: int, repeats: int, baseline: Path | None) -> 
                 stream(client, plan, 0, 0, out, None, chunk.run_chunk)
                 figures["dask"].append(steps / (time.perf_counter() - t0))
                 out.close()
-            if old is not None:
-                t0 = time.perf_counter()
-                old.run_sweep(base, runs, box=(1.0, 1.0), workers=workers)
-                figures["pool"].append(steps / (time.perf_counter() - t0))
     return figures
 
 
@@ -173,11 +150,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=16, help="paper-1 runs of the throughput sweep")
     parser.add_argument("--repeats", type=int, default=3, help="back-to-back pairs, median taken")
-    parser.add_argument("--baseline", type=Path, help="sweep.py of the process pool to compare")
     parser.add_argument("--no-memory", action="store_true", help="skip the 10,000-run sweeps")
     args = parser.parse_args()
     workers = os.cpu_count() or 1
-    f = throughput(args.runs, workers, args.repeats, args.baseline)
+    f = throughput(args.runs, workers, args.repeats)
     med = statistics.median
     print(f"{workers} cores; sweeps of {args.runs} paper-1 runs (20 s at 1 ms), {f['steps']} steps")
     print(f"local cluster start             {f['start']:.2f} s (goal <= 3 s)")
@@ -191,14 +167,6 @@ def main() -> None:
         f"Dask sweep / bare mj_step       {med(ratios):.2f}, median of "
         f"{ratios_text(ratios)} (goal >= 1.5)"
     )
-    if f["pool"]:
-        pool = ", ".join(f"{r:,.0f}" for r in f["pool"])
-        print(f"process pool sweep, steps/s     {pool} (its start included)")
-        ratios = [d / p for d, p in zip(f["dask"], f["pool"], strict=True)]
-        print(
-            f"Dask sweep / process pool       {med(ratios):.2f}, median of "
-            f"{ratios_text(ratios)} (goal >= 0.9)"
-        )
     if not args.no_memory:
         for n in (1000, 10000):
             streaming, peak = memory_mib(n)
