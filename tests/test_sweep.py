@@ -16,7 +16,7 @@ from twr.config import scenario as sc
 from twr.core.errors import ConfigError
 from twr.sim import loop as sim
 from twr.sim.metrics import METRIC_KEYS
-from twr.sweep import chunk, timeout
+from twr.sweep import chunk, options, timeout
 from twr.sweep import plan as sweep_plan
 from twr.sweep import run as sweep
 from twr.sweep.report import format_summary, reproduce_command, wilson_interval
@@ -331,12 +331,34 @@ def test_wilson_interval():
         ({"n": 5, "workers": 2, "scheduler": "tcp://127.0.0.1:1"}, "--workers"),
         ({"n": 5, "scheduler": "127.0.0.1:8786"}, "--scheduler"),
         ({"n": 5, "run_timeout": 0.0}, "--run-timeout"),
+        ({"n": 5, "run_timeout": options.MAX_RUN_TIMEOUT_S * 1.01}, "--run-timeout"),
+        ({"n": options.MAX_RUNS + 1}, "--n"),
+        ({"n": 5, "box": (1.0, options.MAX_BOX_M * 1.01)}, "--box"),
+        ({"n": 5, "workers": options.WORKERS_PER_CORE * (os.cpu_count() or 1) + 1}, "--workers"),
         ({"n": 5, "plant": "real"}, "--plant"),
     ],
 )
 def test_bad_arguments(kwargs, field):
     with pytest.raises(ConfigError, match=field.replace("[", r"\[").replace(".", r"\.")):
         sweep.run_sweep(BASE, **kwargs)
+
+
+@pytest.mark.parametrize(
+    "duration,n,vary",
+    [
+        (1e4, 10_001, []),  # 1e7 steps a run at 1 ms: 1.0001e11 steps
+        (1.0, 20_000, ["duration=1:9000"]),  # the longest draw counts: 1.8e11
+        (20.0, 600_000, ["simulation.timestep=0.0001:0.001"]),  # and the finest step: 1.2e11
+    ],
+)
+def test_a_sweep_of_too_many_physics_steps_is_refused(duration, n, vary, tmp_path):
+    with pytest.raises(ConfigError, match=r"^--n: .* physics steps .* more than 1e\+11"):
+        sweep.run_sweep(BASE.replace(duration=duration), n, vary=vary, out=tmp_path / "o")
+    assert not (tmp_path / "o").exists()
+    # 10,000 runs of 1e7 steps are exactly the bound, and pass it.
+    options.check_work(
+        _plan(BASE.replace(duration=1e4), 10_000, 0, plant="mujoco", run_timeout=None)
+    )
 
 
 def test_the_kinematic_plant_refuses_to_vary_what_it_ignores():

@@ -22,6 +22,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     """Registers the ``sweep`` subcommand and returns its parser."""
     from twr.config.scenario import PLANTS
     from twr.control.laws import KINDS
+    from twr.sweep import options as o
 
     p = subparsers.add_parser(
         "sweep",
@@ -32,15 +33,19 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         "See docs/sweep.md.",
     )
     p.add_argument("scenario", help="built-in scenario or FILE.toml (the base of every run)")
-    p.add_argument("--n", default="100", metavar="N", help="number of runs, > 0 (default 100)")
+    p.add_argument(
+        "--n", default="100", metavar="N",
+        help=f"number of runs, 1 to {o.MAX_RUNS:,}, and at most {o.MAX_SWEEP_STEPS:.0e} "
+        "physics steps in all (default 100)",
+    )  # fmt: skip
     p.add_argument(
         "--seed", default="0", metavar="S",
         help="seed of every draw; run I draws from numpy default_rng([S, I]), >= 0 (default 0)",
     )  # fmt: skip
     p.add_argument(
         "--box", nargs=2, metavar=("X", "Y"),
-        help="start TWR-A uniformly in an X m by Y m box centred on TWR-B's start, heading "
-        "uniform in [-180, 180) deg (default: the scenario's start)",
+        help=f"start TWR-A uniformly in an X m by Y m box centred on TWR-B's start, each 0 to "
+        f"{o.MAX_BOX_M:g} m, heading uniform in [-180, 180) deg (default: the scenario's start)",
     )  # fmt: skip
     p.add_argument(
         "--vary", action="append", default=[], metavar="FIELD=LOW:HIGH",
@@ -63,11 +68,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     )  # fmt: skip
     p.add_argument(
         "--workers", default=None, metavar="W",
-        help="processes of the local cluster, one thread each, >= 1 (default: all cores)",
+        help=f"processes of the local cluster, one thread each, 1 to {o.WORKERS_PER_CORE} per "
+        "core (default: all cores)",
     )  # fmt: skip
     p.add_argument(
         "--run-timeout", default=None, metavar="S",
-        help="wall time a run may take, s, > 0; a longer run is a failure row (default: none)",
+        help=f"wall time a run may take, s, > 0 and <= {o.MAX_RUN_TIMEOUT_S:g}; a longer run "
+        "is a failure row (default: none)",
     )  # fmt: skip
     p.add_argument(
         "--plant", choices=PLANTS, default="mujoco",
@@ -78,7 +85,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     )
     p.add_argument(
         "--duration", default=None, metavar="S",
-        help="duration of every run, s, > 0 (default: the scenario's)",
+        help="duration of every run, s: > 0 within a scenario's bound on physics steps "
+        f"(docs/scenario.md), and --n runs of it at most {o.MAX_SWEEP_STEPS:.0e} steps in all "
+        "(default: the scenario's)",
     )  # fmt: skip
     p.set_defaults(func=run)
     return p

@@ -57,24 +57,29 @@ def run_sweep(
 ) -> SweepResult:
     """Runs the Monte Carlo sweep (module docstring) and returns its summary.
 
+    Every value is checked against its range (:mod:`twr.sweep.options`) before anything
+    runs or is written; one beyond it raises ConfigError naming its option.
+
     Parameters
     ----------
     scenario
         Base scenario, or a built-in name or TOML path.
     n
-        Number of runs, > 0.
+        Number of runs, 1 .. :data:`~twr.sweep.options.MAX_RUNS`, and at most
+        :data:`~twr.sweep.options.MAX_SWEEP_STEPS` physics steps in all.
     seed
         Seed of every draw, >= 0.
     box
-        (X, Y) m: start postures uniform in that box around TWR-B's start, any
-        heading; None keeps the base's start.
+        (X, Y) m, each 0 .. :data:`~twr.sweep.options.MAX_BOX_M`: start postures uniform
+        in that box around TWR-B's start, any heading; None keeps the base's start.
     vary
         Fields drawn uniformly per run (:class:`Vary` or ``"FIELD=LOW:HIGH"``).
     out
         Directory for sweep.csv, sweep.json, the summary, plot and TOMLs; None: a
         temporary one, kept as long as the result.
     workers
-        Processes of the local cluster, >= 1; default all cores. Not with ``scheduler``.
+        Processes of the local cluster, 1 .. :data:`~twr.sweep.options.WORKERS_PER_CORE`
+        per core; default all cores. Not with ``scheduler``.
     progress
         Called with (runs done, failed runs so far) as rows are written.
     plant
@@ -82,12 +87,13 @@ def run_sweep(
     scheduler
         Address of a Dask scheduler (``tcp://HOST:8786``) whose workers run the sweep.
     run_timeout
-        Wall time a run may take, s; a longer run is a failure row. None: no bound.
+        Wall time a run may take, s, up to :data:`~twr.sweep.options.MAX_RUN_TIMEOUT_S`;
+        a longer run is a failure row. None: no bound.
     resume
         Continue the interrupted sweep in ``out`` (same command, see ``sweep.json``).
     """
     base = sc.resolve(scenario) if isinstance(scenario, str) else scenario
-    options.check_int("--n", n, 1)
+    options.check_int("--n", n, 1, options.MAX_RUNS)
     options.check_int("--seed", seed, 0)
     box_m = options.check_box(box)
     if plant not in sc.PLANTS:
@@ -100,6 +106,7 @@ def run_sweep(
     scheduler = options.check_scheduler(scheduler)
     workers = options.check_workers(workers, scheduler)
     plan = Plan(base_doc, n, seed, box_m, varies, plant, timeout)
+    options.check_work(plan)
     keep = None
     if out is None:
         if resume:
