@@ -71,6 +71,7 @@ def test_50_random_starts_all_succeed(tmp_path):
     )
     assert all(os.path.isfile(w["toml"]) for w in worst)  # each reproducible alone
     assert (tmp_path / "sweep.png").read_bytes()[:4] == b"\x89PNG"
+    assert not (tmp_path / "failures").exists()  # made only for a failed run
 
 
 def test_failures_are_rows_with_a_command_that_reproduces_them(tmp_path):

@@ -29,8 +29,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         help="Monte Carlo over start postures and scenario parameters, on a Dask cluster",
         description="Monte Carlo over start postures of TWR-A and scenario parameters, on a "
         "local Dask cluster or a --scheduler's; writes sweep.csv (row by row), sweep.json, "
-        "summary.json, sweep.png, failures/run-NNNN.toml and worst/run-NNNN.toml into --out. "
-        "See docs/sweep.md.",
+        "summary.json and sweep.png into --out, with failures/run-NNNN.toml for each failed "
+        "run and worst/run-NNNN.toml for the worst that succeeded. See docs/sweep.md.",
     )
     p.add_argument("scenario", help="built-in scenario or FILE.toml (the base of every run)")
     p.add_argument(
@@ -55,8 +55,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     )  # fmt: skip
     p.add_argument(
         "--out", default="sweep", metavar="DIR",
-        help="output directory: sweep.csv, sweep.json, summary.json, sweep.png, failures/, "
-        "worst/ (default sweep/)",
+        help="output directory: sweep.csv, sweep.json, summary.json, sweep.png, and failures/ "
+        "and worst/ when there are such runs (default sweep/)",
     )  # fmt: skip
     p.add_argument(
         "--resume", action="store_true",
