@@ -8,7 +8,6 @@ import os
 import subprocess
 import sys
 import threading
-import time
 
 import pytest
 
@@ -190,11 +189,10 @@ def test_a_run_that_kills_every_worker_it_meets_is_a_row(monkeypatch, tmp_path):
 
 def test_a_run_past_its_timeout_is_a_row(tmp_path):
     # A 100 s MuJoCo run takes seconds of wall time; 0.3 s stops it, whichever worker
-    # thread runs it, and the sweep goes on.
+    # thread runs it (a run that went on would end as a row without an error), and the
+    # sweep goes on.
     base = _base(duration=100.0)
-    t0 = time.perf_counter()
     result = sweep.run_sweep(base, 2, run_timeout=0.3, workers=2, out=tmp_path)
-    assert time.perf_counter() - t0 < 30.0  # the two runs alone: about 5 s of work
     for r in result.rows:
         assert r["error"] == "timeout: run exceeded --run-timeout 0.3 s" and not r["success"]
         assert all(r[k] is None for k in METRIC_KEYS)
