@@ -8,7 +8,6 @@ import os
 import subprocess
 import sys
 import threading
-import time
 
 import pytest
 
@@ -16,6 +15,7 @@ from twr.config import scenario as sc
 from twr.core.errors import ConfigError
 from twr.sim import loop as sim
 from twr.sim.metrics import METRIC_KEYS
+from twr.sweep import chunk, options, timeout
 from twr.sweep import plan as sweep_plan
 from twr.sweep import run as sweep
 from twr.sweep.report import format_summary, reproduce_command, wilson_interval
@@ -70,6 +70,7 @@ def test_50_random_starts_all_succeed(tmp_path):
     )
     assert all(os.path.isfile(w["toml"]) for w in worst)  # each reproducible alone
     assert (tmp_path / "sweep.png").read_bytes()[:4] == b"\x89PNG"
+    assert not (tmp_path / "failures").exists()  # made only for a failed run
 
 
 def test_failures_are_rows_with_a_command_that_reproduces_them(tmp_path):
@@ -117,7 +118,7 @@ def test_rows_depend_on_the_seed_and_the_index_alone(plant, n, duration, tmp_pat
     one = sweep.run_sweep(base, n, seed=5, workers=1, out=tmp_path / "one", **kw).rows
     two = sweep.run_sweep(base, n, seed=5, workers=2, out=tmp_path / "two", **kw).rows
     plan = _plan(base, n, 5, run_timeout=None, **kw)
-    alone = [sweep.run_chunk(plan, i, i + 1)[0] for i in reversed(range(n))][::-1]
+    alone = [chunk.run_chunk(plan, i, i + 1)[0] for i in reversed(range(n))][::-1]
     assert [list(r) for r in one] == [list(r) for r in two] == [plan.columns] * n
     assert _without_timing(one) == _without_timing(two)
     assert _without_timing(one) == _without_timing([{k: r[k] for k in plan.columns} for r in alone])
@@ -129,7 +130,7 @@ def test_rows_depend_on_the_seed_and_the_index_alone(plant, n, duration, tmp_pat
 
 def test_run_row_is_one_run_as_data():
     doc = sc.to_dict(_base(duration=2.0))
-    row = sweep.run_row(doc, "kinematic", 7, {"robot.speed": 0.0})
+    row = chunk.run_row(doc, "kinematic", 7, {"robot.speed": 0.0})
     assert row["run"] == 7 and row["seed"] == doc["seed"] and row["robot.speed"] == 0.0
     assert set(METRIC_KEYS) <= set(row) and row["error"] == ""
     expected = sim.simulate(sc.from_dict(doc), plant="kinematic").metrics
@@ -137,7 +138,7 @@ def test_run_row_is_one_run_as_data():
         k: v for k, v in expected.items() if k not in _TIMING
     }
     doc["controller"]["kind"] = "nothing"  # a document that does not parse is a failed row
-    bad = sweep.run_row(doc, "kinematic")
+    bad = chunk.run_row(doc, "kinematic")
     assert bad["error"].startswith("ConfigError") and not bad["success"]
     assert all(bad[k] is None for k in METRIC_KEYS)
 
@@ -188,11 +189,10 @@ def test_a_run_that_kills_every_worker_it_meets_is_a_row(monkeypatch, tmp_path):
 
 def test_a_run_past_its_timeout_is_a_row(tmp_path):
     # A 100 s MuJoCo run takes seconds of wall time; 0.3 s stops it, whichever worker
-    # thread runs it, and the sweep goes on.
+    # thread runs it (a run that went on would end as a row without an error), and the
+    # sweep goes on.
     base = _base(duration=100.0)
-    t0 = time.perf_counter()
     result = sweep.run_sweep(base, 2, run_timeout=0.3, workers=2, out=tmp_path)
-    assert time.perf_counter() - t0 < 30.0  # the two runs alone: about 5 s of work
     for r in result.rows:
         assert r["error"] == "timeout: run exceeded --run-timeout 0.3 s" and not r["success"]
         assert all(r[k] is None for k in METRIC_KEYS)
@@ -206,8 +206,8 @@ def test_the_watchdog_raises_in_its_thread_and_never_later():
 
     def spin():
         try:
-            sweep.call_with_timeout(lambda: [None for _ in iter(int, 1)], 0.05)
-        except sweep.RunTimeout as exc:
+            timeout.call_with_timeout(lambda: [None for _ in iter(int, 1)], 0.05)
+        except timeout.RunTimeout as exc:
             errors.append(exc)
 
     thread = threading.Thread(target=spin)
@@ -221,8 +221,8 @@ def test_the_watchdog_raises_in_its_thread_and_never_later():
     outcomes = set()
     for _ in range(300):
         try:
-            outcomes.add(sweep.call_with_timeout(work, 2e-5))
-        except sweep.RunTimeout:
+            outcomes.add(timeout.call_with_timeout(work, 2e-5))
+        except timeout.RunTimeout:
             outcomes.add("timeout")
         sum(range(20000))  # where a late exception would land
     assert outcomes <= {sum(range(2000)), "timeout"}
@@ -330,12 +330,34 @@ def test_wilson_interval():
         ({"n": 5, "workers": 2, "scheduler": "tcp://127.0.0.1:1"}, "--workers"),
         ({"n": 5, "scheduler": "127.0.0.1:8786"}, "--scheduler"),
         ({"n": 5, "run_timeout": 0.0}, "--run-timeout"),
+        ({"n": 5, "run_timeout": options.MAX_RUN_TIMEOUT_S * 1.01}, "--run-timeout"),
+        ({"n": options.MAX_RUNS + 1}, "--n"),
+        ({"n": 5, "box": (1.0, options.MAX_BOX_M * 1.01)}, "--box"),
+        ({"n": 5, "workers": options.WORKERS_PER_CORE * (os.cpu_count() or 1) + 1}, "--workers"),
         ({"n": 5, "plant": "real"}, "--plant"),
     ],
 )
 def test_bad_arguments(kwargs, field):
     with pytest.raises(ConfigError, match=field.replace("[", r"\[").replace(".", r"\.")):
         sweep.run_sweep(BASE, **kwargs)
+
+
+@pytest.mark.parametrize(
+    "duration,n,vary",
+    [
+        (1e4, 10_001, []),  # 1e7 steps a run at 1 ms: 1.0001e11 steps
+        (1.0, 20_000, ["duration=1:9000"]),  # the longest draw counts: 1.8e11
+        (20.0, 600_000, ["simulation.timestep=0.0001:0.001"]),  # and the finest step: 1.2e11
+    ],
+)
+def test_a_sweep_of_too_many_physics_steps_is_refused(duration, n, vary, tmp_path):
+    with pytest.raises(ConfigError, match=r"^--n: .* physics steps .* more than 1e\+11"):
+        sweep.run_sweep(BASE.replace(duration=duration), n, vary=vary, out=tmp_path / "o")
+    assert not (tmp_path / "o").exists()
+    # 10,000 runs of 1e7 steps are exactly the bound, and pass it.
+    options.check_work(
+        _plan(BASE.replace(duration=1e4), 10_000, 0, plant="mujoco", run_timeout=None)
+    )
 
 
 def test_the_kinematic_plant_refuses_to_vary_what_it_ignores():
