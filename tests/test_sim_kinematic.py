@@ -55,7 +55,7 @@ def test_sampled_loop_matches_continuous_closed_loop():
     # 2e-4 m on errors of 2.5e-2 m is that bound with margin.
     s = paper.paper_scenario("paper-1")
     log = simulate(s, plant="kinematic").log
-    controller = make_controller("paper", v_max=math.inf, w_max=math.inf)
+    controller = make_controller("paper")
     reference = s.reference.build()
 
     def rhs(t, pa):

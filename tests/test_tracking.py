@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from twr.control import laws as trk
+from twr.control.laws.base import heading_bounded, heading_gain
 from twr.control.observation import Observation
 from twr.core.errors import ConfigError, DesignError
 from twr.experiments import paper
@@ -15,7 +16,6 @@ def _command(law, posture_a, posture_b, v_b, w_b, t=0.0):
     """Returns the law's command for one observation (the reference is unused by these laws)."""
     obs = Observation(t, tuple(posture_a), tuple(posture_b), v_b, w_b, reference=None)
     return law.command(obs)
-
 
 
 def test_paper_gain_and_eigenvalues_match_eq_54():
@@ -97,18 +97,22 @@ def test_linear_laws_are_eq_32_as_a_matrix_product(kind):
 
 def test_braking_bound_is_the_stopping_speed():
     # Far behind on the path (z_1 = 4 m), the along-track correction is the speed from
-    # which the robot stops within z_1 at accel_max: sqrt(2 a z_1), a closed form.
+    # which the robot stops within z_1 at braking_accel: sqrt(2 a z_1), a closed form.
     a = 0.69
-    c = trk.make_controller("feedforward", accel_max=a)
+    c = trk.make_controller("feedforward", braking_accel=a)
     v, w = _command(c, [0.0, 0.0, 0.0], [4.0, 0.0, 0.0], 0.5, 0.0)
     assert v == pytest.approx(0.5 + np.sqrt(2 * a * 4.0), rel=1e-12)
     assert w == pytest.approx(0.0, abs=1e-12)
 
 
-def test_limits_clip():
-    c = trk.make_controller("paper", v_max=0.5, w_max=0.25)
-    u = _command(c, [0, 0, 0], [10, 10, 1.0], 1.0, 0.0)
-    assert abs(u[0]) == pytest.approx(0.5) and abs(u[1]) == pytest.approx(0.25)
+def test_the_plant_not_the_law_limits_the_command():
+    # Far off, the law asks for more than the limits; the plant clips it to them.
+    from twr.sim.kinematic import KinematicPlant
+
+    u = _command(trk.make_controller("paper"), [0, 0, 0], [10, 10, 1.0], 1.0, 0.0)
+    assert abs(u[0]) > 0.5 and abs(u[1]) > 0.25
+    v, w = KinematicPlant(1e-3, v_max=0.5, w_max=0.25).limit_command(*u)
+    assert (abs(v), abs(w)) == (0.5, 0.25) and np.sign(v) == np.sign(u[0])
 
 
 def test_scheduled_at_standstill_is_finite_and_stabilizing():
@@ -143,6 +147,15 @@ def test_lqr_gain_refuses_weights_it_cannot_use():
             trk.lqr_gain(1.0, 0.0, trk.PAPER_Q, r)
 
 
+def _heading_gain(law, z, v_b, w_b):
+    return heading_gain(law.code, law.gains, *z, v_b, w_b)
+
+
+def _heading_bounded(law, z, v_b, w_b):
+    s1, s2 = heading_bounded(law.code, law.gains, law.heading_gain_max, *z, v_b, w_b)
+    return (s1, s2, z[2])
+
+
 def test_heading_gain_is_the_closed_form_of_eq_32():
     # w = w_q - (j0 z1 + j1 z2 + j2 z3); turning TWR-A by d moves z by (z2, -z1, -1) d,
     # so dw/dpsi_a = j1 z1 - j0 z2 + j2. The central difference (1e-4 rad) of a law linear
@@ -151,7 +164,19 @@ def test_heading_gain_is_the_closed_form_of_eq_32():
     (j0, j1, j2) = law.K[1]
     for z in ((0.0, 0.0, 0.0), (3.0, -1.0, 0.4), (-2.0, 4.0, -1.0)):
         expect = j1 * z[0] - j0 * z[1] + j2
-        assert law.heading_gain(z, 1.0, 0.0) == pytest.approx(expect, abs=1e-6)
+        assert _heading_gain(law, z, 1.0, 0.0) == pytest.approx(expect, abs=1e-6)
+
+
+def test_kanayamas_heading_gain_is_its_derivative():
+    # w = w_b + v_b K_y z2 + |v_b| K_theta sin z3; turning TWR-A by d moves z2 by -z1 d
+    # and z3 by -d, so dw/dpsi_a = -v_b K_y z1 - |v_b| K_theta cos z3. The central
+    # difference's truncation is below |v_b| (K_y |z1| + K_theta) d^2 / 6, 2e-7 1/s
+    # here, its rounding eps |w| / d about 1e-10: 1e-6 1/s is ample.
+    law = trk.make_controller("kanayama")
+    kx, ky, kth = trk.KANAYAMA_GAINS
+    for z, v_b in (((0.0, 0.0, 0.0), 1.0), ((3.0, -1.0, 0.4), -0.7), ((-2.0, 4.0, -1.0), 2.0)):
+        expect = -v_b * ky * z[0] - abs(v_b) * kth * math.cos(z[2])
+        assert _heading_gain(law, z, v_b, 0.3) == pytest.approx(expect, abs=1e-6)
 
 
 def test_heading_gain_limit_is_the_60_deg_phase_margin_of_a_delayed_integrator():
@@ -169,11 +194,10 @@ def test_far_errors_are_seen_at_the_distance_where_the_heading_gain_meets_its_li
     limit = 40.0
     law = trk.make_controller(kind, heading_gain_max=limit)
     far = (5.0, -4.0, 0.3)
-    assert abs(law.heading_gain(far, 1.0, 0.0)) > limit
-    seen = law._heading_bounded(far, 1.0, 0.0)
-    assert abs(law.heading_gain(seen, 1.0, 0.0)) == pytest.approx(limit, abs=1e-6)
-    assert seen[2] == far[2]
+    assert abs(_heading_gain(law, far, 1.0, 0.0)) > limit
+    seen = _heading_bounded(law, far, 1.0, 0.0)
+    assert abs(_heading_gain(law, seen, 1.0, 0.0)) == pytest.approx(limit, abs=1e-6)
     assert seen[0] / far[0] == pytest.approx(seen[1] / far[1]) and 0 < seen[0] / far[0] < 1
     near = (0.05, -0.02, 0.01)
-    assert law._heading_bounded(near, 1.0, 0.0) == near
-    assert trk.make_controller(kind)._heading_bounded(far, 1.0, 0.0) == far  # no limit
+    assert _heading_bounded(law, near, 1.0, 0.0) == near
+    assert _heading_bounded(trk.make_controller(kind), far, 1.0, 0.0) == far  # no limit

@@ -77,17 +77,16 @@ def tracking_controller(
 ) -> Controller:
     """Returns the scenario's tracking controller for ``plant``.
 
-    A plant that cannot accelerate at will (one with ``limits``) gives the braking
-    bound; one with a yaw response of its own (``response_delays``) gives the heading
-    gain's limit; ``preview`` also takes the plant's response delays and, there only,
-    a window (``controller.preview_s``, or the time to reach ``v_max`` at the lean
-    limit).
+    The plant's ``limits.braking_accel`` gives the braking bound; a plant with a yaw
+    response of its own (``response_delays``) gives the heading gain's limit;
+    ``preview`` also takes the plant's response delays and, there only, a window
+    (``controller.preview_s``, or the time to reach ``v_max`` at the lean limit). The
+    plant, not the law, limits the command to ``v_max`` and ``w_max``.
     """
     c = scenario.controller
     if plant is None:
         plant = make_plant("kinematic", scenario)
     limits = plant.limits
-    accel = limits.braking_accel
     period = steps_per_update(scenario) * scenario.simulation.timestep
     delays = plant.response_delays()
     speed_delay, yaw_delay = delays if delays is not None else (0.0, 0.0)
@@ -103,7 +102,7 @@ def tracking_controller(
             "yaw_delay": yaw_delay,
         }
     return make_controller(
-        c.kind, Q=c.Q, R=c.R, gains=c.gains, v_max=c.v_max, w_max=c.w_max, accel_max=accel,
+        c.kind, Q=c.Q, R=c.R, gains=c.gains, braking_accel=limits.braking_accel,
         heading_gain_max=heading_gain, **preview,
     )  # fmt: skip
 
@@ -223,13 +222,15 @@ class OuterLoop:
         )
 
     def act(self, u: Sequence[float]) -> None:
-        """Logs the current row with the command ``u``; unless done, advances the plant."""
-        record(self.rows[self.k], self.t, self.pa, self.pb, self.vb, self.wb, u, self.readings)
+        """Logs the current row with the command ``u`` as the plant limits it; unless
+        done, advances the plant with it held."""
+        plant = self.plant
+        held = plant.limit_command(float(u[0]), float(u[1]))
+        record(self.rows[self.k], self.t, self.pa, self.pb, self.vb, self.wb, held, self.readings)
         if self.done:
             return
-        plant = self.plant
         n = min(self.steps_per_update, self.total_steps - self.step)
-        plant.advance(*plant.limit_command(float(u[0]), float(u[1])), n)
+        plant.advance(*held, n)
         self.step += n
         if plant.fell and plant.fall_time is not None:
             # The physics stopped at the fall: the last row is there, not at the grid.
