@@ -155,9 +155,9 @@ def _check_limit(name: str, value: float) -> float:
 @functools.cache
 def _warm_up() -> None:
     """Compiles (or loads) :func:`bounded_command` once per process, with a notice if
-    that takes long."""
-    gains = np.zeros(19)
-    jit.warm_up(lambda: bounded_command(PAPER, gains, 1.0, 1.0, 0.1, 0.1, 0.1, 1.0, 0.0))
+    that takes long (one compilation serves every law code)."""
+    gains = np.ones(3)
+    jit.warm_up(lambda: bounded_command(KANAYAMA, gains, 1.0, 1.0, 0.1, 0.1, 0.1, 1.0, 0.0))
 
 
 class TrackingController:
@@ -182,8 +182,8 @@ class TrackingController:
     Both may be changed between calls.
     """
 
-    kind = ""
-    code = PAPER
+    kind: str
+    code: int
 
     def __init__(
         self,

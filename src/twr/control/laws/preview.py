@@ -26,13 +26,16 @@ the outer rate; :func:`preview_command` turns the plan's values into the command
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
 
 from twr.control.laws.base import FEEDFORWARD, bounded_command
 from twr.control.laws.controllers import FeedforwardController
+from twr.control.laws.lqr import pack_gains
 from twr.control.observation import Observation, ReferenceView
+from twr.core import jit
 from twr.core.errors import ConfigError
 from twr.core.jit import njit
 
@@ -57,6 +60,13 @@ def preview_command(
     )
 
 
+@functools.cache
+def _warm_up() -> None:
+    """Compiles (or loads) :func:`preview_command` once per process."""
+    gains = pack_gains((1.0, 0.0), np.ones((2, 3)), np.ones((2, 3)), (1.0,) * 3, (1.0,) * 2)
+    jit.warm_up(lambda: preview_command(gains, 1.0, 1.0, 0.1, 0.1, 0.1, 1.0, 0.0, 0.0))
+
+
 class PreviewController(FeedforwardController):
     """Feedforward of the reference's coming speed, planned for the robot's delay
     (:mod:`twr.control.laws.preview`).
@@ -74,7 +84,9 @@ class PreviewController(FeedforwardController):
         As :class:`~twr.control.laws.controllers.FeedforwardController`.
 
     On a plant without an acceleration limit (the kinematic one) :math:`T = D =
-    D_\\omega = 0` and the law is ``feedforward``.
+    D_\\omega = 0` and the law is ``feedforward``. :meth:`command` is
+    :func:`preview_command` of the plan at ``obs.t``, which takes :attr:`gains`,
+    :attr:`braking_accel` and :attr:`heading_gain_max` before the error and the plan.
     """
 
     kind = "preview"
@@ -95,6 +107,7 @@ class PreviewController(FeedforwardController):
                     f"controller.{name}", f"must be a finite number >= 0 s, got {value}"
                 )
         self.window, self.speed_delay, self.yaw_delay = window, speed_delay, yaw_delay
+        _warm_up()
 
     def plan(self, ref: ReferenceView, t: float) -> tuple[float, float]:
         """Returns the planned speed v_p (m/s) and the along-track offset d_b - bar d_b (m)
