@@ -106,13 +106,16 @@ def test_braking_bound_is_the_stopping_speed():
 
 
 def test_the_plant_not_the_law_limits_the_command():
-    # Far off, the law asks for more than the limits; the plant clips it to them.
+    # Far off, the law asks for more than the limits; the plant clips it to them. A law
+    # takes no limits of its own.
     from twr.sim.kinematic import KinematicPlant
 
     u = _command(trk.make_controller("paper"), [0, 0, 0], [10, 10, 1.0], 1.0, 0.0)
     assert abs(u[0]) > 0.5 and abs(u[1]) > 0.25
     v, w = KinematicPlant(1e-3, v_max=0.5, w_max=0.25).limit_command(*u)
     assert (abs(v), abs(w)) == (0.5, 0.25) and np.sign(v) == np.sign(u[0])
+    with pytest.raises(TypeError, match="v_max"):
+        trk.make_controller("paper", v_max=0.5)
 
 
 def test_scheduled_at_standstill_is_finite_and_stabilizing():
