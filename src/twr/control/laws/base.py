@@ -36,7 +36,6 @@ import numpy as np
 from twr.control.laws.kanayama import kanayama_law
 from twr.control.laws.lqr import lqr_law
 from twr.control.observation import Observation
-from twr.core import jit
 from twr.core.errors import ConfigError
 from twr.core.jit import njit
 
@@ -154,10 +153,9 @@ def _check_limit(name: str, value: float) -> float:
 
 @functools.cache
 def _warm_up() -> None:
-    """Compiles (or loads) :func:`bounded_command` once per process, with a notice if
-    that takes long (one compilation serves every law code)."""
-    gains = np.ones(3)
-    jit.warm_up(lambda: bounded_command(KANAYAMA, gains, 1.0, 1.0, 0.1, 0.1, 0.1, 1.0, 0.0))
+    """Compiles (or loads) :func:`bounded_command` once per process, before any run
+    steps (one compilation serves every law code)."""
+    bounded_command(KANAYAMA, np.ones(3), 1.0, 1.0, 0.1, 0.1, 0.1, 1.0, 0.0)
 
 
 class TrackingController:

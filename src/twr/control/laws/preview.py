@@ -35,7 +35,6 @@ from twr.control.laws.base import FEEDFORWARD, bounded_command
 from twr.control.laws.controllers import FeedforwardController
 from twr.control.laws.lqr import pack_gains
 from twr.control.observation import Observation, ReferenceView
-from twr.core import jit
 from twr.core.errors import ConfigError
 from twr.core.jit import njit
 
@@ -62,9 +61,9 @@ def preview_command(
 
 @functools.cache
 def _warm_up() -> None:
-    """Compiles (or loads) :func:`preview_command` once per process."""
+    """Compiles (or loads) :func:`preview_command` once per process, before any run steps."""
     gains = pack_gains((1.0, 0.0), np.ones((2, 3)), np.ones((2, 3)), (1.0,) * 3, (1.0,) * 2)
-    jit.warm_up(lambda: preview_command(gains, 1.0, 1.0, 0.1, 0.1, 0.1, 1.0, 0.0, 0.0))
+    preview_command(gains, 1.0, 1.0, 0.1, 0.1, 0.1, 1.0, 0.0, 0.0)
 
 
 class PreviewController(FeedforwardController):
