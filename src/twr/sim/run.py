@@ -123,8 +123,8 @@ def scenario_law(scenario: Scenario, plant: Plant) -> Controller:
             window = c.preview_s if c.preview_s is not None else c.v_max / limits.accel_max
         preview = {"window": window, "speed_delay": speed_delay, "yaw_delay": yaw_delay}
     return make_controller(
-        c.kind, Q=c.Q, R=c.R, gains=c.gains, v_max=c.v_max, w_max=c.w_max,
-        accel_max=limits.braking_accel, heading_gain_max=heading_gain, **preview,
+        c.kind, Q=c.Q, R=c.R, gains=c.gains, braking_accel=limits.braking_accel,
+        heading_gain_max=heading_gain, **preview,
     )  # fmt: skip
 
 
