@@ -15,8 +15,9 @@ import numpy as np
 import twr
 from twr.config import scenario as sc
 from twr.control.laws import KINDS
-from twr.control.shaping import LEAN_ACCEL
+from twr.control.limits import lean_accel
 from twr.experiments.media import preview_bound
+from twr.model.robot import load_robot
 
 
 @functools.cache  # each (scenario, law) is run once, for its row and for the last one
@@ -67,7 +68,8 @@ def main() -> None:
     )
 
     pv, ff = run("stop-go", "preview").metrics, run("stop-go", "feedforward").metrics
-    bound = preview_bound(sc.BUILTIN["stop-go"][1], LEAN_ACCEL)
+    stop_go = sc.BUILTIN["stop-go"][1]
+    bound = preview_bound(stop_go, lean_accel(load_robot(stop_go.robot.model).gravity))
     rows.append(
         f"| stop-and-go, preview: max <= 0.25 m | {pv['max_position_error_m']:.3f} m "
         f"(feedforward {ff['max_position_error_m']:.3f} m; bound {bound:.3f} m): "

@@ -1,7 +1,7 @@
 """What the lean limit costs on the references with speed changes (BENCHMARKS.md).
 
 The shaper slews the speed reference at the lean-limited acceleration g tan(8 deg)
-(``twr.control.shaping.LEAN_ACCEL``). Here the slew of each run's shaper is scaled by a factor
+(``twr.control.limits.lean_accel``). Here the slew of each run's shaper is scaled by a factor
 (the tracking laws' braking bound and preview window stay those of the limit), to show how
 much of each along-track error is that limit's. The first block runs the limit as it is
 without the shaper's acceleration reference (``ramp_time = inf``): the robot then leans
@@ -15,7 +15,8 @@ import math
 import warnings
 
 import twr
-from twr.control.shaping import GRAVITY, LEAN_ACCEL
+from twr.control.limits import lean_accel
+from twr.model.robot import load_robot
 from twr.sim.loop import make_plant
 
 CASES = (
@@ -29,10 +30,12 @@ FACTORS = (1.0, 1.3, 1.6)
 
 def main() -> None:
     warnings.simplefilter("ignore")  # the feasibility warnings judge the unscaled limit
+    gravity = load_robot().gravity  # every case runs the shipped robot
     for factor, ramp in ((1.0, False), *((f, True) for f in FACTORS)):
-        angle = math.degrees(math.atan(factor * LEAN_ACCEL / GRAVITY))
+        accel = factor * lean_accel(gravity)
+        angle = math.degrees(math.atan(accel / gravity))
         label = "" if ramp else ", no acceleration reference"
-        print(f"slew x{factor:g}: {factor * LEAN_ACCEL:.2f} m/s^2 = g tan {angle:.1f} deg{label}")
+        print(f"slew x{factor:g}: {accel:.2f} m/s^2 = g tan {angle:.1f} deg{label}")
         for name, kind in CASES:
             scenario = twr.load_scenario(name).with_controller(kind=kind)
             plant = make_plant("mujoco", scenario)

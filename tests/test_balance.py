@@ -3,30 +3,34 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 
 import mujoco
 import numpy as np
 import pytest
 
-from twr.control.balance import (
-    BalanceController,
-    acceleration_trim,
-    balance_controller_for,
-    discretize_zoh,
-    dlqr,
-    wip_model,
-)
-from twr.control.shaping import CommandShaper, response_delays, robot_limits
+from twr.cli import balance as balance_cli
+from twr.config.scenario import Scenario
+from twr.control import pendulum
+from twr.control.balance import BalanceController, allocate_torques, balance_controller_for
+from twr.control.cascade import response_delays
+from twr.control.discrete import discretize_zoh, dlqr
+from twr.control.lqi import BalanceDesign, balance_design_for, design_balance
+from twr.control.pendulum import acceleration_trim, wip_model
+from twr.control.shaping import PassThrough
 from twr.core.errors import ConfigError, DesignError
-from twr.experiments import steps as balance_cmd
+from twr.experiments import steps
 from twr.model.robot import BALANCE_STATE, DEFAULT_SCENE, Robot
+from twr.sim.balancing import BalancingPlant
 
 RATE_HZ = 500.0
 DT = 1.0 / RATE_HZ
 PITCH = BALANCE_STATE.index("pitch")
 FORWARD = BALANCE_STATE.index("forward_velocity")
 YAW = BALANCE_STATE.index("yaw_rate")
+V, W, TILT = 0, 1, 2  # columns of the plant's readings (twr.sim.plant.READINGS)
+TORQUES = slice(3, 5)
 
 
 @pytest.fixture(scope="module")
@@ -39,80 +43,78 @@ def controller(robot) -> BalanceController:
     return balance_controller_for(robot, RATE_HZ)
 
 
-def simulate(robot, controller, seconds, **kw):
-    return balance_cmd.simulate(robot, controller, duration=seconds, **kw)
+@pytest.fixture(scope="module")
+def plant() -> BalancingPlant:
+    """The inner loop of every scenario (the default LQI), commanded straight through."""
+    return BalancingPlant(Scenario(), shaper=PassThrough())
 
 
 # -- closed-loop behaviour on the MuJoCo model ------------------------------------------
 
 
 @pytest.mark.parametrize("tilt_deg", [10.0, -10.0])
-def test_recovers_from_tilt(robot, controller, tilt_deg):
+def test_recovers_from_tilt(plant, tilt_deg):
     """From +-10 deg, |pitch| < 0.5 deg from 3 s on (checked until 5 s)."""
-    t, s, _ = simulate(robot, controller, 5.0, pitch0=math.radians(tilt_deg))
+    t, rows = steps.step_run(plant, duration=5.0, pitch=math.radians(tilt_deg))
     late = t >= 3.0
-    assert np.max(np.abs(np.degrees(s[late, PITCH]))) < 0.5
-    assert not robot.has_warning()
+    assert np.max(np.abs(np.degrees(rows[late, TILT]))) < 0.5
+    assert not plant.fell and not plant.robot.has_warning()
 
 
-def test_forward_velocity_step(robot, controller):
+def test_forward_velocity_step(plant):
     """Step 0 -> 1 m/s: within 5 % from 2 s on (checked until 4 s)."""
-    t, s, _ = simulate(robot, controller, 4.0, v_ref=1.0)
+    t, rows = steps.step_run(plant, duration=4.0, v=1.0)
     late = t >= 2.0
-    assert np.max(np.abs(s[late, FORWARD] - 1.0)) < 0.05
+    assert np.max(np.abs(rows[late, V] - 1.0)) < 0.05
 
 
-def test_yaw_rate_step_measured_from_physics(robot, controller):
+def test_yaw_rate_step_measured_from_physics(plant):
     """Step 0 -> 0.8 rad/s: the heading rate of the chassis, and the heading actually
     turned (finite difference of the posture), are within 5 % from 1 s on."""
-    n_sub = robot.steps_per(controller.dt)
-    robot.reset()
+    plant.reset(np.zeros(3), 0.0)
+    per_inner = plant.steps_per_inner
     headings, times = [], []
-    for _ in range(int(2.0 / controller.dt)):
-        robot.apply(controller.step(robot.balance_state(), 0.0, 0.8))
-        robot.step(n_sub)
-        headings.append(robot.posture()[2])
-        times.append(robot.time)
+    for k in range(1, int(2.0 / DT) + 1):
+        plant.advance(0.0, 0.8, per_inner)
+        headings.append(plant.posture()[2])
+        times.append(k * per_inner * plant.timestep)
     t = np.array(times)
     rate = np.gradient(np.unwrap(headings), t)
     late = t >= 1.0
     assert np.max(np.abs(rate[late] - 0.8)) < 0.04
-    assert robot.heading_rate() == pytest.approx(0.8, rel=0.05)
+    assert plant.robot.heading_rate() == pytest.approx(0.8, rel=0.05)
 
 
-def test_standing_still_drifts_less_than_a_centimetre(robot, controller):
+def test_standing_still_drifts_less_than_a_centimetre(plant):
     """10 s standing from the ``home`` keyframe (axle at r, so the robot first sinks
     0.5 mm into the soft floor): the axle moves < 1 cm and the heading < 0.1 deg.
 
     There is no position feedback, so this catches creep from the soft contacts or
     an inconsistent rest state (a settling bounce that tips the body).
     """
-    n_sub = robot.steps_per(controller.dt)
-    robot.reset_to_keyframe("home")
-    for _ in range(int(10.0 / controller.dt)):
-        robot.apply(controller.step(robot.balance_state(), 0.0, 0.0))
-        robot.step(n_sub)
-    x, y, heading = robot.posture()
+    plant.reset(np.zeros(3), 0.0)
+    plant.robot.reset_to_keyframe("home")
+    plant.advance(0.0, 0.0, round(10.0 / plant.timestep))
+    x, y, heading = plant.posture()
     assert math.hypot(x, y) < 0.01
     assert abs(math.degrees(heading)) < 0.1
-    assert not robot.has_warning()
+    assert not plant.fell and not plant.robot.has_warning()
 
 
-def test_torques_respect_actuator_limits(robot, controller):
-    """The controller's limit is the actuators' ctrlrange, and no command exceeds it,
-    even when the law saturates (a 20 deg tilt and a 2 m/s step do)."""
-    m = robot.model
+def test_torques_respect_actuator_limits(plant):
+    """The law's limit is the actuators' ctrlrange, and no command exceeds it, even when
+    the law saturates (a 20 deg tilt and a 2 m/s step do)."""
+    m, limit = plant.robot.model, plant.balance.design.torque_limit
     for name in ("left_motor", "right_motor"):
-        np.testing.assert_allclose(
-            m.actuator(name).ctrlrange, [-controller.torque_limit, controller.torque_limit]
-        )
+        np.testing.assert_allclose(m.actuator(name).ctrlrange, [-limit, limit])
         np.testing.assert_allclose(m.actuator(name).forcerange, m.actuator(name).ctrlrange)
     saturated = False
-    for kw in ({"pitch0": math.radians(20.0)}, {"v_ref": 2.0}):
-        _, _, tau = simulate(robot, controller, 1.0, **kw)
-        assert np.max(np.abs(tau)) <= controller.torque_limit
-        saturated |= np.max(np.abs(tau)) == controller.torque_limit
-        assert np.max(np.abs(robot.torques())) <= controller.torque_limit
+    for kw in ({"pitch": math.radians(20.0)}, {"v": 2.0}):
+        _, rows = steps.step_run(plant, duration=1.0, **kw)
+        tau = rows[:, TORQUES]
+        assert np.max(np.abs(tau)) <= limit
+        saturated |= np.max(np.abs(tau)) == limit
+        assert np.max(np.abs(plant.robot.torques())) <= limit
     assert saturated  # the check above was exercised at the limit
 
 
@@ -131,11 +133,11 @@ def test_gains_follow_the_model(controller):
     """A heavier chassis (mass and inertia x2, same COM height) raises the gravity
     torque M g l per radian of lean, so the pitch gain must grow in magnitude; the
     gain is recomputed from the edited model, not stored."""
-    heavy = balance_controller_for(Robot(_model_with_chassis_mass_scale(2.0)), RATE_HZ)
-    light = balance_controller_for(Robot(_model_with_chassis_mass_scale(0.5)), RATE_HZ)
-    k = [abs(c.K[0, PITCH]) for c in (light, controller, heavy)]
+    heavy = balance_design_for(Robot(_model_with_chassis_mass_scale(2.0)), RATE_HZ)
+    light = balance_design_for(Robot(_model_with_chassis_mass_scale(0.5)), RATE_HZ)
+    k = [abs(d.K[0, PITCH]) for d in (light, controller.design, heavy)]
     assert k[0] < k[1] < k[2]
-    assert np.all(np.sign(heavy.K) == np.sign(controller.K))
+    assert np.all(np.sign(heavy.K) == np.sign(controller.design.K))
 
 
 def _analytic_parameters(robot: Robot) -> dict[str, float]:
@@ -169,44 +171,64 @@ def test_design_agrees_with_analytic_wip_model(robot, controller):
     measured), and its 1 ms integration step is not the exact exponential (error of
     order omega dt = 9 rad/s x 1 ms, ~1 %). Measured: gains within 0.5 %, poles 1.5 %.
     """
+    mj = controller.design
     ad, bd = discretize_zoh(*_analytic_model(robot), DT)
-    analytic = BalanceController.design(
-        ad, bd, DT, Q=controller.Q, R=controller.R, torque_limit=3.0
-    )
-    np.testing.assert_allclose(controller.K, analytic.K, rtol=0.03)
-    s_mj = np.sort(np.log(controller.closed_loop_poles().astype(complex)).real / DT)
-    s_an = np.sort(np.log(analytic.closed_loop_poles().astype(complex)).real / DT)
+    analytic = design_balance(ad, bd, DT, Q=mj.Q, R=mj.R, torque_limit=3.0)
+    np.testing.assert_allclose(mj.K, analytic.K, rtol=0.03)
+    s_mj = np.sort(np.log(mj.poles.astype(complex)).real / DT)
+    s_an = np.sort(np.log(analytic.poles.astype(complex)).real / DT)
     np.testing.assert_allclose(s_mj, s_an, rtol=0.03)
 
 
 def test_lqr_cost_matches_riccati(controller):
     """On the linear model the simulated cost sum s'Qs + u'Ru equals s0' P s0 (closed form,
     dm_control style); 1e-6 relative covers the truncation after 20 s of decay."""
-    a, b, q, r, k = controller.A, controller.B, controller.Q, controller.R, controller.K
+    d = controller.design
+    a, b, q, r, k = d.A, d.B, d.Q, d.R, d.K
     s0 = np.array([0.05, -0.1, 0.2, 0.1])
     s, cost = s0.copy(), 0.0
     for _ in range(int(20.0 / DT)):
         u = -k @ s
         cost += s @ q @ s + u @ r @ u
         s = a @ s + b @ u
-    assert cost == pytest.approx(s0 @ controller.P @ s0, rel=1e-6)
+    assert cost == pytest.approx(s0 @ d.P @ s0, rel=1e-6)
+    # The poles returned are those of the closed loop simulated (rounding).
+    np.testing.assert_allclose(np.sort_complex(d.poles), np.sort_complex(
+        np.linalg.eigvals(a - b @ k)), atol=1e-12)  # fmt: skip
 
 
 def test_design_rejects_unstabilizable_and_bad_weights(controller):
-    a = controller.A
+    a, b = controller.design.A, controller.design.B
     with pytest.raises(DesignError):
-        BalanceController.design(a, np.zeros((4, 2)), DT, torque_limit=3.0)
+        design_balance(a, np.zeros((4, 2)), DT, torque_limit=3.0)
     with pytest.raises(ConfigError, match="R"):
-        BalanceController.design(a, controller.B, DT, R=(1.0, -1.0), torque_limit=3.0)
+        design_balance(a, b, DT, R=(1.0, -1.0), torque_limit=3.0)
     with pytest.raises(ConfigError, match="Q"):
-        BalanceController.design(a, controller.B, DT, Q=(1.0, 2.0), torque_limit=3.0)
+        design_balance(a, b, DT, Q=(1.0, 2.0), torque_limit=3.0)
     with pytest.raises(DesignError, match="spectral radius|Riccati"):
         dlqr(np.diag([1.1, 1.0]), np.array([[0.0], [1.0]]), np.eye(2), np.eye(1))
+    with pytest.raises(TypeError, match="unknown"):
+        balance_design_for(Robot(), RATE_HZ, q=(1.0, 1.0, 1.0, 1.0))
+
+
+def test_the_laws_state_order_is_the_robots():
+    # The control layer cannot import the model's BALANCE_STATE; its indices must agree.
+    names = ("pitch", "pitch_rate", "forward_velocity", "yaw_rate")
+    p = pendulum
+    indices = [p.PITCH, p.PITCH_RATE, p.VELOCITY, p.YAW_RATE]
+    assert [BALANCE_STATE.index(n) for n in names] == indices
+    assert len(BALANCE_STATE) == p.N_STATE
 
 
 def test_rate_must_divide_the_timestep(robot):
     with pytest.raises(ConfigError, match="rate"):
-        balance_controller_for(robot, 300.0)
+        balance_design_for(robot, 300.0)
+
+
+def test_the_design_holds_one_period(robot, controller):
+    # The law's period is the design's, a whole number of physics steps (exactly: the
+    # grid's, twr.core.timing), and the runtime's is read from there.
+    assert controller.dt == controller.design.dt == 2 * robot.timestep
 
 
 _MIX = np.array([[0.5, 0.5], [0.5, -0.5]])  # (left, right) -> (common, differential)
@@ -225,8 +247,6 @@ def test_torque_allocation_keeps_the_balance_torque():
     # Closed-form properties: within the limit nothing changes; beyond it both wheels are
     # within the limit and the common (balancing) torque is the demanded one, clipped,
     # however large the differential (yaw) demand; the yaw torque keeps its sign.
-    from twr.control.balance import allocate_torques
-
     rng = np.random.default_rng(11)
     limit = 3.0
     for left, right in rng.uniform(-12.0, 12.0, size=(2000, 2)):
@@ -246,17 +266,18 @@ def test_torque_allocation_keeps_the_balance_torque():
 def test_step_is_the_allocated_state_feedback(controller):
     """tau = allocated(-K (s - s_ref)), written here with numpy (rounding only)."""
     rng = np.random.default_rng(7)
-    limit = controller.torque_limit
+    limit, k = controller.design.torque_limit, controller.design.K
     for s, v, w in zip(rng.normal(scale=[0.2, 1.0, 1.0, 1.0], size=(16, 4)),
                        *rng.normal(size=(2, 16)), strict=True):  # fmt: skip
-        raw = -controller.K @ (s - [0.0, 0.0, v, w])
+        raw = -k @ (s - [0.0, 0.0, v, w])
         np.testing.assert_allclose(controller.step(s, v, w), _allocated(raw, limit), atol=1e-12)
         assert controller.saturated == bool(np.any(np.abs(raw) >= limit))
 
 
 def test_reference_is_an_equilibrium(controller):
-    """At s = s_ref(v, w) the law commands zero torque (no steady-state error)."""
-    np.testing.assert_allclose(controller.step(controller.reference(1.3, -0.4), 1.3, -0.4), 0.0)
+    """At s = s_ref(v, w) = (0, 0, v, w) the law commands zero torque (no steady-state
+    error)."""
+    np.testing.assert_allclose(controller.step([0.0, 0.0, 1.3, -0.4], 1.3, -0.4), 0.0)
 
 
 def test_acceleration_trim_is_the_pendulum_closed_form(robot, controller):
@@ -272,7 +293,7 @@ def test_acceleration_trim_is_the_pendulum_closed_form(robot, controller):
     lean, torque = (m * h + r * m_w) / (m * g * h), r * m_w / 2
     analytic = acceleration_trim(*discretize_zoh(*_analytic_model(robot), DT), DT)
     np.testing.assert_allclose(analytic, (lean, torque), rtol=1e-9)
-    np.testing.assert_allclose(controller.trim, (lean, torque), rtol=0.03)
+    np.testing.assert_allclose(controller.design.trim, (lean, torque), rtol=0.03)
 
 
 def test_the_trim_fades_out_beyond_its_pitch_limit(robot):
@@ -281,21 +302,33 @@ def test_the_trim_fades_out_beyond_its_pitch_limit(robot):
     up to twice it, none beyond (1e-12: rounding)."""
     ctrl = balance_controller_for(robot, RATE_HZ)
     ctrl.trim_pitch_limit = 0.2
-    lean, torque = ctrl.trim
+    d = ctrl.design
+    lean, torque = d.trim
     rng = np.random.default_rng(5)
     for pitch in (0.0, 0.1, -0.2, 0.25, -0.3, 0.39, 0.45, -1.0):
         s = np.array([pitch, *rng.normal(size=3)])
         v, w, a = (float(x) for x in rng.normal(size=3))
         room = min(max(2.0 - abs(pitch) / 0.2, 0.0), 1.0)
-        raw = torque * a * room - ctrl.K @ (s - [lean * a * room, 0.0, v, w])
-        expect = _allocated(raw, ctrl.torque_limit)
+        raw = torque * a * room - d.K @ (s - [lean * a * room, 0.0, v, w])
+        expect = _allocated(raw, d.torque_limit)
         np.testing.assert_allclose(ctrl.step(s, v, w, a), expect, atol=1e-12)
 
 
 @pytest.mark.parametrize("trim", [(0.1,), (0.1, 0.2, 0.3), (math.nan, 0.2), "ab"])
 def test_a_bad_trim_is_a_config_error(controller, trim):
     with pytest.raises(ConfigError, match="trim"):
-        controller.trim = trim
+        dataclasses.replace(controller.design, trim=trim)
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [("K", np.zeros((2, 3))), ("dt", 0.0), ("torque_limit", -1.0), ("K_ref", np.zeros((2, 4)))],
+)
+def test_a_design_is_checked_at_construction(controller, field, value):
+    # K_ref without K_i: a reference model needs the integrator it feeds.
+    with pytest.raises(ConfigError, match=field):
+        dataclasses.replace(controller.design, **{field: value})
+    assert isinstance(controller.design, BalanceDesign)
 
 
 @pytest.mark.parametrize("integral_weight", [0.0, 100.0])
@@ -308,17 +341,17 @@ def test_a_commanded_acceleration_removes_the_ramp_lag(robot, integral_weight):
     rounding over 10,000 steps). With the trim it follows on time (1e-9 m/s: the trim
     is exact on this model)."""
     ad, bd = discretize_zoh(*_analytic_model(robot), DT)
-    ctrl = BalanceController.design(ad, bd, DT, torque_limit=3.0, integral_weight=integral_weight)
-    limits = robot_limits(robot, v_max=1e9, w_max=1e9)
-    delay, _ = response_delays(ctrl, CommandShaper(limits, DT), horizon_s=20.0)
-    accel, steps = 0.5, int(20.0 / DT)
+    design = design_balance(ad, bd, DT, torque_limit=3.0, integral_weight=integral_weight)
+    ctrl = BalanceController(design)
+    delay, _ = response_delays(design, horizon_s=20.0)
+    accel, n = 0.5, int(20.0 / DT)
     lags = []
     for a_ref in (0.0, accel):
         ctrl.reset()
         s = np.zeros(4)
-        for k in range(steps):
-            s = ctrl.A @ s + ctrl.B @ ctrl.step(s, accel * k * DT, 0.0, a_ref)
-        lags.append(accel * steps * DT - s[FORWARD])
+        for k in range(n):
+            s = ad @ s + bd @ ctrl.step(s, accel * k * DT, 0.0, a_ref)
+        lags.append(accel * n * DT - s[FORWARD])
     assert lags[0] == pytest.approx(accel * (delay + DT), rel=1e-9)
     assert abs(lags[1]) < 1e-9
 
@@ -331,7 +364,7 @@ def test_step_metrics_of_a_first_order_step():
     Tolerance is the 1 ms sampling."""
     tau = 0.3
     t = np.arange(0.0, 3.0, 0.001)
-    m = balance_cmd.step_metrics(t, 2.0 * (1 - np.exp(-t / tau)), 0.0, 2.0)
+    m = steps.step_metrics(t, 2.0 * (1 - np.exp(-t / tau)), 0.0, 2.0)
     assert m["rise_time_s"] == pytest.approx(tau * math.log(9), abs=2e-3)
     assert m["settling_time_s"] == pytest.approx(tau * math.log(20), abs=2e-3)
     assert m["overshoot_pct"] == 0.0 and m["undershoot_pct"] == 0.0
@@ -339,7 +372,7 @@ def test_step_metrics_of_a_first_order_step():
 
 def _args(**kw):
     parser = argparse.ArgumentParser()
-    balance_cmd.add_parser(parser.add_subparsers())
+    balance_cli.add_parser(parser.add_subparsers())
     argv = ["balance"]
     for key, value in kw.items():
         argv += [f"--{key.replace('_', '-')}", str(value)]
@@ -358,13 +391,13 @@ def _args(**kw):
 )
 def test_balance_command_rejects_bad_options(option, value, field):
     with pytest.raises(ConfigError) as info:
-        balance_cmd.run(_args(**{option: value}))
+        balance_cli.run(_args(**{option: value}))
     assert info.value.field == field
 
 
 def test_balance_command_prints_table_and_plots(tmp_path, capsys):
     png = tmp_path / "steps.png"
-    assert balance_cmd.run(_args(duration=1.0, plot=png)) == 0
+    assert balance_cli.run(_args(duration=1.0, plot=png)) == 0
     out = capsys.readouterr().out
     assert "tilt" in out and "velocity" in out and "yaw" in out
     assert png.stat().st_size > 10_000
@@ -382,7 +415,7 @@ def lqi(robot) -> BalanceController:
 
 def _linear_run(ctrl, disturbance, seconds=20.0, v_ref=0.5):
     """Returns the final state of the discrete linear model ``s+ = A s + B (tau + d)``."""
-    a, b = ctrl.A, ctrl.B
+    a, b = ctrl.design.A, ctrl.design.B
     ctrl.reset()
     s = np.zeros(4)
     for _ in range(int(seconds / DT)):
@@ -396,17 +429,17 @@ def test_integral_removes_the_steady_speed_error(controller, lqi):
     zero speed error. 20 s is 36 time constants of the slowest pole (-1.8 rad/s), so 1e-9 m/s
     and 1e-6 relative are the truncation, far below the 0.02 m/s error that W = 0 leaves."""
     d = np.array([0.1, 0.1])
-    a, b, k = controller.A, controller.B, controller.K
+    a, b, k = controller.design.A, controller.design.B, controller.design.K
     e_ss = np.linalg.solve(np.eye(4) - a + b @ k, b @ d)
     assert abs(e_ss[FORWARD]) > 0.01  # the error that integral action must remove
     plain = _linear_run(controller, d)
     # atol: the finite-difference A moves s_ref by ~1e-12 per step (pitch and yaw entries ~0)
-    np.testing.assert_allclose(plain - controller.reference(0.5, 0.0), e_ss, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(plain - [0.0, 0.0, 0.5, 0.0], e_ss, rtol=1e-6, atol=1e-9)
     s = _linear_run(lqi, d)
     assert abs(s[FORWARD] - 0.5) < 1e-9
     assert abs(s[YAW]) < 1e-9
     np.testing.assert_allclose(lqi.step(s, 0.5, 0.0), -d, atol=1e-6)  # cancels d, no lag
-    assert np.max(np.abs(lqi.closed_loop_poles())) < 1.0 and lqi.closed_loop_poles().size == 5
+    assert np.max(np.abs(lqi.design.poles)) < 1.0 and lqi.design.poles.size == 5
 
 
 def test_integral_stays_at_zero_without_disturbance(lqi):
@@ -421,8 +454,9 @@ def test_integral_law_follows_its_equations(lqi):
     """50 steps against the LQI's equations (docstring of lqi_torques) written here with
     numpy: the reference model, the integrator and the anti-windup (1e-12: rounding)."""
     rng = np.random.default_rng(3)
-    a, b, k_ref = lqi.reference_model
-    limit, dt = lqi.torque_limit, lqi.dt
+    d = lqi.design
+    a, b, k_ref, k, k_i = d.A, d.B, d.K_ref, d.K, d.K_i
+    limit, dt = d.torque_limit, lqi.dt
     lqi.reset()
     x_d, xi = None, 0.0
     clipped = 0
@@ -432,8 +466,8 @@ def test_integral_law_follows_its_equations(lqi):
         x_d = s.copy() if x_d is None else x_d
         u_d = _allocated(-k_ref @ (x_d - s_ref), limit)
         e = s - x_d
-        raw = u_d - lqi.K @ e - lqi.K_i * xi
-        push = -lqi.K_i * dt * e[2]
+        raw = u_d - k @ e - k_i * xi
+        push = -k_i * dt * e[2]
         if not np.any(((raw >= limit) & (push > 0)) | ((raw <= -limit) & (push < 0))):
             xi += dt * e[2]
         x_d = a @ x_d + b @ u_d
@@ -448,11 +482,12 @@ def test_zero_integral_weight_is_the_proportional_law_bit_for_bit(robot, control
     """integral_weight = 0 designs the same K as dlqr on (A, B) and steps exactly the
     float expression allocated(-K (s - s_ref)) (== on floats, no tolerance)."""
     zero = balance_controller_for(robot, RATE_HZ, integral_weight=0.0)
-    k, _ = dlqr(controller.A, controller.B, controller.Q, controller.R)
-    assert np.array_equal(zero.K, k) and np.array_equal(zero.K, controller.K)
-    assert zero.K_i is None and zero.P.shape == (4, 4)
+    d = controller.design
+    k, _, _ = dlqr(d.A, d.B, d.Q, d.R)
+    assert np.array_equal(zero.design.K, k) and np.array_equal(zero.design.K, d.K)
+    assert zero.design.K_i is None and zero.design.P.shape == (4, 4)
     rng = np.random.default_rng(11)
-    lim = zero.torque_limit
+    lim = zero.design.torque_limit
     for _ in range(200):
         s = rng.normal(scale=[0.2, 1.0, 1.0, 1.0])
         v, w = float(rng.normal()), float(rng.normal())

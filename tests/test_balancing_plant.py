@@ -5,8 +5,10 @@ import math
 import pytest
 
 from twr.config import scenario as sc
+from twr.control.cascade import along_track_damping, response_delays, unstable_pole
 from twr.control.laws import lqr_gain
-from twr.control.shaping import CommandLimits, CommandShaper, along_track_damping, unstable_pole
+from twr.control.limits import CommandLimits
+from twr.control.shaping import CommandShaper
 from twr.core.errors import ConfigError
 from twr.sim.balancing import BalancingPlant
 
@@ -19,8 +21,9 @@ def plant():
 def test_unstable_pole_is_the_pendulum_mode(plant):
     # A point-mass pendulum falls at sqrt(g / h); the robot's wheels and distributed
     # chassis move it, but it must stay within a factor 1.5 of that (h = COM height).
-    pole = unstable_pole(plant.balance.A, plant.balance.dt)
-    point_mass = math.sqrt(9.81 / plant.robot.com_height())
+    design = plant.balance.design
+    pole = unstable_pole(design.A, design.dt)
+    point_mass = math.sqrt(plant.robot.gravity / plant.robot.com_height())
     assert point_mass / 1.5 < pole < point_mass * 1.5
 
 
@@ -28,11 +31,12 @@ def test_lead_is_what_damps_the_paper_gain_on_a_balancing_robot(plant):
     # The design reason of the lead (CommandShaper docstring), checked on the linearized
     # cascade: at the paper's along-track gain the mode is nearly undamped without it.
     gain = -lqr_gain(1.0, 0.0)[0][0, 0]  # 5.48 1/s, eq. (54)
-    zero = unstable_pole(plant.balance.A, plant.balance.dt)
-    assert along_track_damping(plant.balance, gain) < 0.1
-    assert along_track_damping(plant.balance, gain, lead_zero=zero) > 0.25
+    design = plant.balance.design
+    zero = unstable_pole(design.A, design.dt)
+    assert along_track_damping(design, gain) < 0.1
+    assert along_track_damping(design, gain, lead_zero=zero) > 0.25
     # And a slow outer loop needs no help: damping grows as the gain falls.
-    assert along_track_damping(plant.balance, 2.0) > along_track_damping(plant.balance, gain)
+    assert along_track_damping(design, 2.0) > along_track_damping(design, gain)
 
 
 def test_shaper_lead_has_unit_dc_gain_and_the_limits_hold():
@@ -103,10 +107,8 @@ def test_response_delays_are_the_areas_above_the_simulated_step_responses(plant)
 
     import numpy as np
 
-    from twr.control.shaping import response_delays
-
-    balance = plant.balance
-    a, b, k, dt = balance.A, balance.B, balance.command_gain, balance.dt
+    design = plant.balance.design
+    a, b, k, dt = design.A, design.B, design.command_gain, design.dt
     closed, drive = a - b @ k, b @ k
     free = dataclasses.replace(
         plant.limits, v_max=10.0, accel_max=1e9, lateral_accel_max=1e9, yaw_accel_max=1e9
@@ -122,7 +124,8 @@ def test_response_delays_are_the_areas_above_the_simulated_step_responses(plant)
             x = closed @ x + drive[:, 2] * v_ref + drive[:, 3] * w_ref
             total += (1.0 - x[channel]) * dt
         area.append(total)
-    speed, yaw = response_delays(balance, plant.shaper)
+    speed, yaw = response_delays(design, lead_zero=plant.shaper.lead_zero)
+    assert (speed, yaw) == plant.response_delays()  # the plant's, through its shaper's lead
     assert speed == pytest.approx(area[0], abs=1e-9)
     assert yaw == pytest.approx(area[1], abs=1e-9)
     assert 0.1 < speed < 2.0 and 0.0 < yaw < 0.05  # a lagging speed, a fast yaw loop

@@ -51,13 +51,13 @@ def test_kalman_converges_on_its_own_model():
     # Exact measurements of the nominal linear model: the estimate must converge to the
     # state from a wrong start (error below 1e-6 of the initial one after 2 s).
     robot = Robot()
-    from twr.control.balance import balance_controller_for
+    from twr.control.lqi import balance_design_for
 
-    ctrl = balance_controller_for(robot, 500.0)
-    dt, r, b = 0.002, robot.rolling_radius, robot.track_width
+    ctrl = balance_design_for(robot, 500.0)
+    dt, r, b, g = ctrl.dt, robot.rolling_radius, robot.track_width, robot.gravity
     kf = KalmanEstimator(
         ctrl.A, ctrl.B, dt=dt, gyro_noise=0.0, accel_noise=0.0, encoder_counts=0,
-        wheel_radius=r, track_width=b, gravity=9.81,
+        wheel_radius=r, track_width=b, gravity=g,
     )  # fmt: skip
     kf.reset(speed=0.3)  # truth starts at rest
     rng = np.random.default_rng(0)
@@ -73,7 +73,7 @@ def test_kalman_converges_on_its_own_model():
         x = x_new
         theta = x[0]
         z = np.array(
-            [0.0, x[1], x[3], -9.81 * np.sin(theta) + acc, 0.0, 9.81 * np.cos(theta),
+            [0.0, x[1], x[3], -g * np.sin(theta) + acc, 0.0, g * np.cos(theta),
              (p - r * theta) / r - b * psi / (2 * r), (p - r * theta) / r + b * psi / (2 * r)]
         )  # fmt: skip
         est = kf.update(z, u)

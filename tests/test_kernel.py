@@ -113,7 +113,9 @@ def test_a_subclassed_shaper_takes_effect():
     scenario = _straight()
     plant = BalancingPlant(scenario)
     assert _speed(plant, scenario, _Constant()) == pytest.approx(0.8, abs=0.02)
+    assert plant.shaper_in_kernel
     plant.shaper = _HalfSpeedShaper(plant.limits, plant.shaper.dt, lead_zero=plant.shaper.lead_zero)
+    assert not plant.shaper_in_kernel  # its step is not the kernel's: called from Python
     assert _speed(plant, scenario, _Constant()) == pytest.approx(0.4, abs=0.02)
 
 
@@ -152,7 +154,7 @@ print(float(np.mean(r.log["v_a"][-100:])))
 
 
 def test_an_edit_to_a_kernel_another_kernel_calls_takes_effect(tmp_path):
-    # shape_command (shaping.py) is compiled into inner_update (balancing_plant.py).
+    # shape_command (control/shaping.py) is compiled into inner_update (sim/inner.py).
     # numba alone keys the cache of inner_update on its own file, so without the
     # package-wide key the second run would load the stale machine code and still
     # reach 0.8 m/s. The edit caps the shaped speed at a fifth of v_max (2 m/s), 0.4
@@ -176,7 +178,7 @@ def test_an_edit_to_a_kernel_another_kernel_calls_takes_effect(tmp_path):
         return float(done.stdout.split()[-1])
 
     assert speed() == pytest.approx(0.8, abs=0.02)
-    assert list((package / "sim" / "__pycache__").glob("balancing.inner_update-*.nbi"))
+    assert list((package / "sim" / "__pycache__").glob("inner.inner_update-*.nbi"))
     source = package / "control" / "shaping.py"
     text = source.read_text()
     assert "params[_V_MAX]" in text

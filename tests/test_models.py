@@ -11,8 +11,9 @@ import pytest
 
 import twr
 from twr.config import scenario as sc
-from twr.control.balance import discretize_zoh, wip_model
-from twr.control.shaping import unstable_pole
+from twr.control.cascade import unstable_pole
+from twr.control.discrete import discretize_zoh
+from twr.control.pendulum import wip_model
 from twr.core.errors import ConfigError, DesignError, ModelError, TwrError
 from twr.model.files import model_path
 from twr.model.robot import DEFAULT_SCENE, Robot, load_robot, load_scene, scene_spec
@@ -202,11 +203,12 @@ def test_mini_falls_as_the_wheeled_pendulum_of_its_parameters():
     # the README's parameters: the unstable pole agrees to 1 %, the share of the contact's
     # compliance and the rolling radius (sink) that the rigid model leaves out.
     dt = 0.002
-    a, _ = load_robot(MINI).linearize(dt)
+    robot = load_robot(MINI)
+    a, _ = robot.linearize(dt)
     ac, bc = wip_model(
         body_mass=M, body_com_height=L, body_pitch_inertia=IY, body_yaw_inertia=IZ,
         wheel_mass=MW, wheel_radius=R, wheel_spin_inertia=I_SPIN, wheel_yaw_inertia=I_DIAM,
-        track_width=B,
+        track_width=B, gravity=robot.gravity,
     )  # fmt: skip
     ad, _ = discretize_zoh(ac, bc, dt)
     assert unstable_pole(a, dt) == pytest.approx(unstable_pole(ad, dt), rel=0.01)

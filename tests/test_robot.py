@@ -195,12 +195,12 @@ def test_reduced_model_keeps_full_closed_loop_poles(robot, controller):
     mix with those dropped modes and are only checked to be stable.
     """
     an, bn, p, _ = robot.tangent_model(DT)
-    closed = np.linalg.eigvals(an - bn @ controller.K @ p)
+    closed = np.linalg.eigvals(an - bn @ controller.design.K @ p)
     not_cyclic = closed[np.abs(closed - 1.0) > 1e-6]
     assert not_cyclic.size == closed.size - 5
     assert np.max(np.abs(not_cyclic)) < 1.0
     s_full = np.log(closed.astype(complex)) / DT
-    s_red = np.log(controller.closed_loop_poles().astype(complex)) / DT
+    s_red = np.log(controller.design.poles.astype(complex)) / DT
     for pole in s_red[np.abs(s_red) < 20.0]:
         assert np.min(np.abs(s_full - pole)) / abs(pole) < 0.02, (pole, np.sort_complex(s_full))
 

@@ -425,10 +425,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     bench.add_parser(sub)
 
-    if importlib.util.find_spec("twr.experiments.steps") is not None:
-        from twr.experiments import steps as balance_cmd
+    from twr.cli import balance
 
-        balance_cmd.add_parser(sub)
+    balance.add_parser(sub)
     if importlib.util.find_spec("twr.sweep.run") is not None:
         from twr.sweep import run as sweep
 

@@ -1,17 +1,13 @@
 """Inner-loop state estimation from a simulated IMU and wheel encoders.
 
-The balance controller needs :data:`twr.model.robot.BALANCE_STATE` = (pitch rad, pitch
-rate rad/s, forward velocity m/s, yaw rate rad/s). A real robot does not know it:
-it has a gyro and an accelerometer on the chassis (the ``imu`` site) and an
-encoder on each wheel (angle relative to the chassis). This module
-
-- reads those sensors from ``robot.data.sensordata`` by name
-  (:class:`SensorReader`), and makes them real: white Gaussian noise per sample
-  and axis, quantized encoders, a latency of whole inner-loop periods (MuJoCo's
-  own MJCF sensor ``noise`` is not applied by ``mj_step``);
-- turns the measurements into a state estimate, with the NOMINAL robot's
-  parameters (rolling radius, track width, linear model), never the simulated
-  robot's: a mismatched robot is misread exactly as a real one would be.
+The balance law needs the reduced state :data:`twr.model.robot.BALANCE_STATE` = (pitch
+rad, pitch rate rad/s, forward velocity m/s, yaw rate rad/s). A real robot does not know
+it: it has a gyro and an accelerometer on the chassis (the ``imu`` site) and an
+encoder on each wheel (angle relative to the chassis), which the plant reads with
+their imperfections (:class:`twr.sim.sensors.SensorReader`). The estimators here turn
+those measurements into a state estimate with the NOMINAL robot's parameters (rolling
+radius, track width, linear model), never the simulated robot's: a mismatched robot is
+misread exactly as a real one would be.
 
 Measurement vector (SI, chassis frame): :data:`MEASUREMENT`.
 
@@ -51,9 +47,9 @@ GYRO, ACCEL, ENCODERS = slice(0, 3), slice(3, 6), slice(6, 8)
 """Slices of :data:`MEASUREMENT`: the gyro, the accelerometer and the two encoders."""
 
 VELOCITY_TAU = 0.02
-"""Time constant of the complementary filter's velocity low-pass, s: smooths the
-quantization steps of 1024-count encoders differenced at 500 Hz (0.28 m/s per
-count) to about 0.03 m/s while lagging the speed loop (0.8 s rise) by 2.5 %."""
+"""Time constant of the complementary filter's velocity low-pass, s: it smooths the
+quantization steps of encoder counts differenced at the inner rate while staying short
+against the rise of the speed loop, so that the loop barely sees its lag."""
 
 # Kalman process noise, std per inner update of each augmented state: what the
 # nominal linear model does not know (pushes, slope, contact slip, mismatch).
@@ -143,7 +139,8 @@ class KalmanEstimator:
     Parameters
     ----------
     A, B : arrays (4, 4), (4, 2)
-        Nominal discrete model of the balance loop over ``dt`` (``BalanceController.A, .B``).
+        Nominal discrete model of the balance loop over ``dt`` (the ``A, B`` of its design,
+        :class:`twr.control.lqi.BalanceDesign`).
     dt : float
         Update period, s.
     gyro_noise, accel_noise : float

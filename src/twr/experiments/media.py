@@ -120,7 +120,8 @@ def preview_bound(scenario: sc.Scenario, accel: float) -> float:
 
 def scenario_table() -> str:
     """Returns a Markdown table of every built-in scenario x controller, both plants."""
-    from twr.control.shaping import LEAN_ACCEL
+    from twr.control.limits import lean_accel
+    from twr.model.robot import load_robot
 
     head = (
         "| scenario | controller | kinematic rms / max m | balancing rms / max / final m "
@@ -129,7 +130,8 @@ def scenario_table() -> str:
     )
     rows = [head]
     for name in sc.BUILTIN:
-        bound = preview_bound(sc.BUILTIN[name][1], LEAN_ACCEL)
+        base = sc.BUILTIN[name][1]
+        bound = preview_bound(base, lean_accel(load_robot(base.robot.model).gravity))
         for kind in KINDS:
             s = sc.BUILTIN[name][1].with_controller(kind=kind)
             k = simulate(s, plant="kinematic").metrics

@@ -1,8 +1,11 @@
 """``twr balance``: step responses of the inner (balance) loop on the MuJoCo robot.
 
-Three experiments, each from rest at the origin with the LQR of
-:mod:`twr.control.balance` designed on the loaded model (``--model``: a robot MJCF on twr's
-stage, default the shipped TWR-A):
+Three experiments on the balancing plant (:class:`twr.sim.balancing.BalancingPlant`) of a
+default scenario, whose inner loop is every scenario's: the LQI of
+:mod:`twr.control.lqi` designed on the loaded model (``--model``: a robot MJCF on twr's
+stage, default the shipped TWR-A). Each starts from rest at the origin, and the plant's
+shaper passes the command through unchanged (:class:`twr.control.shaping.PassThrough`),
+so that what is measured is the inner loop's own response:
 
 - ``tilt``: released at ``--tilt`` degrees of pitch, commands (0, 0); the
   response is the pitch, in degrees.
@@ -12,34 +15,36 @@ stage, default the shipped TWR-A):
 - ``yaw``: command step 0 -> ``--w-step`` rad/s; the response is the heading
   rate measured from the physics.
 
-The controller updates every ``1 / --rate`` s and holds its torques in between;
-the physics runs at the model timestep. A run whose pitch passes
-:data:`FALL_PITCH_DEG` has fallen: it stops there, and the table says so in
-place of the step's figures.
+The inner loop updates every ``1 / --rate`` s and holds its torques in between;
+the physics runs at the model's timestep. A run that falls (the plant's fall check:
+a pitch beyond :data:`FALL_PITCH_DEG`, or a MuJoCo warning) stops there, and the table
+says so in place of the step's figures.
 """
 
 from __future__ import annotations
 
-import argparse
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from twr.config.scenario import SimulationConfig, model_file
-from twr.control.balance import BalanceController, balance_controller_for
+from twr.config.scenario import Scenario, SimulationConfig
+from twr.control.shaping import PassThrough
 from twr.core.errors import ConfigError
-from twr.model.robot import BALANCE_STATE, Robot, load_robot
+from twr.core.timing import grid_time, nearest_steps, rate_steps
+from twr.model.robot import Robot, load_robot
+from twr.sim.balancing import BalancingPlant
+from twr.sim.plant import READINGS
 
-_PITCH = BALANCE_STATE.index("pitch")
-_FORWARD = BALANCE_STATE.index("forward_velocity")
-_YAW = BALANCE_STATE.index("yaw_rate")
+_V, _W, _PITCH = READINGS.index("v_a"), READINGS.index("w_a"), READINGS.index("pitch")
+_TORQUES = slice(READINGS.index("torque_left"), READINGS.index("torque_right") + 1)
 _SETTLE_BAND = 0.05  # settling band, fraction of the step
 FALL_PITCH_DEG = SimulationConfig().pitch_limit_deg
-"""A larger pitch is a fall, deg: a scenario's default ``simulation.pitch_limit_deg``."""
+"""A larger pitch is a fall, deg: a scenario's default ``simulation.pitch_limit_deg``,
+which the plant of these runs has."""
 
 _MAX_TILT_DEG = FALL_PITCH_DEG  # a start beyond it has fallen already
-_SAMPLE_BYTES = 8 * (1 + len(BALANCE_STATE) + 2)  # t, the state and two torques
+_SAMPLE_BYTES = 8 * (1 + len(READINGS) + 1)  # t, the readings and the response in its unit
 _MEMORY_BYTES = 2**30  # the three runs' samples held at once, at most
 
 
@@ -56,7 +61,7 @@ class StepResponse:
     pitch: np.ndarray  # rad
     torques: np.ndarray  # (n, 2) N m, commanded
     metrics: dict[str, float] = field(default_factory=dict)
-    fall_time_s: float | None = None  # the first sample past FALL_PITCH_DEG, s
+    fall_time_s: float | None = None  # the time of the fall, s
 
 
 def step_metrics(t: np.ndarray, y: np.ndarray, start: float, target: float) -> dict[str, float]:
@@ -96,41 +101,35 @@ def step_metrics(t: np.ndarray, y: np.ndarray, start: float, target: float) -> d
     }
 
 
-def simulate(
-    robot: Robot,
-    controller: BalanceController,
+def step_run(
+    plant: BalancingPlant,
     *,
     duration: float,
-    v_ref: float = 0.0,
-    w_ref: float = 0.0,
-    pitch0: float = 0.0,
-    fall_pitch: float = math.inf,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Returns (t, states, torques) of a closed-loop run from rest with held commands.
+    v: float = 0.0,
+    w: float = 0.0,
+    pitch: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Returns (t s, readings) of a run of ``plant`` from rest at the origin, pitched by
+    ``pitch`` rad, with the command ``(v m/s, w rad/s)`` held.
 
-    ``states`` (n, 4) are the :data:`~twr.model.robot.BALANCE_STATE` seen by the
-    controller at each update, ``torques`` (n, 2) what it commanded, ``t`` (n,) s.
-    The run ends early at the first state whose pitch exceeds ``fall_pitch`` rad
-    in magnitude (the last sample).
+    One sample per inner update, ``duration`` s of them and the one at the end:
+    ``readings`` (n, 5) are :data:`twr.sim.plant.READINGS`, the state the update read and
+    the torques it set. The run ends early at the plant's fall, whose sample is the last
+    (with the torques held from the update before).
     """
-    n_sub = robot.steps_per(controller.dt)
-    n_updates = int(round(duration / controller.dt))
-    robot.reset(pitch=pitch0)
-    controller.reset()
-    t = np.empty(n_updates + 1)
-    states = np.empty((n_updates + 1, len(BALANCE_STATE)))
-    torques = np.zeros((n_updates + 1, 2))
-    for k in range(n_updates + 1):
-        s = robot.balance_state()
-        t[k], states[k] = robot.time, s
-        if k == n_updates or abs(s[_PITCH]) > fall_pitch:
+    per_inner = plant.steps_per_inner
+    updates = nearest_steps(duration, per_inner * plant.timestep)
+    plant.reset(np.zeros(3), 0.0, pitch=pitch)
+    t = np.empty(updates + 1)
+    rows = np.zeros((updates + 1, len(READINGS)))
+    for k in range(updates + 1):
+        t[k] = grid_time(k * per_inner, plant.timestep)
+        rows[k] = plant.readings()
+        plant.advance(v, w, per_inner)  # the update at t[k], then the physics to the next
+        rows[k, _TORQUES] = plant.readings()[_TORQUES]
+        if plant.fell:
             break
-        torques[k] = controller.step(s, v_ref, w_ref)
-        robot.apply(torques[k])
-        robot.step(n_sub)
-    n = k + 1
-    torques[k] = torques[k - 1] if k else 0.0
-    return t[:n], states[:n], torques[:n]
+    return t[: k + 1], rows[: k + 1]
 
 
 def run_balance(
@@ -143,27 +142,24 @@ def run_balance(
     robot: Robot | None = None,
 ) -> list[StepResponse]:
     """Returns the tilt, velocity and yaw-rate step responses (see the module docstring)."""
-    _check(tilt_deg, v_step, w_step, duration, rate_hz)
-    robot = robot if robot is not None else Robot()
-    try:
-        robot.steps_per(1.0 / rate_hz)
-    except ValueError as exc:
-        raise ConfigError("--rate", f"1/rate {exc}") from None
-    controller = balance_controller_for(robot, rate_hz)
+    check(tilt_deg, v_step, w_step, duration, rate_hz)
+    robot = robot if robot is not None else load_robot()
+    rate_steps(rate_hz, robot.timestep, "--rate")
+    simulation = {"timestep": robot.timestep, "inner_rate_hz": rate_hz}
+    plant = BalancingPlant(Scenario(simulation=simulation), robot=robot, shaper=PassThrough())
     cases = [
-        ("tilt", "deg", _PITCH, tilt_deg, 0.0, {"pitch0": math.radians(tilt_deg)}),
-        ("velocity", "m/s", _FORWARD, 0.0, v_step, {"v_ref": v_step}),
-        ("yaw", "rad/s", _YAW, 0.0, w_step, {"w_ref": w_step}),
+        ("tilt", "deg", _PITCH, tilt_deg, 0.0, {"pitch": math.radians(tilt_deg)}),
+        ("velocity", "m/s", _V, 0.0, v_step, {"v": v_step}),
+        ("yaw", "rad/s", _W, 0.0, w_step, {"w": w_step}),
     ]
     out = []
     for name, unit, index, start, target, kw in cases:
-        t, states, torques = simulate(
-            robot, controller, duration=duration, fall_pitch=math.radians(FALL_PITCH_DEG), **kw
-        )
-        y = np.degrees(states[:, index]) if unit == "deg" else states[:, index]
-        resp = StepResponse(name, unit, start, target, t, y, states[:, _PITCH], torques)
-        if abs(resp.pitch[-1]) > math.radians(FALL_PITCH_DEG):
-            resp.fall_time_s = float(t[-1])
+        t, rows = step_run(plant, duration=duration, **kw)
+        y = np.degrees(rows[:, index]) if unit == "deg" else rows[:, index]
+        torques = rows[:, _TORQUES]
+        resp = StepResponse(name, unit, start, target, t, y, rows[:, _PITCH], torques)
+        if plant.fell:
+            resp.fall_time_s = plant.fall_time
         else:
             resp.metrics = step_metrics(t, resp.y, start, target)
         resp.metrics["peak_pitch_deg"] = math.degrees(float(np.max(np.abs(resp.pitch))))
@@ -175,13 +171,15 @@ def run_balance(
 def max_duration(rate_hz: float) -> float:
     """Returns the longest ``--duration`` whose three runs' samples fit in memory, s.
 
-    Every inner-loop update keeps its time, state and torques (``_SAMPLE_BYTES``) for
+    Every inner-loop update keeps its time, readings and response (``_SAMPLE_BYTES``) for
     the table and the plot; the three runs together may hold ``_MEMORY_BYTES``.
     """
     return (_MEMORY_BYTES // (3 * _SAMPLE_BYTES) - 1) / rate_hz
 
 
-def _check(tilt_deg: float, v_step: float, w_step: float, duration: float, rate_hz: float) -> None:
+def check(tilt_deg: float, v_step: float, w_step: float, duration: float, rate_hz: float) -> None:
+    """Raises a :class:`ConfigError` naming the option (``--tilt``, ...) of a value
+    :func:`run_balance` cannot run with."""
     for name, value in (("--tilt", tilt_deg), ("--v-step", v_step), ("--w-step", w_step)):
         if not math.isfinite(value):
             raise ConfigError(name, f"must be finite, got {value}")
@@ -265,85 +263,3 @@ def plot_responses(responses: list[StepResponse], path: str) -> None:
             ax.grid(True, alpha=0.3)
     fig.tight_layout()
     save_figure(fig, path)
-
-
-def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Registers the ``balance`` subcommand and returns its parser."""
-    p = subparsers.add_parser(
-        "balance",
-        help="step responses of the inner balance loop on the MuJoCo robot",
-        description=__doc__.split("\n\n")[0] if __doc__ else None,
-    )
-    p.add_argument(
-        "--tilt",
-        type=float,
-        default=10.0,
-        metavar="DEG",
-        help=f"initial pitch of the tilt run, degrees, within +-{_MAX_TILT_DEG:g} (default 10)",
-    )
-    p.add_argument(
-        "--v-step",
-        type=float,
-        default=1.0,
-        metavar="M/S",
-        help="forward-velocity step, m/s (default 1.0)",
-    )
-    p.add_argument(
-        "--w-step",
-        type=float,
-        default=0.8,
-        metavar="RAD/S",
-        help="yaw-rate step, rad/s (default 0.8)",
-    )
-    p.add_argument(
-        "--duration",
-        type=float,
-        default=5.0,
-        metavar="S",
-        help="length of each run, simulated seconds (default 5; bounded by memory)",
-    )
-    p.add_argument(
-        "--rate", type=float, default=500.0, metavar="HZ", help="inner-loop rate, Hz (default 500)"
-    )
-    p.add_argument(
-        "--plot",
-        metavar="FILE.png",
-        default=None,
-        help="write a plot of the runs: responses, pitch, torques (.png, .svg or .pdf)",
-    )
-    p.add_argument(
-        "--model",
-        metavar="PATH.xml",
-        default=None,
-        help="robot MJCF to run (models/README.md, the model contract) or a shipped model's "
-        "name (mini, twr); default: twr",
-    )
-    p.set_defaults(func=run)
-    return p
-
-
-def run(args: argparse.Namespace) -> int:
-    """Runs the three step responses, prints the table, plots if asked; returns 0."""
-    from twr.core.io import check_outputs
-
-    check_outputs({"--plot": args.plot})
-    _check(args.tilt, args.v_step, args.w_step, args.duration, args.rate)
-    robot = None
-    if args.model is not None:
-        try:
-            robot = load_robot(model_file(args.model))
-        except ValueError as exc:
-            raise ConfigError("--model", str(exc)) from None
-    responses = run_balance(
-        tilt_deg=args.tilt,
-        v_step=args.v_step,
-        w_step=args.w_step,
-        duration=args.duration,
-        rate_hz=args.rate,
-        robot=robot,
-    )
-    print(format_table(responses))
-    if args.plot:
-        plot_responses(responses, args.plot)
-        print(f"wrote {args.plot}")
-    return 0

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from twr.control.shaping import CommandLimits
+from twr.control.limits import CommandLimits
 from twr.core.kinematics import Array, unicycle_advance, wrap_angle
 from twr.sim.plant import Plant, ideal_limits
 

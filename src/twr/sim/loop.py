@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from twr.config.scenario import PLANTS, Scenario
-from twr.control import shaping
+from twr.control import feasibility
 from twr.control.laws import heading_gain_limit, make_controller
 from twr.control.observation import Controller, Observation
 from twr.core.errors import ConfigError, TwrWarning
@@ -114,7 +114,7 @@ def reference_violations(scenario: Scenario, plant: Plant, reference: Any) -> li
     A plant with ``limits`` (the balancing robot) is held to all of them; another to
     the scenario's ``v_max`` and ``w_max``.
     """
-    return shaping.reference_violations(
+    return feasibility.reference_violations(
         reference.segments, scenario.duration, plant.limits, periodic=reference.periodic
     )
 

@@ -115,7 +115,7 @@ def compute(
     ``e_psi`` (rad), ``pitch`` (rad), ``torque_left``, ``torque_right`` (N m), ``v_cmd``
     (m/s) and ``w_cmd`` (rad/s).
     ``reference_feasible`` is the caller's verdict on the reference (see
-    :func:`twr.control.shaping.reference_violations`). The log is sampled at the outer rate; a
+    :func:`twr.control.feasibility.reference_violations`). The log is sampled at the outer rate; a
     plant with a faster inner loop passes the
     peaks it saw there (``peak_pitch_rad``, ``peak_torque_nm``), which the maxima include.
     Final values are those of the last sample with a finite posture (after a physics

@@ -13,7 +13,7 @@ import abc
 import math
 from typing import TYPE_CHECKING
 
-from twr.control.shaping import CommandLimits
+from twr.control.limits import CommandLimits
 from twr.core.kinematics import Array
 
 if TYPE_CHECKING:

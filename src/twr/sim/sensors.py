@@ -1,8 +1,12 @@
-"""The simulated robot's IMU and wheel encoders, made real: noise, quantization, latency.
+"""What the controllers measure of the simulated robot, made real.
 
-The state estimators (:mod:`twr.control.estimator`) take these measurements in the
-order of :data:`twr.control.estimator.MEASUREMENT`. MuJoCo's own MJCF sensor ``noise``
-is not applied by ``mj_step``, so the noise is added here, from the run's generator.
+- :class:`SensorReader`: the IMU and wheel encoders the state estimators
+  (:mod:`twr.control.estimator`) read, in the order of
+  :data:`twr.control.estimator.MEASUREMENT`, with noise, quantization and latency;
+- :class:`PoseNoise`: the noise on the posture the tracking law sees.
+
+MuJoCo's own MJCF sensor ``noise`` is not applied by ``mj_step``, so the noise is added
+here, from the run's generator.
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ import numpy as np
 from twr.config.scenario import SensorsConfig
 from twr.control.estimator import ACCEL, ENCODERS, GYRO, MEASUREMENT
 from twr.core.errors import ConfigError
+from twr.core.kinematics import Array, wrap_angle
 from twr.model.contract import SENSORS
 
 
@@ -78,3 +83,32 @@ class SensorReader:
             z[ENCODERS] = np.floor(z[ENCODERS] / self._quantum) * self._quantum
         self._buffer.append(z)
         return self._buffer[0]  # until the buffer fills, the oldest reading there is
+
+
+class PoseNoise:
+    """White noise on the posture the tracking law sees: ``(x, y)`` m and heading (rad).
+
+    Parameters
+    ----------
+    sensors
+        Its ``pose_noise_m`` and ``pose_noise_deg`` (standard deviations).
+    """
+
+    def __init__(self, sensors: SensorsConfig):
+        self._sensors = sensors
+        self._std = np.array(
+            [sensors.pose_noise_m, sensors.pose_noise_m, math.radians(sensors.pose_noise_deg)]
+        )
+
+    @property
+    def noisy(self) -> bool:
+        """Returns whether :meth:`measure` adds any noise."""
+        return self._sensors.pose_noisy
+
+    def measure(self, true: Array, rng: np.random.Generator) -> Array:
+        """Returns the ``true`` posture plus the noise drawn from ``rng``, heading wrapped."""
+        if not self.noisy:
+            return true
+        p = true + self._std * rng.standard_normal(3)
+        p[2] = wrap_angle(p[2])
+        return p

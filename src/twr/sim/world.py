@@ -1,14 +1,16 @@
 """What the world does to the robot: model mismatch, ground, pushes.
 
-The controllers are always designed on the NOMINAL model; these functions build
-or change the SIMULATED one:
+The controllers are always designed on the NOMINAL robot. :class:`World` is the
+simulated robot they meet, wrapped with the scenario's faults: it builds the simulated
+model (the nominal one, or the nominal one edited by the scenario's ``[mismatch]`` and
+``[ground]``) and steps its physics with the ``[[push]]`` forces switched on and off at
+their exact physics steps. The pieces:
 
 - :func:`simulated_model` edits the MJCF through :class:`mujoco.MjSpec`
   (chassis mass and COM height, wheel radius) and the compiled model's ground
   (slope as tilted gravity, friction of every contact);
-- :class:`PushSchedule` turns the scenario's ``[[push]]`` list into forces on
-  the chassis centre of mass through ``data.xfrc_applied`` (world frame, applied
-  at the body's COM), switched on and off at exact physics steps.
+- :class:`PushSchedule` turns the ``[[push]]`` list into forces on the chassis centre
+  of mass through ``data.xfrc_applied`` (world frame, applied at the body's COM).
 """
 
 from __future__ import annotations
@@ -19,13 +21,11 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from twr.config.scenario import GroundConfig, MismatchConfig, PushConfig
-from twr.core.errors import ModelError
-from twr.model.robot import compile_spec
-
-_CHASSIS = "chassis"
-_WHEEL_GEOMS = ("left_wheel_collision", "right_wheel_collision")
-_TYRE_VISUALS = ("left_tyre_visual", "right_tyre_visual")
+from twr.config.scenario import GroundConfig, MismatchConfig, PushConfig, Scenario
+from twr.core.errors import ConfigError, ModelError
+from twr.core.timing import nearest_steps
+from twr.model.contract import CHASSIS_BODY, TYRE_VISUALS, WHEEL_GEOMS
+from twr.model.robot import Robot, compile_spec, scene_spec
 
 
 def gravity_vector(ground: GroundConfig, g: float) -> np.ndarray:
@@ -53,7 +53,7 @@ def simulated_model(
     - ``com_height_scale``: the chassis COM height above the axle scales (inertia
       about the COM unchanged: the payload moved up or down);
     - ``wheel_radius_scale``: collision spheres (and the tyre visuals, if the model
-      has geoms of those names) scale; wheel mass and inertia are unchanged.
+      has them) scale; wheel mass and inertia are unchanged.
     """
     if isinstance(scene, mujoco.MjSpec):
         spec = scene
@@ -63,18 +63,18 @@ def simulated_model(
         except ValueError as exc:
             first = str(exc).strip().splitlines()[0]
             raise ModelError(f"{scene}: cannot load: {first}") from None
-    body = spec.body(_CHASSIS)
+    body = spec.body(CHASSIS_BODY)
     if body is None:
-        raise ModelError(f"model has no body named '{_CHASSIS}'")
+        raise ModelError(f"model has no body named '{CHASSIS_BODY}'")
     body.mass = body.mass * mismatch.chassis_mass_scale
     body.inertia = np.asarray(body.inertia) * mismatch.chassis_mass_scale
     ipos = np.array(body.ipos, dtype=float)
     ipos[2] *= mismatch.com_height_scale
     body.ipos = ipos
-    for name in _WHEEL_GEOMS + _TYRE_VISUALS:
+    for name in WHEEL_GEOMS + TYRE_VISUALS:
         geom = spec.geom(name)
         if geom is None:
-            if name in _TYRE_VISUALS:
+            if name in TYRE_VISUALS:
                 continue  # visual only: the physics does not need it
             raise ModelError(f"model has no geom named '{name}'")
         size = np.array(geom.size, dtype=float)
@@ -105,16 +105,16 @@ class PushSchedule:
     pushes
         The ``[[push]]`` list.
     timestep
-        Physics step, s: a push starts at step ``round(start_s / timestep)`` and
-        lasts ``max(1, round(duration_s / timestep))`` steps.
+        Physics step, s: a push starts at the step nearest to ``start_s`` and lasts
+        the number of steps nearest to ``duration_s``, at least one.
     """
 
     def __init__(self, pushes: tuple[PushConfig, ...], timestep: float):
         self._pushes = pushes
         spans = []
         for p in pushes:
-            start = round(p.start_s / timestep)
-            spans.append((start, start + max(1, round(p.duration_s / timestep))))
+            start = nearest_steps(p.start_s, timestep)
+            spans.append((start, start + max(1, nearest_steps(p.duration_s, timestep))))
         self._spans = spans
         self.events = sorted({s for span in spans for s in span})
         self._vectors: list[np.ndarray | None] = [None] * len(pushes)
@@ -142,3 +142,89 @@ class PushSchedule:
                     self._vectors[i] = p.force_n * np.array([math.cos(angle), math.sin(angle), 0.0])
                 total += self._vectors[i]
         return total
+
+
+def fit_to_scenario(robot: Robot, scenario: Scenario) -> None:
+    """Sets the scenario's physics step and, if it gives one, its motor torque limit."""
+    robot.model.opt.timestep = scenario.simulation.timestep
+    if scenario.robot.torque_limit is not None:
+        robot.set_torque_limit(scenario.robot.torque_limit)
+
+
+class World:
+    """The simulated robot in the scenario's world: its model, its ground, its pushes.
+
+    Parameters
+    ----------
+    scenario
+        Its ``[mismatch]``, ``[ground]`` and ``[[push]]`` tables, and its physics step.
+    nominal
+        The robot the controllers are designed on, fitted to the scenario. It is the
+        simulated robot when the scenario changes neither the model nor the ground;
+        otherwise the simulated robot is built from the scenario's ``[robot] model``.
+    editable
+        Whether that rebuild is allowed: a robot passed in from outside cannot be
+        rebuilt from the scenario (a :class:`ConfigError` if the scenario needs it).
+
+    :meth:`step` is the only way the plant advances the physics, so that the pushes
+    switch at their exact steps whatever the plant's own stepping; :attr:`steps` counts
+    the physics steps since :meth:`reset`.
+    """
+
+    def __init__(self, scenario: Scenario, nominal: Robot, *, editable: bool):
+        self._robot = nominal
+        if not (scenario.mismatch.nominal and scenario.ground.flat):
+            if not editable:
+                raise ConfigError(
+                    "mismatch" if not scenario.mismatch.nominal else "ground",
+                    "needs the plant to build the simulated robot from the scenario's robot "
+                    "model; a robot passed in cannot be edited",
+                )
+            spec = scene_spec(scenario.robot.model)
+            self._robot = Robot(simulated_model(spec, scenario.mismatch, scenario.ground))
+            fit_to_scenario(self._robot, scenario)
+        self._pushes = PushSchedule(scenario.pushes, scenario.simulation.timestep)
+        self.reset()
+
+    @property
+    def robot(self) -> Robot:
+        """Returns the simulated robot."""
+        return self._robot
+
+    @property
+    def steps(self) -> int:
+        """Returns the physics steps taken since :meth:`reset`."""
+        return self._steps
+
+    def reset(self) -> None:
+        """Restarts the world's clock at step 0, with no push on (call after the robot's reset)."""
+        self._steps = 0
+        self._pushes.reset()
+        events = self._pushes.events
+        self._next_event: float = events[0] if events else math.inf
+        self._robot.data.xfrc_applied[:] = 0.0
+
+    def step(self, n: int) -> None:
+        """Advances the physics ``n`` steps, switching the pushes on and off at their steps."""
+        robot = self._robot
+        model, data = robot.model, robot.data
+        step, end, event = self._steps, self._steps + n, self._next_event
+        while step < end:
+            if step == event:
+                event = self._switch_pushes(step)
+            m = int(min(end, event)) - step
+            mujoco.mj_step(model, data, m)
+            step += m
+        if step == event:  # a push ends (or starts) right here
+            self._switch_pushes(step)
+        self._steps = step
+
+    def _switch_pushes(self, step: int) -> float:
+        """Sets the chassis force of the pushes active from ``step`` on; returns the next
+        event's step."""
+        robot = self._robot
+        force = self._pushes.force(step, float(robot.posture()[2]))
+        robot.data.xfrc_applied[robot.chassis_body, :3] = force
+        nxt = self._pushes.next_event(step)
+        self._next_event = math.inf if nxt is None else nxt
+        return self._next_event
