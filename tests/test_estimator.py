@@ -23,7 +23,7 @@ def _paper1(**tables) -> sc.Scenario:
 
 
 def test_kalman_on_mems_sensors_is_within_2x_of_true_state():
-    # The bound: RMS position error within 2x of the run on the true state
+    # The required bound: RMS position error within 2x of the run on the true state
     # (measured 1.07x: the filter runs on the nominal model the LQR was designed on).
     true = simulate(_paper1()).metrics
     est = simulate(_paper1(sensors=MEMS, estimator={"kind": "kalman"})).metrics

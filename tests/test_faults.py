@@ -105,7 +105,7 @@ def test_half_the_max_push_is_survived_three_times_it_falls():
     ],
 )
 def test_mismatch_still_tracks(mismatch):
-    # The issue's bound (final error <= 0.05 m); measured <= 0.001 m, so the bound is
+    # The required bound (final error <= 0.05 m); measured <= 0.001 m, so the bound is
     # about the mismatch breaking the loop, not about tuning.
     m = simulate(_paper1(mismatch=mismatch)).metrics
     assert not m["fell"] and m["final_position_error_m"] <= 0.05
@@ -113,7 +113,7 @@ def test_mismatch_still_tracks(mismatch):
 
 @pytest.mark.parametrize("direction_deg", [0.0, 45.0, 90.0, 180.0])
 def test_slope_is_held_by_the_integral_action(direction_deg):
-    # The issue's bound: a 5 deg slope, final error <= 0.05 m, no fall. Holding a slope
+    # The required bound: a 5 deg slope, final error <= 0.05 m, no fall. Holding a slope
     # needs a steady wheel torque; the proportional LQR alone (integral_weight = 0) gets
     # it only from a steady speed error, which the outer law turns into a lag of about
     # 0.14 m along x (paper-1's last leg runs along -x). The LQI default removes it.

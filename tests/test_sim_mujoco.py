@@ -29,7 +29,7 @@ def runs():
 
 
 def test_paper_1_feedforward_tracks_tightly(runs):
-    # The bounds: with feedforward the only error is the inner loop's lag in the turn.
+    # The required bounds: with feedforward the only error is the inner loop's lag in the turn.
     m = runs[("paper-1", "feedforward", "mujoco")]
     assert not m["fell"]
     assert m["max_position_error_m"] <= 0.02
