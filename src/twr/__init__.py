@@ -93,7 +93,7 @@ _EXPORTS = {
     "KINDS": "twr.control.laws",
     "make_controller": "twr.control.laws",
     "CommandShaper": "twr.control.shaping",
-    "CommandLimits": "twr.control.shaping",
+    "CommandLimits": "twr.control.limits",
     "KinematicPlant": "twr.sim.kinematic",
     "BalancingPlant": "twr.sim.balancing",
     "Reference": "twr.core.reference",

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import importlib.util
 import json
 import math
 import os
@@ -442,10 +441,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     bench.add_parser(sub)
 
-    if importlib.util.find_spec("twr.experiments.steps") is not None:
-        from twr.experiments import steps as balance_cmd
+    from twr.cli import balance
 
-        balance_cmd.add_parser(sub)
+    balance.add_parser(sub)
     from twr.cli import sweep as sweep_cmd
 
     sweep_cmd.add_parser(sub)

@@ -19,10 +19,10 @@ from typing import Any
 import numpy as np
 
 from twr.config.scenario import PLANTS, Scenario
+from twr.control.feasibility import reference_violations as _violations
 from twr.control.laws import KINDS, heading_gain_limit, make_controller
 from twr.control.observation import Controller, ReferenceView, Shaper
 from twr.control.reach import closest_shortfall
-from twr.control.shaping import reference_violations as _violations
 from twr.core import timing
 from twr.core.errors import ConfigError, TwrWarning
 from twr.core.kinematics import Array
