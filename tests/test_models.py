@@ -15,7 +15,8 @@ from twr.control.balance import discretize_zoh, wip_model
 from twr.control.shaping import unstable_pole
 from twr.core.errors import ConfigError, DesignError, ModelError, TwrError
 from twr.model.files import model_path
-from twr.model.robot import DEFAULT_SCENE, Robot, load_robot, load_scene, scene_spec
+from twr.model.robot import Robot, load_robot
+from twr.model.scene import DEFAULT_SCENE, load_scene, scene_spec
 from twr.sim import world as faults
 from twr.sim.balancing import BalancingPlant
 from twr.sweep import run as sweep

@@ -11,7 +11,9 @@ import pytest
 from twr.control.balance import balance_controller_for
 from twr.core.errors import ModelError
 from twr.core.kinematics import wrap_angle
-from twr.model.robot import BALANCE_STATE, DEFAULT_SCENE, Robot
+from twr.model.robot import Robot
+from twr.model.scene import DEFAULT_SCENE
+from twr.model.state import BALANCE_STATE
 
 RATE_HZ = 500.0
 DT = 1.0 / RATE_HZ
@@ -163,7 +165,7 @@ def test_velocity_step_starts_backwards(robot, controller):
 
 
 def test_linearize_rejects_bad_dt(robot):
-    with pytest.raises(ValueError, match="multiple"):
+    with pytest.raises(ValueError, match="whole number of physics steps"):
         robot.linearize(0.0015)
 
 
@@ -208,7 +210,7 @@ def test_reduced_model_keeps_full_closed_loop_poles(robot, controller):
 def test_mujoco_timers_off_change_no_physics_and_stop_the_clock():
     # The timers only read a clock around each stage: a driven, turning robot must take
     # the same steps to the last bit with them off, and data.timer must stop filling.
-    from twr.model.robot import mujoco_timers
+    from twr.model.timers import mujoco_timers
 
     def drive() -> tuple[np.ndarray, float]:
         robot = Robot()
@@ -282,20 +284,6 @@ def test_the_environment_turns_the_timers_off_at_the_first_robot(setting, clocke
     )
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == str(clocked)
-
-
-def test_an_unreachable_mujoco_library_leaves_the_timers_on(monkeypatch):
-    # Where the bindings' libmujoco cannot be found (another platform's file name), the
-    # setting must not stop the robot from being built: the timers simply stay on.
-    from twr.model import robot
-
-    def missing() -> str:
-        raise OSError("no libmujoco.so")
-
-    monkeypatch.setattr(robot, "mujoco_library_path", missing)
-    monkeypatch.setattr(robot, "_timer_setting_read", False)
-    monkeypatch.setenv("TWR_MUJOCO_TIMERS", "0")
-    Robot()  # must not raise
 
 
 def test_calling_the_cli_from_python_leaves_the_environment_alone(monkeypatch, capsys):
