@@ -1,4 +1,9 @@
-"""Tests of the MuJoCo wrapper: loading by name, conventions, warnings, linearization."""
+"""Tests of the MuJoCo wrapper: loading by name, conventions, warnings, linearization.
+
+The closed-loop behaviours run on the balancing plant (:class:`twr.sim.balancing.
+BalancingPlant`), the project's one inner-loop runner: its ``advance`` steps the physics
+and the LQR, the tests read the robot between calls.
+"""
 
 from __future__ import annotations
 
@@ -8,12 +13,15 @@ import mujoco
 import numpy as np
 import pytest
 
-from twr.control.balance import balance_controller_for
+from twr.config import scenario as sc
+from twr.control.balance import BalanceController
 from twr.core.errors import ModelError
 from twr.core.kinematics import wrap_angle
-from twr.model.robot import Robot
+from twr.model.files import model_path
+from twr.model.robot import Robot, load_robot
 from twr.model.scene import DEFAULT_SCENE
 from twr.model.state import BALANCE_STATE
+from twr.sim.balancing import BalancingPlant
 
 RATE_HZ = 500.0
 DT = 1.0 / RATE_HZ
@@ -25,29 +33,20 @@ def robot() -> Robot:
 
 
 @pytest.fixture(scope="module")
-def controller(robot):
-    return balance_controller_for(robot, RATE_HZ)
+def plant() -> BalancingPlant:
+    return BalancingPlant(sc.resolve("paper-1"))
 
 
-def run(robot, controller, seconds, v=0.0, w=0.0, noise=None, rng=None):
-    """Closed loop with held torques; returns per-update (t, state, posture, torque)."""
-    n_sub = robot.steps_per(controller.dt)
+def sampled(plant: BalancingPlant, seconds: float, v: float = 0.0, w: float = 0.0) -> np.ndarray:
+    """Advances the plant with (v m/s, w rad/s) held; returns per inner period the rows
+    (v_a, w_a, pitch, torque_left, torque_right, x, y, heading) after it."""
+    n = plant.steps_per_inner
     rows = []
-    for _ in range(int(round(seconds / controller.dt))):
-        s = robot.balance_state()
-        tau = controller.step(s, v, w)
-        if noise is not None:
-            tau = tau + noise * rng.standard_normal(2)
-        robot.apply(tau)
-        robot.step(n_sub)
-        rows.append((robot.time, s, robot.posture(), tau))
-    t = np.array([r[0] for r in rows])
-    return (
-        t,
-        np.array([r[1] for r in rows]),
-        np.array([r[2] for r in rows]),
-        np.array([r[3] for r in rows]),
-    )
+    for _ in range(round(seconds / (n * plant.timestep))):
+        plant.advance(v, w, n)
+        rows.append((*plant.readings(), *plant.posture()))
+    assert not plant.fell, plant.fall_reason
+    return np.array(rows)
 
 
 def test_reads_parameters_by_name(robot):
@@ -118,49 +117,58 @@ def test_positive_torque_rolls_forward_and_tips_back(robot):
     assert robot.pitch() < 0.0
 
 
-def test_five_seconds_under_noise_raise_no_warning(robot, controller):
-    """menagerie-style: 5 s balanced, with seeded torque noise, no MuJoCo warning at all."""
-    rng = np.random.default_rng(20240601)
-    robot.reset()
-    run(robot, controller, 5.0, noise=0.3, rng=rng)
-    assert not robot.has_warning(), robot.warnings()
-    assert abs(robot.pitch()) < math.radians(5.0)  # still balancing
+def test_five_seconds_under_pushes_and_sensor_noise_raise_no_warning():
+    """menagerie-style: 5 s balanced under four 15 N pushes, on a Kalman estimate from
+    seeded MEMS-class sensor noise, with no MuJoCo warning at all."""
+    doc = sc.to_dict(sc.resolve("paper-1"))
+    doc["sensors"] = {"gyro_noise": 0.005, "accel_noise": 0.05, "encoder_counts": 1024}
+    doc["estimator"] = {"kind": "kalman"}
+    doc["push"] = [
+        {"start_s": t, "force_n": 15.0, "duration_s": 0.1, "direction_deg": d}
+        for t, d in ((0.5, 0.0), (1.5, 90.0), (2.5, 200.0), (3.5, -60.0))
+    ]
+    noisy = BalancingPlant(sc.from_dict(doc))
+    noisy.reset(np.zeros(3), 0.0)
+    sampled(noisy, 5.0)
+    assert not noisy.robot.has_warning(), noisy.robot.warnings()
+    assert abs(noisy.robot.pitch()) < math.radians(5.0)  # still balancing
 
 
-def test_five_seconds_driving_raise_no_warning(robot, controller):
-    robot.reset()
-    run(robot, controller, 5.0, v=1.0, w=0.787)
-    assert not robot.has_warning(), robot.warnings()
+def test_five_seconds_driving_raise_no_warning(plant):
+    plant.reset(np.zeros(3), 0.0)
+    plant.advance(1.0, 0.787, round(5.0 / plant.timestep))
+    assert not plant.fell, plant.fall_reason
+    assert not plant.robot.has_warning(), plant.robot.warnings()
 
 
-def test_forward_lean_drives_forward(robot, controller):
+def test_forward_lean_drives_forward(plant):
     """A forward lean (positive pitch) makes the controller drive the wheels forward."""
-    robot.reset(pitch=math.radians(5.0))
-    _, s, _, tau = run(robot, controller, 0.1)
-    assert np.all(tau[0] > 0.0)
-    assert s[-1, BALANCE_STATE.index("forward_velocity")] > 0.0
+    plant.reset(np.zeros(3), 0.0)
+    plant.robot.reset(pitch=math.radians(5.0))
+    rows = sampled(plant, 0.1)
+    assert np.all(rows[0, 3:5] > 0.0)  # the first update's torques
+    assert rows[-1, 0] > 0.0
 
 
-def test_forward_velocity_is_along_heading(robot, controller):
+def test_forward_velocity_is_along_heading(plant):
     """At heading 90 deg a forward command moves the robot along +y."""
-    robot.reset(heading=math.pi / 2)
-    _, _, posture, _ = run(robot, controller, 2.0, v=1.0)
-    assert posture[-1, 1] > 1.0
-    assert abs(posture[-1, 0]) < 0.01
+    plant.reset(np.array([0.0, 0.0, math.pi / 2]), 0.0)
+    rows = sampled(plant, 2.0, v=1.0)
+    assert rows[-1, 6] > 1.0
+    assert abs(rows[-1, 5]) < 0.01
 
 
-def test_positive_yaw_rate_turns_left(robot, controller):
+def test_positive_yaw_rate_turns_left(plant):
     """Positive yaw-rate command: heading increases (CCW seen from above)."""
-    robot.reset()
-    _, _, posture, _ = run(robot, controller, 0.5, w=0.8)
-    assert posture[-1, 2] > 0.3
+    plant.reset(np.zeros(3), 0.0)
+    rows = sampled(plant, 0.5, w=0.8)
+    assert rows[-1, 7] > 0.3
 
 
-def test_velocity_step_starts_backwards(robot, controller):
+def test_velocity_step_starts_backwards(plant):
     """Non-minimum phase: to accelerate forward the wheels first roll backwards."""
-    robot.reset()
-    _, s, _, _ = run(robot, controller, 0.3, v=1.0)
-    v = s[:, BALANCE_STATE.index("forward_velocity")]
+    plant.reset(np.zeros(3), 0.0)
+    v = sampled(plant, 0.3, v=1.0)[:, 0]
     assert v.min() < -0.05 and v[-1] > 0.0
 
 
@@ -169,42 +177,112 @@ def test_linearize_rejects_bad_dt(robot):
         robot.linearize(0.0015)
 
 
-def test_reduced_model_removes_cyclic_coordinates(robot):
-    """The full tangent model has 5 unit-circle modes (x, y, heading, 2 wheel angles)
-    that the reduced model must not carry; the reduced one keeps the pitch pair.
+def _inertia(model: mujoco.MjModel, body: int) -> np.ndarray:
+    """Returns the inertia tensor of ``body`` about its centre of mass in its own frame."""
+    rot = np.zeros(9)
+    mujoco.mju_quat2Mat(rot, model.body_iquat[body])
+    rot = rot.reshape(3, 3)
+    return rot @ np.diag(model.body_inertia[body]) @ rot.T
 
-    Tolerances: the cyclic eigenvalues are exactly 1 up to finite-difference noise
-    (1e-6); the pitch poles are the pendulum's +-9.09 rad/s (1 % covers the 1 ms
-    Euler-type integration).
+
+def _pendulum_pole(robot: Robot) -> float:
+    """Returns the unstable pole, rad/s, of the planar wheeled inverted pendulum of the
+    robot's compiled MJCF: its masses, inertias, centre of mass and wheel radius.
+
+    Upright and linearized, the pendulum (:func:`twr.control.balance.wip_model`) is
+
+    .. math::
+
+        \\begin{bmatrix} M_e & M h \\\\ M h & I_b + M h^2 \\end{bmatrix}
+        \\begin{bmatrix} \\ddot x \\\\ \\ddot\\theta \\end{bmatrix}
+        = \\begin{bmatrix} 0 \\\\ M g h \\theta \\end{bmatrix},
+        \\qquad M_e = M + 2 m_w + 2 I_w / r^2,
+
+    whose poles are :math:`\\pm\\sqrt{M g h M_e / (M_e (I_b + M h^2) - M^2 h^2)}`.
     """
+    m, e = robot.model, robot.elements
+    mass, h = m.body_mass[e.chassis], m.body_ipos[e.chassis][2]  # COM above the axle
+    assert m.body_ipos[e.chassis][0] == 0.0  # the pendulum stands straight above the axle
+    pitch_inertia = _inertia(m, e.chassis)[1, 1]
+    wheel = e.wheel_bodies[0]
+    m_w, spin = m.body_mass[wheel], _inertia(m, wheel)[1, 1]
+    r, g = robot.wheel_radius, robot.gravity
+    m_e = mass + 2 * m_w + 2 * spin / r**2
+    return math.sqrt(mass * g * h * m_e / (m_e * (pitch_inertia + mass * h * h) - (mass * h) ** 2))
+
+
+@pytest.mark.parametrize("name", ["twr", "mini"])
+def test_the_pitch_poles_are_the_wheeled_pendulums(name):
+    """MuJoCo's linearization against the closed form of the wheeled pendulum.
+
+    The full tangent model's unstable pole within 1e-4: MuJoCo's rigid bodies on a stiff
+    soft contact are the rigid rolling pendulum up to the contact's compliance and the
+    finite differences (step 1e-6), a few parts per million; a chassis mass or pitch
+    inertia off by a part in a thousand moves the closed form by 3e-4 to 5e-4. The
+    reduced model's pitch pair within 0.5 %: its lift sets the tyre slip to zero, which a
+    5 ms soft contact does not quite give (a stiffer contact shrinks the gap), a shift of
+    about a tenth of a percent; a wrong row of the reduction maps moves the pair far more.
+    """
+    robot = load_robot(model_path(f"{name}.xml"))
+    pole = _pendulum_pole(robot)
     an, _, _, _ = robot.tangent_model(DT)
-    full = np.linalg.eigvals(an)
-    assert np.sum(np.abs(full - 1.0) < 1e-6) >= 5
+    full = np.log(np.linalg.eigvals(an).astype(complex)) / DT
+    assert np.max(full.real) == pytest.approx(pole, rel=1e-4)
     a, b = robot.linearize(DT)
-    poles = np.sort(np.log(np.linalg.eigvals(a).real) / DT)
-    assert poles[-1] == pytest.approx(9.09, rel=0.01)
-    assert poles[0] == pytest.approx(-9.09, rel=0.01)
+    reduced = np.sort(np.log(np.linalg.eigvals(a).astype(complex)).real / DT)
+    assert reduced[-1] == pytest.approx(pole, rel=0.005)
+    assert reduced[0] == pytest.approx(-pole, rel=0.005)
     assert a.shape == (4, 4) and b.shape == (4, 2)
 
 
-def test_reduced_model_keeps_full_closed_loop_poles(robot, controller):
-    """The reduced gain applied to the full 16-state tangent model, K P, must give a stable
-    loop (the 5 cyclic modes stay at 1) whose slow poles are the reduced model's.
+def test_the_reduced_model_removes_the_cyclic_coordinates(robot):
+    """The full tangent model has 7 modes at 1: the 5 cyclic coordinates (x, y, heading,
+    2 wheel angles) and the forward velocity and yaw rate a torque-free robot keeps. The
+    reduced model must keep only the last two.
 
-    Tolerance 2 %: the slow poles (-2.4 and -9.4 rad/s) are measured to agree to
-    0.7 %; the reduction drops tyre slip (time constant ~10 ms) and roll modes, which
-    can shift them only by their coupling at 2 ms holds. Fast poles (> 20 rad/s)
-    mix with those dropped modes and are only checked to be stable.
+    Tolerance 1e-6: those eigenvalues are exactly 1 up to finite-difference noise.
     """
-    an, bn, p, _ = robot.tangent_model(DT)
-    closed = np.linalg.eigvals(an - bn @ controller.K @ p)
+    an, _, _, _ = robot.tangent_model(DT)
+    assert np.sum(np.abs(np.linalg.eigvals(an) - 1.0) < 1e-6) == 7
+    a, _ = robot.linearize(DT)
+    assert np.sum(np.abs(np.linalg.eigvals(a) - 1.0) < 1e-6) == 2
+
+
+def _slow_pole_mismatch(an, bn, p, lift) -> float:
+    """Returns the largest relative distance of the slow (< 20 rad/s) closed-loop poles of
+    the LQR designed on the reduction (P An L, P Bn) from the full model's under K P."""
+    # the torque limit only clips; the poles are the linear loop's
+    design = BalanceController.design(p @ an @ lift, p @ bn, DT, torque_limit=1.0)
+    closed = np.linalg.eigvals(an - bn @ design.K @ p)
     not_cyclic = closed[np.abs(closed - 1.0) > 1e-6]
     assert not_cyclic.size == closed.size - 5
-    assert np.max(np.abs(not_cyclic)) < 1.0
+    assert np.max(np.abs(not_cyclic)) < 1.0  # stable
     s_full = np.log(closed.astype(complex)) / DT
-    s_red = np.log(controller.closed_loop_poles().astype(complex)) / DT
-    for pole in s_red[np.abs(s_red) < 20.0]:
-        assert np.min(np.abs(s_full - pole)) / abs(pole) < 0.02, (pole, np.sort_complex(s_full))
+    s_red = np.log(design.closed_loop_poles().astype(complex)) / DT
+    return max(np.min(np.abs(s_full - s)) / abs(s) for s in s_red[np.abs(s_red) < 20.0])
+
+
+def test_the_reduced_state_of_chassis_velocities_keeps_the_full_closed_loop(robot):
+    """The reduced gain applied to the full 16-state tangent model, K P, must give a stable
+    loop (the 5 cyclic modes stay at 1) whose slow poles are the reduced model's, and
+    closer than with the wheels' rolling speeds for the velocities (BALANCE_STATE's reason).
+
+    Tolerance 2 %: the reduction drops tyre slip (a time constant of a few ms) and roll,
+    which can shift the slow poles only by their coupling at 2 ms holds. Fast poles
+    (> 20 rad/s) mix with those dropped modes and are only checked to be stable.
+    """
+    an, bn, p, lift = robot.tangent_model(DT)
+    chassis = _slow_pole_mismatch(an, bn, p, lift)
+    assert chassis < 0.02
+    # The same reduction with the wheels' rolling speeds (Robot.wheel_state) as velocities.
+    nv, e, r = robot.model.nv, robot.elements, robot.rolling_radius
+    pitch_rate, (left, right) = nv + e.root_dofadr + 4, nv + e.wheel_dofadr
+    wheels = p.copy()
+    wheels[2:] = 0.0
+    wheels[2, [pitch_rate, left, right]] = (r, r / 2, r / 2)
+    wheels[3, [left, right]] = (-r / robot.track_width, r / robot.track_width)
+    np.testing.assert_allclose(wheels @ lift, np.eye(4), atol=1e-12)  # the same lift holds
+    assert _slow_pole_mismatch(an, bn, wheels, lift) > chassis
 
 
 def test_mujoco_timers_off_change_no_physics_and_stop_the_clock():
@@ -238,8 +316,6 @@ def test_the_model_without_constraint_islands_moves_as_with_them():
     # pushed robot that then falls over with its motors off and lies on the floor (the
     # chassis in contact too), must end in the same state to the last bit with islands
     # on as with them off.
-    from twr.config import scenario as sc
-    from twr.sim.balancing import BalancingPlant
     from twr.sim.loop import simulate
 
     island = int(mujoco.mjtDisableBit.mjDSBL_ISLAND)
