@@ -37,6 +37,7 @@ def _robot_file(tmp_path: Path, xml: str, name: str = "robot.xml") -> Path:
 
 # -- the model contract: a broken model is one line naming the element ----------------------
 
+_HOME = '<key name="home" qpos="0 0 0.09 1 0 0 0 0 0"/>'
 _BROKEN = [
     # MuJoCo's compiler names it first: the motor's joint is missing.
     ("no wheel", ('<joint name="left_wheel" class="wheel"/>', ""), "target 'left_wheel'"),
@@ -89,6 +90,28 @@ _BROKEN = [
     ),
     ("no keyframe", ('<key name="home"', '<key name="start"'), "no keyframe named 'home'"),
     (
+        "keyframe away and leaning",  # at x = 2 m, pitched 30 deg: (cos 15, 0, sin 15, 0)
+        (_HOME, '<key name="home" qpos="2 0 0.09 0.96592583 0 0.25881905 0 0 0"/>'),
+        "keyframe 'home' must stand upright and at rest at the origin, heading +x, wheels "
+        "on the floor; it has x = 2 m, pitch 30 deg",
+    ),
+    (
+        "keyframe turned",  # heading 90 deg: (cos 45, 0, 0, sin 45)
+        (_HOME, '<key name="home" qpos="0 0 0.09 0.70710678 0 0 0.70710678 0 0"/>'),
+        "keyframe 'home' must stand upright and at rest at the origin, heading +x, wheels "
+        "on the floor; it has heading 90 deg",
+    ),
+    (
+        "keyframe in the air",
+        (_HOME, '<key name="home" qpos="0 0 0.5 1 0 0 0 0 0"/>'),
+        "it has axle height 0.5 m (wheel radius 0.09 m)",
+    ),
+    (
+        "keyframe moving",
+        (_HOME, '<key name="home" qpos="0 0 0.09 1 0 0 0 0 0" qvel="0.5 0 0 0 0 0 0 0"/>'),
+        "it has qvel[0] = 0.5",
+    ),
+    (
         "axle off the chassis origin",
         (
             '<body name="left_wheel_body" pos="0 0.15 0">',
@@ -114,6 +137,16 @@ def test_a_model_that_breaks_the_contract_names_the_element(tmp_path, what, edit
     text = str(info.value)
     assert message in text and "\n" not in text
     assert text.startswith(str(path))
+
+
+def test_a_keyframe_at_the_soft_contacts_rest_with_turned_wheels_stands(tmp_path):
+    # Standing: the axle at the wheel radius or down to the soft contact's rest, where
+    # Robot.reset puts it; the wheel angles are free.
+    sink = Robot().ground_sink
+    home = f'<key name="home" qpos="0 0 {0.09 - sink!r} 1 0 0 0 0.3 -1.2"/>'
+    robot = load_robot(_robot_file(tmp_path, TWR_XML.replace(_HOME, home)))
+    robot.reset_to_keyframe()
+    assert robot.posture() == pytest.approx([0.0, 0.0, 0.0], abs=1e-12)
 
 
 class _TorquesActOnNothing(Robot):
