@@ -9,9 +9,8 @@
   <compiler angle="radian" autolimits="true"/>
 
   <option timestep="0.001" integrator="implicitfast">
-    <!-- One kinematic tree is one constraint island: finding it each step is pure overhead
-      (8-9 % of the instructions of a step, callgrind); trajectories are bitwise the same
-      (tests/test_robot.py). -->
+    <!-- One kinematic tree is one constraint island: finding it each step is pure overhead,
+      and trajectories are bitwise the same without it (tests/test_robot.py). -->
     <flag island="disable"/>
   </option>
 
@@ -28,9 +27,9 @@
         <default class="wheel_collision">
           <!-- A sphere touches the floor at one point: no two-rim-point scrub in turns.
             A 5 ms contact time constant (MuJoCo's default is 20 ms), taken over the floor's
-            by priority: with the default, the friction constraint lets the tyres creep
-            sideways under the centripetal force of a steady turn, about 1 % of the speed at
-            0.6 m/s^2, and the robot settles a few millimetres outside its path. -->
+            by priority: the softer the contact, the more the friction constraint lets the
+            tyres creep sideways under the centripetal force of a steady turn, and the
+            further outside its path the robot settles. -->
           <geom type="sphere" size="0.09" priority="1" solref="0.005 1"/>
         </default>
       </default>
