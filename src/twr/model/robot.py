@@ -304,7 +304,7 @@ class Robot:
 
     def wheel_state(self) -> np.ndarray:
         """Returns (forward m/s, yaw rad/s) rolling speeds from the wheel spins (encoders)."""
-        # absolute spin of each wheel about the axle: the chassis's pitch rate plus its own
+        # each wheel's absolute spin about the axle: the chassis's rate about +y plus its joint's
         spin = self._root_qvel[4] + self._data.qvel[self._elements.wheel_dofadr]
         r = self._rolling_radius
         forward = r * 0.5 * (spin[0] + spin[1])
