@@ -92,19 +92,14 @@ _BROKEN = [
     (
         "keyframe away and leaning",  # at x = 2 m, pitched 30 deg: (cos 15, 0, sin 15, 0)
         (_HOME, '<key name="home" qpos="2 0 0.09 0.96592583 0 0.25881905 0 0 0"/>'),
-        "keyframe 'home' must stand upright and at rest at the origin, heading +x, wheels "
-        "on the floor; it has x = 2 m, pitch 30 deg",
+        "keyframe 'home' must stand upright and at rest at the origin, heading +x; it has "
+        "x = 2 m, pitch 30 deg",
     ),
     (
         "keyframe turned",  # heading 90 deg: (cos 45, 0, 0, sin 45)
         (_HOME, '<key name="home" qpos="0 0 0.09 0.70710678 0 0 0.70710678 0 0"/>'),
-        "keyframe 'home' must stand upright and at rest at the origin, heading +x, wheels "
-        "on the floor; it has heading 90 deg",
-    ),
-    (
-        "keyframe in the air",
-        (_HOME, '<key name="home" qpos="0 0 0.5 1 0 0 0 0 0"/>'),
-        "it has axle height 0.5 m (wheel radius 0.09 m)",
+        "keyframe 'home' must stand upright and at rest at the origin, heading +x; it has "
+        "heading 90 deg",
     ),
     (
         "keyframe moving",
@@ -139,11 +134,10 @@ def test_a_model_that_breaks_the_contract_names_the_element(tmp_path, what, edit
     assert text.startswith(str(path))
 
 
-def test_a_keyframe_at_the_soft_contacts_rest_with_turned_wheels_stands(tmp_path):
-    # Standing: the axle at the wheel radius or down to the soft contact's rest, where
-    # Robot.reset puts it; the wheel angles are free.
-    sink = Robot().ground_sink
-    home = f'<key name="home" qpos="0 0 {0.09 - sink!r} 1 0 0 0 0.3 -1.2"/>'
+def test_a_keyframe_at_another_height_with_turned_wheels_stands(tmp_path):
+    # The height is free (a wheel radius edited by [mismatch] moves the floor under the
+    # keyframe), and so are the wheel angles.
+    home = '<key name="home" qpos="0 0 0.0899 1 0 0 0 0.3 -1.2"/>'
     robot = load_robot(_robot_file(tmp_path, TWR_XML.replace(_HOME, home)))
     robot.reset_to_keyframe()
     assert robot.posture() == pytest.approx([0.0, 0.0, 0.0], abs=1e-12)

@@ -2,9 +2,8 @@
 
 models/README.md ("Model contract") says what each element must be; the names come from
 :mod:`twr.model.contract`. :func:`bind_elements` finds them in a compiled model and
-checks their kinds, places and parameters, and :func:`check_home_key` checks the
-``home`` keyframe; the first element missing or wrong raises :class:`ModelError` with
-one line naming it.
+checks their kinds, places and parameters; the first element missing or wrong raises
+:class:`ModelError` with one line naming it.
 """
 
 from __future__ import annotations
@@ -118,6 +117,8 @@ def bind_elements(model: mujoco.MjModel) -> Elements:
     if m.site_bodyid[imu] != chassis:
         raise ModelError(f"site '{IMU_SITE}' must be on body '{CHASSIS_BODY}'")
     _check_sensors(m)
+    key = element_id(m, _OBJ.mjOBJ_KEY, HOME_KEY, "keyframe")
+    _check_home_key(m, key, int(m.jnt_qposadr[root]))
     return Elements(
         chassis=chassis,
         root_qposadr=int(m.jnt_qposadr[root]),
@@ -128,7 +129,7 @@ def bind_elements(model: mujoco.MjModel) -> Elements:
         actuators=actuators,
         gear=m.actuator_gear[actuators, 0].copy(),
         imu_site=imu,
-        home_key=element_id(m, _OBJ.mjOBJ_KEY, HOME_KEY, "keyframe"),
+        home_key=key,
         wheel_radius=wheel_radius,
         track_width=track_width,
     )
@@ -204,31 +205,20 @@ def _check_sensors(m: mujoco.MjModel) -> None:
             )
 
 
-def check_home_key(model: mujoco.MjModel, elements: Elements, ground_sink: float) -> None:
-    """Checks that keyframe ``home`` stands upright, at rest, at the origin, heading +x.
+def _check_home_key(m: mujoco.MjModel, key: int, root_qposadr: int) -> None:
+    """Checks that keyframe ``home`` stands upright and at rest at the origin, heading +x.
 
-    Standing means on the floor: the axle at the wheel radius (a rigid contact) or
-    lower by up to ``ground_sink`` m (the soft contact's rest, where
-    :meth:`twr.model.robot.Robot.reset` puts it). The wheel angles may be anything.
-
-    Raises
-    ------
-    ModelError
-        One line naming the keyframe and every coordinate that is off.
+    Its height is free: twr's own model edits (``[mismatch] wheel_radius_scale``) change
+    the wheel radius under it; so are the wheel angles.
     """
-    e = elements
-    qpos, qvel = model.key_qpos[e.home_key], model.key_qvel[e.home_key]
-    a = e.root_qposadr
-    x, y, z = qpos[a : a + 3].tolist()
+    qpos, qvel, a = m.key_qpos[key], m.key_qvel[key], root_qposadr
+    x, y = qpos[a : a + 2].tolist()
     off = [f"{n} = {v:g} m" for n, v in (("x", x), ("y", y)) if not abs(v) <= _KEY_TOL]
     angles = zip(("roll", "pitch", "heading"), euler_of_quat(qpos[a + 3 : a + 7]), strict=True)
     off += [f"{n} {math.degrees(v):.3g} deg" for n, v in angles if not abs(v) <= _KEY_TOL]
-    r = e.wheel_radius
-    if not r - ground_sink - _KEY_TOL <= z <= r + _KEY_TOL:
-        off.append(f"axle height {z:g} m (wheel radius {r:g} m)")
     off += [f"qvel[{i}] = {v:g}" for i, v in enumerate(qvel.tolist()) if not abs(v) <= _KEY_TOL]
     if off:
         raise ModelError(
-            f"keyframe '{HOME_KEY}' must stand upright and at rest at the origin, heading +x, "
-            f"wheels on the floor; it has {', '.join(off)}"
+            f"keyframe '{HOME_KEY}' must stand upright and at rest at the origin, heading +x; "
+            f"it has {', '.join(off)}"
         )

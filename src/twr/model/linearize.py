@@ -19,7 +19,7 @@ _FD_EPS = 1e-6  # finite-difference step of mjd_transitionFD (tangent units)
 Matrices = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
 
-class Robot(Protocol):
+class Linearizable(Protocol):
     """What the linearization reads of a robot (:class:`twr.model.robot.Robot`)."""
 
     @property
@@ -35,7 +35,7 @@ class Robot(Protocol):
     def tangent_model(self, dt: float, speed: float) -> Matrices: ...
 
 
-def tangent_model(robot: Robot, dt: float, speed: float = 0.0) -> Matrices:
+def tangent_model(robot: Linearizable, dt: float, speed: float = 0.0) -> Matrices:
     """Returns the full tangent-space model over a torque hold and the reduction maps.
 
     With :math:`x_{k+1} = A x_k + B u_k` the one-physics-step transition from
@@ -100,7 +100,9 @@ def reduction_maps(
     return p, lift
 
 
-def reduced_model(robot: Robot, dt: float, speed: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+def reduced_model(
+    robot: Linearizable, dt: float, speed: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
     """Returns the discrete reduced model (A, B) over a torque hold of ``dt`` s.
 
     .. math:: s_{k+1} = A s_k + B \\tau_k, \\qquad A = P A_n L, \\quad B = P B_n,

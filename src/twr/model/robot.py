@@ -28,7 +28,7 @@ from twr.core.kinematics import wrap_angle
 from twr.core.timing import steps_in
 from twr.model import contact, linearize, messages, timers
 from twr.model.contract import HOME_KEY
-from twr.model.elements import Elements, bind_elements, check_home_key, element_id
+from twr.model.elements import Elements, bind_elements, element_id
 from twr.model.scene import (
     DEFAULT_SCENE,
     compile_spec,
@@ -102,7 +102,6 @@ class Robot:
         self._elements = bind_elements(self._model)
         self._bind_views()
         self._ground_sink = contact.ground_sink(self._model, self._data, self._elements)
-        check_home_key(self._model, self._elements, self._ground_sink)
         self._rolling_radius = contact.rolling_radius(self.wheel_radius, self._ground_sink)
         self.reset()
 
