@@ -282,12 +282,10 @@ def test_video_options_need_a_video(tmp_path, option, value):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_a_frame_larger_than_the_framebuffer_names_the_limit(tmp_path):
+def test_a_frame_beyond_the_size_range_names_the_range(tmp_path):
     proc = twr("run", "paper-1", "--video", str(tmp_path / "v.mp4"), "--size", "99998x99998")
-    if "no headless OpenGL backend" in proc.stderr:
-        pytest.fail(proc.stderr)
     _one_line_exit_2(proc, "--size")
-    assert "GL_MAX_RENDERBUFFER_SIZE" in proc.stderr and "offwidth" in proc.stderr
+    assert "from 16 to 4096 pixels" in proc.stderr
     assert list(tmp_path.iterdir()) == []
 
 
@@ -510,7 +508,7 @@ def test_the_top_camera_frames_both_robots_from_above(tmp_path):
     import imageio_ffmpeg
     import numpy as np
 
-    from twr.viz.render import ROBOT_A_RGB
+    from twr.viz.palette import ROBOT_A_RGB
 
     video = tmp_path / "top.mp4"
     proc = twr("run", "paper-2", "--duration", "1", "--video", str(video), "--camera", "top",

@@ -1,5 +1,5 @@
-"""Tests of twr.viz.render: the MP4 decodes to the frames asked for, shows the ghost, and
-never leaves a partial file behind.
+"""Tests of the rendering layer (twr.viz): the MP4 decodes to the frames asked for, shows
+the ghost, and never leaves a partial file behind.
 
 The recorder is driven without the simulation loop: a fake plant holding a real
 ``Robot`` posed kinematically (``Robot.reset``) on the 10 ms grid of the outer loop.
@@ -23,8 +23,10 @@ import pytest
 
 from twr.core.errors import ConfigError
 from twr.model.robot import Robot
-from twr.viz import render, video
-from twr.viz.render import RenderError
+from twr.viz import encoder, floors, gl, overlay, palette, settings, traces, video
+from twr.viz.frames import FrameRenderer
+from twr.viz.gl import RenderError
+from twr.viz.settings import VideoSettings
 from twr.viz.video import VideoRecorder
 
 _UPDATE_DT = 0.01  # s, the simulation loop's default outer-loop period
@@ -37,10 +39,12 @@ def robot() -> Robot:
 
 
 def _recorder(path, **kwargs) -> VideoRecorder:
-    """Returns a recorder; the test fails, saying so, if no GL backend exists."""
+    """Returns a recorder of the VideoSettings and recorder options in ``kwargs``; the test
+    fails, saying so, if no GL backend exists."""
     kwargs.setdefault("progress", False)
+    fields = {k: kwargs.pop(k) for k in ("fps", "size", "quality", "camera") if k in kwargs}
     try:
-        return VideoRecorder(path, **kwargs)
+        return VideoRecorder(path, VideoSettings(**fields), **kwargs)
     except RenderError as exc:
         pytest.fail(f"no OpenGL backend (MUJOCO_GL=egl needs Mesa's EGL): {exc}")
 
@@ -139,10 +143,10 @@ def test_encoder_failure_is_raised_and_leaves_no_file(tmp_path, robot, monkeypat
     # ffmpeg's pipe breaks at the third frame, on the feed's thread, with a queue of
     # two frames: the error reaches the caller (from on_update or finish), the queue
     # never blocks it, and neither the video nor its partial file is left.
-    monkeypatch.setattr(video, "_QUEUE_BYTES", 1)
+    monkeypatch.setattr(encoder, "_QUEUE_BYTES", 1)
     path = tmp_path / "broken.mp4"
     rec = _recorder(path, fps=30.0, size=(160, 120), duration=1.0)
-    open_writer = video._open_video_writer
+    open_writer = encoder.open_video_writer
 
     def failing_writer(*args):
         writer, written = open_writer(*args), []
@@ -156,7 +160,7 @@ def test_encoder_failure_is_raised_and_leaves_no_file(tmp_path, robot, monkeypat
         writer.add_image = add_image
         return writer
 
-    monkeypatch.setattr(video, "_open_video_writer", failing_writer)
+    monkeypatch.setattr(encoder, "open_video_writer", failing_writer)
 
     def run():
         with rec:  # aborts on an exception, as the CLI does
@@ -172,7 +176,7 @@ def test_encoder_failing_as_it_ends_is_raised_and_leaves_no_file(tmp_path, robot
     # finish() must raise that error, not wait for ever, and leave no file behind.
     path = tmp_path / "unfinished.mp4"
     rec = _recorder(path, fps=30.0, size=(160, 120), duration=0.5)
-    open_writer = video._open_video_writer
+    open_writer = encoder.open_video_writer
 
     def writer_failing_at_close(*args):
         writer = open_writer(*args)
@@ -185,7 +189,7 @@ def test_encoder_failing_as_it_ends_is_raised_and_leaves_no_file(tmp_path, robot
         writer.close = failing_close
         return writer
 
-    monkeypatch.setattr(video, "_open_video_writer", writer_failing_at_close)
+    monkeypatch.setattr(encoder, "open_video_writer", writer_failing_at_close)
 
     def run():
         _drive(rec, robot, 0.5)
@@ -229,60 +233,68 @@ def test_no_backend_raises_render_error_naming_the_backends(monkeypatch):
     def broken(backend: str) -> type:
         raise ImportError(f"lib{backend} not found")
 
-    monkeypatch.setattr(render, "_working_backend", None)
-    monkeypatch.setattr(render, "_gl_context_class", broken)
+    monkeypatch.setattr(gl, "_working_backend", None)
+    monkeypatch.setattr(gl, "_gl_context_class", broken)
     with pytest.raises(RenderError, match="egl: libegl not found.*osmesa: libosmesa not found"):
-        render._probe_backend()
+        gl._probe_backend()
 
 
 @pytest.mark.parametrize(
     ("kwargs", "field"),
     [
         ({"size": (321, 240)}, "size"),
+        ({"size": (8, 240)}, "size"),
+        ({"size": (4098, 240)}, "size"),
         ({"fps": 0.0}, "fps"),
         ({"fps": math.nan}, "fps"),
         ({"quality": "ultra"}, "quality"),
-        ({"duration": -1.0}, "duration"),
+        ({"camera": "front"}, "camera"),
     ],
 )
-def test_bad_arguments_name_the_field(tmp_path, kwargs, field):
+def test_bad_settings_name_the_field(kwargs, field):
     with pytest.raises(ConfigError) as info:
-        VideoRecorder(tmp_path / "x.mp4", **kwargs)
+        VideoSettings(**kwargs)
     assert info.value.field == field
+
+
+def test_a_bad_duration_names_it(tmp_path):
+    with pytest.raises(ConfigError) as info:
+        VideoRecorder(tmp_path / "x.mp4", duration=-1.0)
+    assert info.value.field == "duration"
 
 
 def test_frame_larger_than_the_framebuffer_limit_names_it(tmp_path, monkeypatch):
     try:
-        limit = render.max_frame_side()
+        limit = gl.max_frame_side()
     except RenderError as exc:
         pytest.fail(f"no OpenGL backend (MUJOCO_GL=egl needs Mesa's EGL): {exc}")
     assert limit >= 640  # the default frame fits
-    monkeypatch.setattr(render, "_max_frame_side", 256)
+    monkeypatch.setattr(gl, "_max_frame_side", 256)
     with pytest.raises(ConfigError) as info:
-        VideoRecorder(tmp_path / "x.mp4", size=(258, 240), progress=False)
+        VideoRecorder(tmp_path / "x.mp4", VideoSettings(size=(258, 240)), progress=False)
     assert info.value.field == "size"
     assert "at most 256 pixels" in str(info.value) and "GL_MAX_RENDERBUFFER_SIZE" in str(info.value)
     with pytest.raises(ConfigError) as info:
-        render.check_frame_size((256, 258), "--size")
+        settings.check_frame_size((256, 258), "--size")
     assert info.value.field == "--size"
-    assert render.check_frame_size((256, 256)) == (256, 256)
+    assert settings.check_frame_size((256, 256)) == (256, 256)
     assert list(tmp_path.iterdir()) == []
 
 
 def test_text_lines_share_a_height_and_widths_follow_the_characters():
-    one, three = render.text_mask("1", scale=2), render.text_mask("1.5", scale=2)
-    assert one.shape[0] == three.shape[0] == render.text_mask("Ag|", scale=2).shape[0]
+    one, three = overlay.text_mask("1", scale=2), overlay.text_mask("1.5", scale=2)
+    assert one.shape[0] == three.shape[0] == overlay.text_mask("Ag|", scale=2).shape[0]
     assert three.shape[1] == pytest.approx(3 * one.shape[1], abs=1)  # monospaced
-    assert render.text_mask("1", scale=4).shape[0] > 1.8 * one.shape[0]
+    assert overlay.text_mask("1", scale=4).shape[0] > 1.8 * one.shape[0]
     assert 0.0 <= one.min() and one.max() == 1.0  # coverage, fully inked somewhere
     # Digits are distinct: a font that drew them alike would make numbers unreadable.
-    digits = {render.text_mask(str(d)).tobytes() for d in range(10)}
+    digits = {overlay.text_mask(str(d)).tobytes() for d in range(10)}
     assert len(digits) == 10
 
 
 def test_draw_text_inks_its_colour_on_a_darkened_panel():
     image = np.full((60, 200, 3), 200, dtype=np.uint8)
-    render.draw_text(image, [("pos 0.123 m", (255, 0, 0))], scale=1, origin=(2, 2))
+    overlay.draw_text(image, [("pos 0.123 m", (255, 0, 0))], scale=1, origin=(2, 2))
     assert image[0, 0].tolist() == [200, 200, 200]  # outside the panel
     assert image[3, 3].tolist() == [80, 80, 80]  # the panel's margin: 60 % darker
     red = (image[..., 0] > 200) & (image[..., 1] < 50)
@@ -290,43 +302,38 @@ def test_draw_text_inks_its_colour_on_a_darkened_panel():
 
 
 def _distance_to_polyline(p, points) -> float:
-    from twr.viz.render import _off_segment
-
-    return min(
-        _off_segment(p[0], p[1], *a, *b) for a, b in zip(points[:-1], points[1:], strict=True)
-    )
+    segments = zip(points[:-1], points[1:], strict=True)
+    return min(traces._off_segment(p[0], p[1], *a, *b) for a, b in segments)
 
 
 def test_trace_is_the_path_within_its_tolerance_with_few_vertices():
-    # A straight run is one segment per _TRACE_RUN points; a circle of radius R drawn
+    # A straight run is one segment per traces.RUN points; a circle of radius R drawn
     # by chords within a tolerance e needs chords of length ~ sqrt(8 R e) (sagitta
     # L^2 / 8R = e): the trace must keep every sampled point within e and use about
     # that many vertices.
-    from twr.viz.render import _TRACE_RUN, _TRACE_TOLERANCE, _Trace
-
-    line = _Trace()
+    line = traces.Trace()
     for k in range(400):  # 8 m at 2 cm
         line.add(0.02 * k, 0.5)
     assert line.points[0] == (0.0, 0.5) and line.points[-1] == (0.02 * 399, 0.5)
-    assert all(y == 0.5 for _, y in line.points) and len(line.points) <= 400 / _TRACE_RUN + 2
+    assert all(y == 0.5 for _, y in line.points) and len(line.points) <= 400 / traces.RUN + 2
 
-    radius, circle = 1.27, _Trace()
+    radius, circle = 1.27, traces.Trace()
     angles = np.arange(0.0, 2.0 * math.pi, 0.02 / radius)
     samples = [(radius * math.cos(a), radius * math.sin(a)) for a in angles]
     for x, y in samples:
         circle.add(x, y)
-    assert max(_distance_to_polyline(p, circle.points) for p in samples) <= _TRACE_TOLERANCE
-    chords = 2 * math.pi * radius / math.sqrt(8 * radius * _TRACE_TOLERANCE)  # ~56
+    assert max(_distance_to_polyline(p, circle.points) for p in samples) <= traces.TOLERANCE
+    chords = 2 * math.pi * radius / math.sqrt(8 * radius * traces.TOLERANCE)  # ~56
     assert len(circle.points) < 1.5 * chords + 2 < len(samples) / 4
 
 
-@pytest.mark.parametrize("quality", render.QUALITIES)
+@pytest.mark.parametrize("quality", settings.QUALITIES)
 def test_frame_sized_buffer_renders_the_pixels_of_the_model_sized_one(robot, quality):
     # FrameRenderer sizes its offscreen buffer to the frame (faster on llvmpipe) instead
     # of the model's 1280x720; the frames must stay the same, pixel for pixel, shadows
     # and multisampling included. The reference frame comes from the same renderer with
     # its buffer swapped for one of the model's size.
-    def frames(renderer: render.FrameRenderer) -> list[np.ndarray]:
+    def frames(renderer: FrameRenderer) -> list[np.ndarray]:
         out = []
         for k in range(3):
             t = 0.4 * k
@@ -337,14 +344,14 @@ def test_frame_sized_buffer_renders_the_pixels_of_the_model_sized_one(robot, qua
             out.append(renderer.render(t, robot.data, pa, pb, [("t", (255, 255, 255))]).copy())
         return out
 
-    small = render.FrameRenderer(robot.model, (320, 240), quality=quality)
-    big = render.FrameRenderer(robot.model, (320, 240), quality=quality)
+    small = FrameRenderer(robot.model, (320, 240), quality=quality)
+    big = FrameRenderer(robot.model, (320, 240), quality=quality)
     try:
         assert (small._model.vis.global_.offwidth, small._model.vis.global_.offheight) == (320, 240)
         model = big._model
         model.vis.global_.offwidth, model.vis.global_.offheight = 1280, 720
         big._renderer.close()
-        big._renderer = render._make_renderer(model, 240, 320)
+        big._renderer = gl.make_renderer(model, 240, 320)
         for got, expected in zip(frames(small), frames(big), strict=True):
             assert np.array_equal(got, expected)
     finally:
@@ -355,7 +362,7 @@ def test_frame_sized_buffer_renders_the_pixels_of_the_model_sized_one(robot, qua
 def _frames_on_a_circle(robot, steps: int, every: int, **options) -> np.ndarray:
     """Renders every ``every``-th of ``steps`` updates, 0.5 s apart, of TWR-A driving a
     4 m circle with TWR-B 0.6 m off (the camera moves and turns between frames)."""
-    renderer = render.FrameRenderer(robot.model, (320, 240), **options)
+    renderer = FrameRenderer(robot.model, (320, 240), **options)
     out = []
     try:
         for k in range(steps):
@@ -375,7 +382,7 @@ def _frames_on_a_circle(robot, steps: int, every: int, **options) -> np.ndarray:
 
 def test_preview_floor_renders_the_infinite_floor_within_a_few_levels(robot, monkeypatch):
     # Preview draws the infinite floor as a finite plane of the extent MuJoCo renders it
-    # at, on 10 x 10 cells instead of 200 x 200 (_coarse_floors). The reference is the
+    # at, on 10 x 10 cells instead of 200 x 200 (floors.coarse_floors). The reference is the
     # infinite plane itself. Its texture must line up (a misaligned checker moves whole
     # squares: differences of 100+ levels on most of the floor), and the rest differs
     # only by the rounding of per-vertex lighting over larger triangles (1-3 levels)
@@ -385,7 +392,7 @@ def test_preview_floor_renders_the_infinite_floor_within_a_few_levels(robot, mon
         return _frames_on_a_circle(robot, 40, 4, quality="preview")
 
     coarse = frames()
-    monkeypatch.setattr(render, "_coarse_floors", lambda model: None)
+    monkeypatch.setattr(floors, "coarse_floors", lambda model: None)
     infinite = frames()
     diff = np.abs(coarse - infinite).max(axis=-1)
     assert diff.max() <= 12
@@ -396,7 +403,7 @@ def test_preview_floor_renders_the_infinite_floor_within_a_few_levels(robot, mon
 def test_high_floor_renders_the_infinite_floor_with_its_haze(robot, monkeypatch, camera):
     # High draws the infinite floor as a finite plane on 100 x 100 cells, with a
     # zero-size plane beside it for MuJoCo's horizon haze, and leaves it out of the
-    # shadow map (_prepare_floors). The reference is the infinite plane itself. Without
+    # shadow map (floors.prepare_floors). The reference is the infinite plane itself. Without
     # the haze, chase frames differ by up to 22 levels on 2 % of their pixels; seen
     # from above, the floor's per-vertex specular highlight differs by 7 levels at most
     # on this grid and by 19 on the preview's 10 x 10 cells (measured).
@@ -404,7 +411,7 @@ def test_high_floor_renders_the_infinite_floor_with_its_haze(robot, monkeypatch,
         return _frames_on_a_circle(robot, 24, 6, quality="high", camera=camera)
 
     coarse = frames()
-    monkeypatch.setattr(render, "_coarse_floors_keeping_haze", lambda model: frozenset())
+    monkeypatch.setattr(floors, "coarse_floors_keeping_haze", lambda model: frozenset())
     infinite = frames()
     diff = np.abs(coarse - infinite).max(axis=-1)
     assert diff.max() <= 10
@@ -416,7 +423,7 @@ def test_high_floor_left_out_of_the_shadow_map_changes_no_pixel(robot, monkeypat
     # shadows nothing. The robot stays within the map (1 m of the origin), its shadow
     # in view.
     def frames() -> list[np.ndarray]:
-        renderer = render.FrameRenderer(robot.model, (320, 240), quality="high")
+        renderer = FrameRenderer(robot.model, (320, 240), quality="high")
         out = []
         try:
             for k in range(3):
@@ -431,7 +438,7 @@ def test_high_floor_left_out_of_the_shadow_map_changes_no_pixel(robot, monkeypat
         return out
 
     left_out = frames()
-    monkeypatch.setattr(render, "_casts_onto_floor_only", lambda scene, geom: False)
+    monkeypatch.setattr(floors, "_casts_onto_floor_only", lambda scene, geom: False)
     for got, expected in zip(left_out, frames(), strict=True):
         assert np.array_equal(got, expected)
 
@@ -461,7 +468,7 @@ def test_coarse_floors_leave_planes_they_cannot_line_up_infinite():
       </worldbody>
     </mujoco>"""
     model = mujoco.MjModel.from_xml_string(xml)
-    render._coarse_floors(model)
+    floors.coarse_floors(model)
 
     def size(name):
         return model.geom_size[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, name)]
@@ -479,7 +486,7 @@ def test_coarse_floors_leave_planes_they_cannot_line_up_infinite():
         xml.replace("<worldbody>", '<worldbody><light type="spot" pos="0 0 3"/>')
     )
     sizes = spot.geom_size.copy()
-    render._coarse_floors(spot)
+    floors.coarse_floors(spot)
     np.testing.assert_array_equal(spot.geom_size, sizes)
 
 
@@ -529,7 +536,7 @@ def test_feed_never_blocks_its_caller_after_an_error(close_error):
     frame = np.zeros((4, 4, 3), np.uint8)
     # Slower than the caller: the queue is full, the caller waiting on it, when it breaks.
     writer = _FakeWriter(fail_at=1, close_error=close_error, on_frame=lambda: time.sleep(0.05))
-    feed = video._FrameFeed(lambda: writer, frame_bytes=2**30)
+    feed = encoder.FrameFeed(lambda: writer, frame_bytes=2**30)
 
     def feed_frames():
         for _ in range(20):
@@ -546,14 +553,14 @@ def test_recorder_dropped_after_an_encoder_error_is_collected(tmp_path, robot, m
     # program that gives up on its video): the recorder must still be collected, and its
     # __del__ end the feed's thread and delete the partial file. The error the caller
     # got must not tie the recorder to the thread that holds the original.
-    open_writer = video._open_video_writer
+    open_writer = encoder.open_video_writer
 
     def breaking_writer(*args):
         writer = open_writer(*args)
         writer.add_image = lambda frame: (_ for _ in ()).throw(BrokenPipeError("ffmpeg exited"))
         return writer
 
-    monkeypatch.setattr(video, "_open_video_writer", breaking_writer)
+    monkeypatch.setattr(encoder, "open_video_writer", breaking_writer)
     rec = _recorder(tmp_path / "broken.mp4", fps=30.0, size=(160, 120), duration=1.0)
     with pytest.raises(BrokenPipeError):
         _drive(rec, robot, 1.0)
@@ -570,7 +577,7 @@ def test_recorder_collected_on_the_feeds_own_thread_ends_it(tmp_path, robot, mon
     # A recorder in a reference cycle is freed by whichever thread runs the collector,
     # possibly the feed's own: its __del__ then cannot join that thread. It must still
     # end it and delete the partial file.
-    open_writer = video._open_video_writer
+    open_writer = encoder.open_video_writer
     armed = threading.Event()
 
     def collecting_writer(*args):
@@ -586,7 +593,7 @@ def test_recorder_collected_on_the_feeds_own_thread_ends_it(tmp_path, robot, mon
         writer.add_image = add_and_collect
         return writer
 
-    monkeypatch.setattr(video, "_open_video_writer", collecting_writer)
+    monkeypatch.setattr(encoder, "open_video_writer", collecting_writer)
     rec = _recorder(tmp_path / "cycle.mp4", fps=30.0, size=(160, 120), duration=2.0)
     rec.cycle = rec
     plant = SimpleNamespace(robot=robot)
@@ -623,7 +630,7 @@ def _frame_and_ids(robot, posture_b, *, camera="chase", show_ghost=True):
     robot.reset(x=0.0, y=0.0, heading=0.0)
     pa = robot.posture()
     try:
-        frames = render.FrameRenderer(
+        frames = FrameRenderer(
             robot.model, (320, 240), camera=camera, show_ghost=show_ghost, show_traces=False
         )
     except RenderError as exc:
@@ -676,7 +683,7 @@ def test_the_ghost_shows_where_it_overlaps_robot_a(robot):
     # every pixel of A by 18 % of (violet - orange): about 30 levels on average.
     assert tint > 25, f"the ghost changes A's pixels by {tint:.1f} levels only"
     # The marker above the ghost is opaque violet, over the sky or the floor.
-    b_rgb = np.array(render.ROBOT_B_RGB) * 255
+    b_rgb = np.array(palette.ROBOT_B_RGB) * 255
     marker = np.linalg.norm(ghost - b_rgb, axis=2) < 90
     assert marker.sum() > 20, "the ghost's marker is drawn"
 
@@ -700,13 +707,13 @@ def test_stills_are_the_frames_of_their_time_from_each_camera(tmp_path):
         robot = plant.robot
         pa, pb = np.asarray(robot.posture(), float), np.asarray(posture_b, float)
         if not renderers:
-            renderers.update({c: render.FrameRenderer(robot.model, (320, 240), camera=c)
+            renderers.update({c: FrameRenderer(robot.model, (320, 240), camera=c)
                               for c in paths})  # fmt: skip
         for c, r in renderers.items():
             r.add_trace_points(pa, pb)
             r.follow(t, pa, pb)
             if t >= 1.0 - 1e-9 and c not in reference:
-                lines = render.overlay_lines(t, pa, pb, robot.pitch())
+                lines = overlay.overlay_lines(t, pa, pb, robot.pitch())
                 reference[c] = r.render(t, robot.data, pa, pb, lines)
 
     try:

@@ -18,7 +18,7 @@ import pytest
 from PIL import Image
 
 from twr.experiments.media import WALL_CLOCK_KEYS
-from twr.viz.render import ROBOT_A_RGB, ROBOT_B_RGB
+from twr.viz.palette import ROBOT_A_RGB, ROBOT_B_RGB
 
 TWR = [sys.executable, "-m", "twr"]
 # 24-bit colour: xvfb-run's default screen (640x480x8) has no visual GLX can draw on.

@@ -22,7 +22,7 @@ d. a 20 s ``paper-1`` ``twr.simulate()`` after warm-up, plant construction inclu
 e. the whole ``twr run paper-1`` process, warm cache;
 f. the first use of the control kernel with an empty numba cache (a fresh process);
 g. peak resident memory of a ``twr run paper-1`` process, MB;
-h. rendering throughput at 640x480, ``preview`` and ``high`` (:func:`twr.viz.render.render_fps`,
+h. rendering throughput at 640x480, ``preview`` and ``high`` (:func:`twr.bench.render.render_fps`,
    without encoding).
 
 ``twr bench`` prints the table; ``--write BENCHMARKS.md`` also replaces the section
@@ -357,7 +357,7 @@ def run(
         )
     )
     if render:
-        from twr.viz.render import render_fps
+        from twr.bench.render import render_fps
 
         for quality in ("preview", "high"):
             fps = render_fps(quality)

@@ -25,8 +25,8 @@ from twr.core.errors import ConfigError, Terminated, TwrError
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT = 0, 1, 2
 EXIT_INTERRUPTED, EXIT_TERMINATED = 128 + signal.SIGINT, 128 + signal.SIGTERM
 
-_VIDEO_DEFAULTS = {"fps": 30.0, "size": (640, 480), "quality": "preview", "camera": "chase"}
-"""The video options' values when ``--video`` is given without them."""
+_VIDEO_OPTIONS = ("fps", "size", "quality", "camera")
+"""The options of ``twr run`` that apply to a video (their defaults: twr.viz.settings)."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -124,19 +124,20 @@ def _summary(metrics: dict, fall_reason: str = "") -> str:
     )
 
 
-def _video_options(args: argparse.Namespace) -> None:
-    """Refuses video options without ``--video``; fills in their defaults with it."""
-    for name, default in _VIDEO_DEFAULTS.items():
-        if getattr(args, name) is None:
-            setattr(args, name, default)
-        elif not args.video:
-            raise ConfigError(f"--{name}", "applies to a video: give --video FILE.mp4 too")
-    if args.video and args.plant != "mujoco":
+def _video_options(args: argparse.Namespace, scenario: Any) -> Any:
+    """Returns the video's settings (:func:`twr.viz.settings.video_settings`), None
+    without ``--video``; refuses video options without it."""
+    if not args.video:
+        for name in _VIDEO_OPTIONS:
+            if getattr(args, name) is not None:
+                raise ConfigError(f"--{name}", "applies to a video: give --video FILE.mp4 too")
+        return None
+    if args.plant != "mujoco":
         raise ConfigError("--video", "needs --plant mujoco (the kinematic plant has no scene)")
-    if args.video:
-        from twr.viz.render import check_camera
+    from twr.viz.settings import video_settings
 
-        check_camera(args.camera, "--camera")
+    options = {name: getattr(args, name) for name in _VIDEO_OPTIONS}
+    return video_settings(scenario.duration, scenario.controller.rate_hz, **options)
 
 
 def _scenario(args: argparse.Namespace) -> Any:
@@ -185,25 +186,16 @@ def _cmd_run(args: argparse.Namespace) -> int:
     outputs = check_outputs(
         {"--metrics": args.metrics, "--log": args.log, "--plot": args.plot, "--video": args.video}
     )
-    _video_options(args)
     scenario = _scenario(args)
+    video = _video_options(args, scenario)
 
     from twr.sim.loop import simulate, write_log_csv
 
     recorder = None
-    if args.video:
-        from twr.viz.render import check_frame_size
+    if video is not None:
         from twr.viz.video import VideoRecorder
 
-        check_frame_size(args.size, "--size")
-        recorder = VideoRecorder(
-            args.video,
-            fps=args.fps,
-            size=args.size,
-            quality=args.quality,
-            duration=scenario.duration,
-            camera=args.camera,
-        )
+        recorder = VideoRecorder(args.video, video, duration=scenario.duration)
     try:
         # One progress bar at a time: the video's, when there is one.
         bar = contextlib.nullcontext() if recorder else _progress(f"simulating {scenario.name}")
@@ -242,7 +234,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
         {"--screenshot": args.screenshot, "--metrics": args.metrics},
         formats={"--screenshot": (".png",)},
     )
-    from twr.viz.render import check_camera
+    from twr.viz.camera import check_camera
 
     check_camera(args.camera, "--camera")
     scenario = _scenario(args)
@@ -288,14 +280,11 @@ def _cmd_paper(args: argparse.Namespace) -> int:
 
 
 def _size(text: str) -> tuple[int, int]:
+    """Parses ``WxH``; its range is checked with the other video options."""
     try:
         w, h = (int(x) for x in text.lower().split("x"))
     except ValueError:
         raise argparse.ArgumentTypeError(f"--size must be WxH in pixels, got {text!r}") from None
-    if w <= 0 or h <= 0 or w % 2 or h % 2:
-        raise argparse.ArgumentTypeError(
-            f"--size needs even positive width and height, got {text!r}"
-        )
     return w, h
 
 
@@ -303,6 +292,8 @@ def build_parser() -> argparse.ArgumentParser:
     """Returns the argument parser of ``twr``."""
     from twr.config.scenario import PLANTS
     from twr.control.laws import KINDS
+    from twr.viz.camera import CAMERAS
+    from twr.viz.settings import DEFAULT, QUALITIES, SIDE_RANGE
 
     parser = _Parser(
         prog="twr",
@@ -351,29 +342,32 @@ def build_parser() -> argparse.ArgumentParser:
         help="write a one-page plot: trajectories, errors, commands, pitch (.png, .svg or .pdf)",
     )
     p.add_argument("--video", metavar="FILE.mp4", help="render the run off-screen to an H.264 MP4")
+    width, height = DEFAULT.size
     p.add_argument(
         "--fps",
         type=_float_arg("--fps", positive=True),
         metavar="HZ",
-        help="video frames per simulated second (default 30; needs --video)",
+        help=f"video frames per simulated second, at most the scenario's outer rate "
+        f"(controller.rate_hz) (default {DEFAULT.fps:g}; needs --video)",
     )
     p.add_argument(
         "--size",
         type=_size,
         metavar="WxH",
-        help="video frame size, even pixels (default 640x480; needs --video)",
+        help=f"video frame size, even pixels from {SIDE_RANGE[0]} to {SIDE_RANGE[1]} a side "
+        f"(default {width}x{height}; needs --video)",
     )
     p.add_argument(
         "--quality",
-        choices=("preview", "high"),
+        choices=QUALITIES,
         help="preview: no shadows, reflections or multisampling, fast; high: the model's "
-        "visuals (default preview; needs --video)",
+        f"visuals (default {DEFAULT.quality}; needs --video)",
     )
     p.add_argument(
         "--camera",
-        metavar="chase|top|side",
+        metavar="|".join(CAMERAS),
         help="chase: behind TWR-A; top: down on both robots, the paper's x-y view; side: "
-        "beside TWR-A (default chase; needs --video)",
+        f"beside TWR-A (default {DEFAULT.camera}; needs --video)",
     )
     p.set_defaults(func=_cmd_run)
 
@@ -395,8 +389,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--camera",
-        default="chase",
-        metavar="chase|top|side",
+        default=DEFAULT.camera,
+        metavar="|".join(CAMERAS),
         help="chase: tracks TWR-A, turned and zoomed with the mouse; top: down on both "
         "robots, the paper's x-y view; side: beside TWR-A (top and side move the camera "
         "themselves; default chase)",

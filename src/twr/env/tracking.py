@@ -60,6 +60,7 @@ from twr.core.errors import ConfigError, TwrWarning
 from twr.core.kinematics import body_error, posture_error
 from twr.sim import metrics as met
 from twr.sim.loop import OuterLoop, reference_violations
+from twr.viz.settings import DEFAULT as VIDEO_DEFAULT
 
 FAIL_COST = (1.0 / met.SETTLING_POSITION_M) ** 2 * 0.25
 """Cost per second left of a fall or lost tracking, 1/s: that of a 0.5 m error
@@ -88,9 +89,9 @@ class TrackingEnv(gym.Env):
         Weight of ``|action|^2`` in the reward.
     render_mode : None or "rgb_array"
         ``"rgb_array"``: :meth:`render` returns the frame of
-        :class:`twr.viz.render.FrameRenderer`, as in the videos.
+        :class:`twr.viz.frames.FrameRenderer`, as in the videos.
     render_size : (int, int)
-        Frame (width, height), pixels.
+        Frame (width, height), pixels; by default the videos' (:data:`twr.viz.settings.DEFAULT`).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 100}
@@ -103,7 +104,7 @@ class TrackingEnv(gym.Env):
         start_box: tuple[float, float, float] | None = None,
         effort_weight: float = 0.01,
         render_mode: str | None = None,
-        render_size: tuple[int, int] = (640, 480),
+        render_size: tuple[int, int] = VIDEO_DEFAULT.size,
     ):
         from twr.sim.balancing import BalancingPlant
 
@@ -230,7 +231,7 @@ class TrackingEnv(gym.Env):
     def render(self):
         if self.render_mode != "rgb_array":
             return None
-        from twr.viz.render import FrameRenderer
+        from twr.viz.frames import FrameRenderer
 
         if self._renderer is None:
             self._renderer = FrameRenderer(self.plant.robot.model, self._render_size)

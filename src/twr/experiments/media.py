@@ -44,7 +44,7 @@ def _stem(out: Path, name: str, kind: str) -> Path:
 
 
 def _still_paths(out: Path) -> dict[str, Path]:
-    from twr.viz.render import CAMERAS
+    from twr.viz.camera import CAMERAS
 
     return {camera: out / f"still-{camera}.png" for camera in CAMERAS}
 
@@ -72,19 +72,21 @@ def make_stills(out: Path) -> list[Path]:
     return recorder.written
 
 
-def make_mujoco_media(out: Path, *, video: bool = True, fps: float = 30.0) -> list[Path]:
-    """Runs :data:`MUJOCO_RUNS` on the MuJoCo plant and writes MP4, PNG and JSON for each."""
+def make_mujoco_media(out: Path, *, video: bool = True) -> list[Path]:
+    """Runs :data:`MUJOCO_RUNS` on the MuJoCo plant and writes MP4, PNG and JSON for each;
+    the videos have the settings of ``twr run --video``
+    (:func:`twr.viz.settings.video_settings`)."""
     written = []
     for name, kind in MUJOCO_RUNS:
         scenario = sc.BUILTIN[name][1].with_controller(kind=kind)
         stem = _stem(out, name, kind)
         recorder = None
         if video:
+            from twr.viz.settings import video_settings
             from twr.viz.video import VideoRecorder
 
-            recorder = VideoRecorder(
-                stem.with_suffix(".mp4"), fps=fps, quality="preview", duration=scenario.duration
-            )
+            settings = video_settings(scenario.duration, scenario.controller.rate_hz)
+            recorder = VideoRecorder(stem.with_suffix(".mp4"), settings, duration=scenario.duration)
         try:
             result = simulate(scenario, plant="mujoco", on_update=recorder and recorder.on_update)
         except BaseException:

@@ -2,14 +2,15 @@
 
 A :class:`LiveView` is handed to :func:`twr.sim.loop.simulate` as ``on_update``, the loop
 of ``twr run``, so a viewed run's metrics are a run's. At each outer update it draws
-TWR-B's ghost and both traces into the viewer's ``user_scn`` (:class:`twr.viz.render.Decor`,
-the videos' drawing), writes the overlay's lines (:func:`twr.viz.render.overlay_lines`)
+TWR-B's ghost and both traces into the viewer's ``user_scn`` (:class:`twr.viz.decor.Decor`,
+the videos' drawing), writes the overlay's lines (:func:`twr.viz.overlay.overlay_lines`)
 with ``set_texts``, syncs the window and sleeps until the wall clock reaches the
 simulated time divided by ``speed``. Space pauses and resumes. The ``chase`` camera
-tracks TWR-A's chassis and MuJoCo's mouse controls turn and zoom it; ``top`` and
-``side`` are the videos' cameras (:class:`twr.viz.render.CameraRig`), which move
-themselves at every window update. TWR-A's body is painted
-:data:`twr.viz.render.ROBOT_A_RGB` in the plant's model (visual fields only).
+tracks TWR-A's chassis from the videos' chase pose (:mod:`twr.viz.camera`) and MuJoCo's
+mouse controls turn and zoom it; ``top`` and ``side`` are the videos' cameras
+(:class:`twr.viz.camera.CameraRig`), which move themselves at every window update.
+TWR-A's body is painted :data:`twr.viz.palette.ROBOT_A_RGB` in the plant's model (visual
+fields only).
 
 The window is made with GLFW, which needs an X or Wayland display; ``MUJOCO_GL`` is
 set to ``glfw`` here before ``mujoco`` is imported (the videos' off-screen renderer
@@ -24,26 +25,32 @@ os.environ.setdefault("MUJOCO_GL", "glfw")  # before anything imports mujoco
 
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
-from typing import Any  # noqa: E402
+from typing import TYPE_CHECKING, Any  # noqa: E402
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from twr.core.errors import TwrError  # noqa: E402
-from twr.viz.render import (  # noqa: E402
+from twr.model.contract import CHASSIS_BODY  # noqa: E402
+from twr.viz.camera import (  # noqa: E402
+    CHASE_DISTANCE_M,
+    CHASE_ELEVATION_DEG,
     CameraRig,
-    Decor,
     check_camera,
-    overlay_lines,
-    paint_robot,
-    robot_of,
 )
+from twr.viz.decor import Decor  # noqa: E402
+from twr.viz.frames import robot_of  # noqa: E402
+from twr.viz.overlay import overlay_lines  # noqa: E402
+from twr.viz.palette import paint_robot  # noqa: E402
+
+if TYPE_CHECKING:
+    from twr.model.robot import Robot
+    from twr.sim.plant import Plant
 
 _SPACE = 32  # GLFW key code
 _SYNC_PERIOD = 1.0 / 60.0  # s of wall time between window updates, at most 60 a second
-_CAM_DISTANCE = 3.0  # m, the tracking camera's initial distance from the chassis
-_CAM_ELEVATION_DEG = -20.0
 _LINE_WIDTH = 3.0  # pixels, the traces in the window
+_PAUSED = ("(paused: Space)", (255, 255, 255))  # the overlay's last line while paused
 _SETTLE_S = 0.5  # s for the render thread to draw the last state before a screenshot
 
 
@@ -86,7 +93,7 @@ class LiveView:
     screenshot : str or Path, optional
         After the run (:meth:`finish`), save the window as it is shown to this PNG.
     camera : str
-        One of :data:`twr.viz.render.CAMERAS`.
+        One of :data:`twr.viz.camera.CAMERAS`.
     """
 
     def __init__(
@@ -100,26 +107,26 @@ class LiveView:
         self._handle: Any = None
         self._view_data: Any = None  # the copy of the state the window shows
         self._decor: Decor | None = None
-        self._shadow: Any = None
+        self._shadow: Robot | None = None
         self._wall0 = 0.0
         self._paused_s = 0.0  # wall time spent paused
         self._last_sync = -np.inf
-        self._state: tuple[float, Any, np.ndarray, np.ndarray] | None = None
+        self._state: tuple[float, Robot, np.ndarray, np.ndarray] | None = None
 
     def _key(self, keycode: int) -> None:  # on the viewer's thread
         if keycode == _SPACE:
             self.paused = not self.paused
 
-    def _open(self, robot: Any) -> None:
+    def _open(self, robot: Robot) -> None:
         import mujoco.viewer
 
         global _opened
         _opened = True
         paint_robot(robot.model)
         self._decor = Decor(robot.model, line_width=_LINE_WIDTH)
-        # The window shows a copy of the state: its render thread then never reads the
-        # simulation's own data while a physics step writes it (a viewed run's metrics
-        # differed from twr run's in the 13th digit without the copy).
+        # The window shows a copy of the state: its render thread then never touches the
+        # simulation's own data while a physics step writes it, and a viewed run's metrics
+        # are twr run's to the last bit (tests/test_viewer.py).
         self._view_data = mujoco.MjData(robot.model)
         self._handle = mujoco.viewer.launch_passive(
             robot.model,
@@ -131,15 +138,15 @@ class LiveView:
         cam = self._handle.cam
         if self.camera == "chase":
             cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
-            cam.trackbodyid = mujoco.mj_name2id(robot.model, mujoco.mjtObj.mjOBJ_BODY, "chassis")
-            cam.distance, cam.elevation = _CAM_DISTANCE, _CAM_ELEVATION_DEG
+            cam.trackbodyid = mujoco.mj_name2id(robot.model, mujoco.mjtObj.mjOBJ_BODY, CHASSIS_BODY)
+            cam.distance, cam.elevation = CHASE_DISTANCE_M[0], CHASE_ELEVATION_DEG
         else:
             viewport = self._handle.viewport
             aspect = viewport.width / viewport.height if viewport.height else 4.0 / 3.0
             self._rig = CameraRig(self.camera, aspect, float(robot.model.vis.global_.fovy))
         self._wall0 = time.perf_counter()
 
-    def on_update(self, t: float, plant: Any, posture_b: np.ndarray) -> None:
+    def on_update(self, t: float, plant: Plant, posture_b: np.ndarray) -> None:
         """Shows the state at simulated time ``t`` s; waits for its wall-clock time."""
         robot, self._shadow = robot_of(plant, self._shadow)
         if self._handle is None:
@@ -162,13 +169,13 @@ class LiveView:
         if delay > 0:
             time.sleep(delay)
 
-    def _show(self, t: float, robot: Any, pa: np.ndarray, pb: np.ndarray) -> None:
+    def _show(self, t: float, robot: Robot, pa: np.ndarray, pb: np.ndarray) -> None:
         handle = self._handle
         if not handle.is_running():
             raise WindowClosed()
-        text = "\n".join(line for line, _ in overlay_lines(t, pa, pb, robot.pitch()))
+        lines = overlay_lines(t, pa, pb, robot.pitch())
         if self.paused:
-            text += "\n(paused: Space)"
+            lines.append(_PAUSED)
         with handle.lock():
             view, data = self._view_data, robot.data
             view.time, view.qpos[:], view.qvel[:] = data.time, data.qpos, data.qvel
@@ -178,6 +185,7 @@ class LiveView:
             handle.user_scn.ngeom = 0
             assert self._decor is not None
             self._decor.draw(handle.user_scn, pa, pb)
+        text = "\n".join(line for line, _ in lines)
         handle.set_texts((mujoco.mjtFont.mjFONT_NORMAL, mujoco.mjtGridPos.mjGRID_TOPLEFT, text, ""))
         handle.sync()
         self._last_sync = time.perf_counter()
