@@ -18,7 +18,8 @@ import pytest
 from PIL import Image
 
 from twr.experiments.media import WALL_CLOCK_KEYS
-from twr.viz.palette import ROBOT_A_RGB, ROBOT_B_RGB
+from twr.viz.overlay import overlay_lines, panel_origin, panel_size, text_scale
+from twr.viz.palette import ROBOT_A_RGB, ROBOT_B_RGB, label_rgb
 
 TWR = [sys.executable, "-m", "twr"]
 # 24-bit colour: xvfb-run's default screen (640x480x8) has no visual GLX can draw on.
@@ -55,6 +56,22 @@ def _near(image: np.ndarray, rgb: tuple[float, ...], radius: float) -> np.ndarra
     return np.linalg.norm(image - 255.0 * np.asarray(rgb), axis=2) < radius
 
 
+def _panel_box(image: np.ndarray) -> tuple[slice, slice]:
+    """Returns the rows and columns of the overlay's panel in a window's screenshot: its
+    place and size on a frame of that height, as the videos draw it."""
+    scale = text_scale(image.shape[0])
+    top, left = panel_origin(scale)
+    height, width = panel_size(overlay_lines(0.0, np.zeros(3), np.zeros(3), 0.0), scale)
+    return slice(top, top + height), slice(left, left + width)
+
+
+def _scene(image: np.ndarray) -> np.ndarray:
+    """Returns the screenshot with the overlay's panel blacked out: the robots alone."""
+    scene = image.copy()
+    scene[_panel_box(image)] = 0.0
+    return scene
+
+
 @pytest.fixture(scope="module")
 def viewed(tmp_path_factory):
     """``twr view paper-1`` for 2 s at 4x real time, with a screenshot and its metrics."""
@@ -67,13 +84,12 @@ def viewed(tmp_path_factory):
 
 def test_the_screenshot_shows_robot_a_against_the_floor_and_the_ghost(viewed):
     _, shot, _, _ = viewed
-    image = np.asarray(Image.open(shot).convert("RGB"), dtype=float)
+    image = _scene(np.asarray(Image.open(shot).convert("RGB"), dtype=float))
     assert image.shape[0] > 200 and image.shape[1] > 200
-    # A's orange, or the salmon it turns under the translucent ghost where the two
-    # coincide (paper-1 starts A on B), is the only red in the window: red over green
-    # and blue by 50 levels or more (orange: 127, salmon ~110). The floor and sky are
-    # blue over red, the ghost's violet blue over red too. A covers about 10,000 pixels
-    # of the 853x682 window at 3 m.
+    # A's orange is the only red in the window, the overlay's panel aside: red over
+    # green and blue by 50 levels or more (orange: 127; red or salmon too). The floor
+    # and sky are blue over red, the ghost's violet blue over red too. A covers about
+    # 10,000 pixels of the 853x682 window at 3 m.
     red = image[:, :, 0] - np.maximum(image[:, :, 1], image[:, :, 2])
     a_pixels = red > 50
     assert a_pixels.sum() > 2000, "robot A's orange is in the window"
@@ -86,6 +102,20 @@ def test_the_screenshot_shows_robot_a_against_the_floor_and_the_ghost(viewed):
     rows, cols = np.nonzero(a_pixels)
     h, w = a_pixels.shape
     assert abs(np.median(cols) - w / 2) < w / 4 and abs(np.median(rows) - h / 2) < h / 3
+
+
+def test_the_legend_has_the_videos_colours(viewed):
+    # The overlay's panel at the window's top left, as a video frame has it: its legend's
+    # "A" line in TWR-A's orange and its "B" line in TWR-B's violet, within 40 levels (RGB
+    # distance: the text's anti-aliased edges blend into the panel, its cores do not).
+    # MuJoCo's own overlay text is one colour, white, for every line.
+    _, shot, _, _ = viewed
+    image = np.asarray(Image.open(shot).convert("RGB"), dtype=float)
+    panel = image[_panel_box(image)]
+    for rgb in (ROBOT_A_RGB, ROBOT_B_RGB):
+        label = np.asarray(label_rgb(rgb), dtype=float)
+        inked = np.linalg.norm(panel - label, axis=2) < 40
+        assert inked.sum() > 20, f"no pixel of the legend's {label} in the panel"
 
 
 def test_a_viewed_run_has_the_metrics_of_twr_run(viewed, tmp_path):
@@ -106,14 +136,27 @@ def test_a_viewed_run_has_the_metrics_of_twr_run(viewed, tmp_path):
     assert "paper-1: paper on mujoco, 2.00 s simulated" in proc.stdout
 
 
-def test_without_a_display_one_line_and_exit_2(tmp_path):
+def _unreachable_display() -> str:
+    """Returns an X display name no server answers: no socket of that number, and above
+    the numbers xvfb-run -a takes (from 99 up) for the other tests."""
+    number = 5000
+    while os.path.exists(f"/tmp/.X11-unix/X{number}") or os.path.exists(f"/tmp/.X{number}-lock"):
+        number += 1
+    return f":{number}"
+
+
+@pytest.mark.parametrize("display", [None, "unreachable"])
+def test_without_a_display_one_line_and_exit_2(tmp_path, display):
+    # No DISPLAY at all, or one nobody answers (GLFW then fails to open it, and its own
+    # warning must not come before twr's line).
     shot = tmp_path / "s.png"
+    extra = {} if display is None else {"DISPLAY": _unreachable_display()}
     proc = subprocess.run(
         [*TWR, "view", "paper-1", "--duration", "1", "--screenshot", str(shot)],
         capture_output=True,
         text=True,
         timeout=120,
-        env=_env(),
+        env=_env(**extra),
     )
     assert proc.returncode == 2, proc.stderr
     assert "Traceback" not in proc.stderr
@@ -164,7 +207,7 @@ def test_the_top_camera_frames_both_robots(tmp_path):
         "--screenshot",
         str(shot),
     )
-    image = np.asarray(Image.open(shot).convert("RGB"), dtype=float)
+    image = _scene(np.asarray(Image.open(shot).convert("RGB"), dtype=float))
     red = image[:, :, 0] - np.maximum(image[:, :, 1], image[:, :, 2])
     a_rows, a_cols = np.nonzero(red > 50)
     b_rows, b_cols = np.nonzero(_near(image, ROBOT_B_RGB, 80))

@@ -3,9 +3,11 @@
 A :class:`LiveView` is handed to :func:`twr.sim.loop.simulate` as ``on_update``, the loop
 of ``twr run``, so a viewed run's metrics are a run's. At each outer update it draws
 TWR-B's ghost and both traces into the viewer's ``user_scn`` (:class:`twr.viz.decor.Decor`,
-the videos' drawing), writes the overlay's lines (:func:`twr.viz.overlay.overlay_lines`)
-with ``set_texts``, syncs the window and sleeps until the wall clock reaches the
-simulated time divided by ``speed``. Space pauses and resumes. The ``chase`` camera
+the videos' drawing), shows the overlay's lines (:func:`twr.viz.overlay.overlay_lines`)
+on a panel drawn as the videos draw them (:func:`twr.viz.overlay.text_panel`, the same
+font and colours), syncs the window and sleeps until the wall clock reaches the
+simulated time divided by ``speed``. Space pauses and resumes (a hint at the bottom
+left says so). The ``chase`` camera
 tracks TWR-A's chassis from the videos' chase pose (:mod:`twr.viz.camera`) and MuJoCo's
 mouse controls turn and zoom it; ``top`` and ``side`` are the videos' cameras
 (:class:`twr.viz.camera.CameraRig`), which move themselves at every window update.
@@ -24,6 +26,7 @@ import os
 os.environ.setdefault("MUJOCO_GL", "glfw")  # before anything imports mujoco
 
 import time  # noqa: E402
+import warnings  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import TYPE_CHECKING, Any  # noqa: E402
 
@@ -40,7 +43,13 @@ from twr.viz.camera import (  # noqa: E402
 )
 from twr.viz.decor import Decor  # noqa: E402
 from twr.viz.frames import robot_of  # noqa: E402
-from twr.viz.overlay import overlay_lines  # noqa: E402
+from twr.viz.overlay import (  # noqa: E402
+    Line,
+    overlay_lines,
+    panel_origin,
+    text_panel,
+    text_scale,
+)
 from twr.viz.palette import paint_robot  # noqa: E402
 
 if TYPE_CHECKING:
@@ -50,7 +59,7 @@ if TYPE_CHECKING:
 _SPACE = 32  # GLFW key code
 _SYNC_PERIOD = 1.0 / 60.0  # s of wall time between window updates, at most 60 a second
 _LINE_WIDTH = 3.0  # pixels, the traces in the window
-_PAUSED = ("(paused: Space)", (255, 255, 255))  # the overlay's last line while paused
+_HINTS = ("Space pauses", "paused: Space resumes")  # the window's bottom line, running | paused
 _SETTLE_S = 0.5  # s for the render thread to draw the last state before a screenshot
 
 
@@ -76,7 +85,10 @@ def check_display() -> None:
         raise NoDisplay("no display: run under xvfb-run, or use `twr run --video`")
     import glfw
 
-    if not glfw.init():
+    with warnings.catch_warnings():  # GLFW's own warning would come before the one line
+        warnings.simplefilter("ignore", glfw.GLFWError)
+        reached = glfw.init()
+    if not reached:
         raise NoDisplay(
             f"no display: GLFW cannot open {os.environ.get('DISPLAY') or 'the display'}: "
             "run under xvfb-run, or use `twr run --video`"
@@ -159,6 +171,8 @@ class LiveView:
         now = time.perf_counter()
         if now - self._last_sync >= _SYNC_PERIOD:
             self._show(t, robot, pa, pb)
+        if self.paused:
+            self._show_hint()
         while self.paused:
             if not self._handle.is_running():
                 raise WindowClosed()
@@ -173,9 +187,6 @@ class LiveView:
         handle = self._handle
         if not handle.is_running():
             raise WindowClosed()
-        lines = overlay_lines(t, pa, pb, robot.pitch())
-        if self.paused:
-            lines.append(_PAUSED)
         with handle.lock():
             view, data = self._view_data, robot.data
             view.time, view.qpos[:], view.qvel[:] = data.time, data.qpos, data.qvel
@@ -185,10 +196,33 @@ class LiveView:
             handle.user_scn.ngeom = 0
             assert self._decor is not None
             self._decor.draw(handle.user_scn, pa, pb)
-        text = "\n".join(line for line, _ in lines)
-        handle.set_texts((mujoco.mjtFont.mjFONT_NORMAL, mujoco.mjtGridPos.mjGRID_TOPLEFT, text, ""))
+        # The hint first: MuJoCo draws the images after the texts, which turn its depth test
+        # off; without a text, the panel would be hidden wherever the floor is behind it.
+        self._show_hint()
+        self._show_panel(overlay_lines(t, pa, pb, robot.pitch()))
         handle.sync()
         self._last_sync = time.perf_counter()
+
+    def _show_hint(self) -> None:
+        """Shows the window's bottom line: how to pause, or how to resume."""
+        font, bottom_left = mujoco.mjtFont.mjFONT_NORMAL, mujoco.mjtGridPos.mjGRID_BOTTOMLEFT
+        self._handle.set_texts((font, bottom_left, _HINTS[self.paused], ""))
+
+    def _show_panel(self, lines: list[Line]) -> None:
+        """Shows the overlay's lines at the window's top left, as a video frame shows them."""
+        viewport = self._handle.viewport
+        if viewport is None:  # the window is closing
+            return
+        scale = text_scale(int(viewport.height))
+        panel = text_panel(lines, scale=scale)
+        top, left = panel_origin(scale)
+        height = min(panel.shape[0], int(viewport.height) - top)
+        width = min(panel.shape[1], int(viewport.width) - left)
+        if height <= 0 or width <= 0:
+            return
+        # MjrRect counts rows from the bottom of the window.
+        rect = mujoco.MjrRect(left, int(viewport.height) - top - height, width, height)
+        self._handle.set_images((rect, np.ascontiguousarray(panel[:height, :width])))
 
     def finish(self) -> Path | None:
         """Shows the last state; saves the screenshot, if asked, and closes the window.
