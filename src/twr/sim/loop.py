@@ -152,7 +152,8 @@ def simulate(
     progress
         Called with the fraction done, about 100 times per run.
     on_update
-        Called at each outer update with (t, plant, posture of B); used to render.
+        Called at each outer update with (t, plant, posture of B) of the update's log row,
+        the plant in its state at ``t``, before it advances; used to render.
     """
     wall0 = time.perf_counter()  # the run's cost includes designing the plant's inner loop
     plant_obj = make_plant(plant, scenario) if isinstance(plant, str) else plant
@@ -279,13 +280,13 @@ def _run(
     report_every = max(1, (len(loop.rows) - 1) // 100)
     while True:
         loop.observe()
+        if on_update is not None:  # the state of this update's row, before the plant advances
+            on_update(loop.t, loop.plant, np.array(loop.pb))
         if loop.done:
             u = (math.nan, math.nan)
         else:
             u = controller.command(loop.observation())
         loop.act(u)
-        if on_update is not None:
-            on_update(loop.t, loop.plant, np.array(loop.pb))
         if loop.done:
             return
         if progress is not None and loop.k % report_every == 0:
