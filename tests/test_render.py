@@ -23,7 +23,7 @@ import pytest
 
 from twr.core.errors import ConfigError
 from twr.model.robot import Robot
-from twr.viz import encoder, floors, gl, overlay, palette, settings, traces, video
+from twr.viz import encoder, floors, gl, overlay, settings, traces, video
 from twr.viz.frames import FrameRenderer
 from twr.viz.gl import RenderError
 from twr.viz.settings import VideoSettings
@@ -621,7 +621,7 @@ def test_recorder_collected_on_the_feeds_own_thread_ends_it(tmp_path, robot, mon
     assert list(tmp_path.iterdir()) == []
 
 
-# -- what a viewer sees: A against the floor, the ghost over A ----------------------------------
+# -- what a viewer sees: A against the floor (tests/test_viz_look.py: A orange, the ghost) ------
 
 
 def _frame_and_ids(robot, posture_b, *, camera="chase", show_ghost=True):
@@ -669,23 +669,6 @@ def test_robot_a_stands_out_from_the_floor_in_a_chase_frame(robot):
     # comes within 90 of the floor; 120 sits between and tolerates the shading of either.
     assert np.linalg.norm(a_rgb - floor_rgb) > 120, (a_rgb, floor_rgb)
     assert a_rgb[0] > a_rgb[2] + 80, f"A is orange, red over blue: {a_rgb}"
-
-
-def test_the_ghost_shows_where_it_overlaps_robot_a(robot):
-    # TWR-B exactly where A is: the worst case, the ghost's geoms coincide with A's.
-    plain, ids = _frame_and_ids(robot, (0.0, 0.0, 0.0), show_ghost=False)
-    ghost, _ = _frame_and_ids(robot, (0.0, 0.0, 0.0), show_ghost=True)
-    body = mujoco.mj_name2id(robot.model, mujoco.mjtObj.mjOBJ_GEOM, "chassis_visual")
-    a_mask = ids == body
-    tint = np.abs(ghost[a_mask] - plain[a_mask]).mean()
-    # A ghost the size of A is hidden inside it (its faces fail the depth test or
-    # z-fight): a difference of a few levels. Drawn larger and translucent it tints
-    # every pixel of A by 18 % of (violet - orange): about 30 levels on average.
-    assert tint > 25, f"the ghost changes A's pixels by {tint:.1f} levels only"
-    # The marker above the ghost is opaque violet, over the sky or the floor.
-    b_rgb = np.array(palette.ROBOT_B_RGB) * 255
-    marker = np.linalg.norm(ghost - b_rgb, axis=2) < 90
-    assert marker.sum() > 20, "the ghost's marker is drawn"
 
 
 def test_stills_are_the_frames_of_their_time_from_each_camera(tmp_path):

@@ -56,6 +56,13 @@ def _near(image: np.ndarray, rgb: tuple[float, ...], radius: float) -> np.ndarra
     return np.linalg.norm(image - 255.0 * np.asarray(rgb), axis=2) < radius
 
 
+def _hue_deg(rgb: np.ndarray) -> np.ndarray:
+    """Returns the HSV hue of (n, 3) RGB values, degrees in [0, 360)."""
+    import colorsys
+
+    return np.array([360.0 * colorsys.rgb_to_hsv(*(c / 255.0))[0] for c in rgb])
+
+
 def _panel_box(image: np.ndarray) -> tuple[slice, slice]:
     """Returns the rows and columns of the overlay's panel in a window's screenshot: its
     place and size on a frame of that height, as the videos draw it."""
@@ -93,6 +100,12 @@ def test_the_screenshot_shows_robot_a_against_the_floor_and_the_ghost(viewed):
     red = image[:, :, 0] - np.maximum(image[:, :, 1], image[:, :, 2])
     a_pixels = red > 50
     assert a_pixels.sum() > 2000, "robot A's orange is in the window"
+    # And it reads orange, not red, with the ghost over it (paper-1 starts A on B and
+    # tracks it within centimetres): hue 15-45 deg, tests/test_viz_look.py's band, on
+    # 90 % of those pixels (the rest: edges blending with the floor, and where B's
+    # upright ghost shows beside the leaning A).
+    hue = _hue_deg(image[a_pixels])
+    assert np.mean((hue >= 15.0) & (hue <= 45.0)) > 0.9, np.median(hue)
     floor = np.median(image.reshape(-1, 3), axis=0)  # most of the window is floor
     assert np.linalg.norm(floor - 255.0 * np.asarray(ROBOT_A_RGB)) > 150, floor
     # The ghost's opaque marker above A: violet within 80 levels (RGB distance) as the

@@ -1,5 +1,9 @@
 """TWR-B drawn as a ghost of TWR-A: a translucent copy of A's visual geoms posed at B's
 posture, with an opaque marker above it, added to a scene as decor (never to the model).
+
+The ghost is a little smaller than A: where B coincides with A (A tracking B well, most of
+a run) its surface lies inside A's, so A keeps its own colour, and the ghost shows where B
+is apart from A, by the distance between them. The marker shows B wherever it is.
 """
 
 from __future__ import annotations
@@ -12,8 +16,10 @@ import numpy as np
 from twr.model.contract import CHASSIS_BODY
 from twr.viz.palette import ROBOT_B_RGB, is_visual
 
-_RGBA = (*ROBOT_B_RGB, 0.18)  # translucent: A shows through where they overlap
-_INFLATE = 1.06  # the ghost's size over A's: its surface in front of A's when they coincide
+_RGBA = (*ROBOT_B_RGB, 0.18)  # translucent: the floor and A show through it
+# The ghost's size over A's: its surface inside A's when they coincide, so A is not tinted
+# violet (a translucent violet over A's orange reads red); apart, the two never z-fight.
+_SCALE = 0.94
 _MARKER_RGBA = (*ROBOT_B_RGB, 1.0)  # an opaque sphere above the ghost, seen over A too
 _MARKER_RADIUS = 0.035  # m
 _MARKER_GAP = 0.12  # m from the ghost's top to the marker's centre
@@ -96,28 +102,38 @@ def add_decor_geom(scene: mujoco.MjvScene, gtype: int, size, pos, mat, rgba: np.
     mujoco.mjv_initGeom(geom, gtype, size, pos, mat, rgba)
     geom.category = mujoco.mjtCatBit.mjCAT_DECOR
     geom.transparent = int(rgba[3] < 1.0)
+    geom.objtype, geom.objid = mujoco.mjtObj.mjOBJ_UNKNOWN, -1  # the slot may hold an old geom's
     geom.segid = scene.ngeom  # as mjv_updateScene numbers its geoms (segmentation)
     scene.ngeom += 1
 
 
 class Ghost:
-    """TWR-B's ghost for a robot ``model``: its geoms, ``_INFLATE`` times larger than A's,
+    """TWR-B's ghost for a robot ``model``: its geoms, ``_SCALE`` times A's size,
     translucent in :data:`~twr.viz.palette.ROBOT_B_RGB`, and an opaque marker above."""
 
     def __init__(self, model: mujoco.MjModel) -> None:
         self._geoms, self._axle_height = ghost_template(model)
         top = max(float(pos[2] + np.max(size[:3])) for _, size, pos, _ in self._geoms)
-        self._marker_z = self._axle_height + _INFLATE * top + _MARKER_GAP
+        self._marker_z = self._axle_height + top + _MARKER_GAP
 
     def draw(self, scene: mujoco.MjvScene, posture_b: np.ndarray) -> None:
-        """Appends the ghost at ``posture_b`` (x m, y m, psi rad) to ``scene``."""
+        """Appends the ghost and its marker at ``posture_b`` (x m, y m, psi rad) to ``scene``."""
+        self.draw_body(scene, posture_b)
+        self.draw_marker(scene, posture_b)
+
+    def draw_body(self, scene: mujoco.MjvScene, posture_b: np.ndarray) -> None:
+        """Appends the ghost's translucent geoms at ``posture_b`` to ``scene``."""
         x, y, heading = (float(v) for v in posture_b[:3])
         rot = _rot_z(heading)
         origin = np.array([x, y, self._axle_height])
         rgba = np.array(_RGBA, dtype=np.float32)
         for gtype, size, pos, mat in self._geoms:
             world_mat = (rot @ mat).ravel()
-            add_decor_geom(scene, gtype, _INFLATE * size, origin + rot @ pos, world_mat, rgba)
+            add_decor_geom(scene, gtype, _SCALE * size, origin + rot @ pos, world_mat, rgba)
+
+    def draw_marker(self, scene: mujoco.MjvScene, posture_b: np.ndarray) -> None:
+        """Appends the opaque marker above ``posture_b`` to ``scene``."""
+        x, y = float(posture_b[0]), float(posture_b[1])
         add_decor_geom(
             scene,
             mujoco.mjtGeom.mjGEOM_SPHERE,

@@ -83,6 +83,7 @@ def draw_trace(
     # Hundreds of segments a frame: the endpoint arrays are reused and the lookups hoisted.
     start, end = np.array([0.0, 0.0, z]), np.array([0.0, 0.0, z])
     line, decor = mujoco.mjtGeom.mjGEOM_LINE, mujoco.mjtCatBit.mjCAT_DECOR
+    unknown = mujoco.mjtObj.mjOBJ_UNKNOWN
     geoms, n, n_max = scene.geoms, scene.ngeom, scene.maxgeom
     for (x0, y0), (x1, y1) in zip(points[:-1], points[1:], strict=True):
         if n >= n_max:
@@ -92,6 +93,7 @@ def draw_trace(
         start[0], start[1], end[0], end[1] = x0, y0, x1, y1
         mujoco.mjv_connector(geom, line, width, start, end)
         geom.category = decor
+        geom.objtype, geom.objid = unknown, -1  # the slot may hold an old geom's
         geom.segid = n  # as mjv_updateScene numbers its geoms (segmentation)
         n += 1
     scene.ngeom = n
