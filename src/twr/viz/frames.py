@@ -15,13 +15,10 @@ import math
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
-from twr.viz import gl  # first: it sets MUJOCO_GL before mujoco is imported
-
-# isort: split
 import mujoco
 import numpy as np
 
-from twr.viz import floors
+from twr.viz import floors, gl
 from twr.viz.camera import CAMERAS, CameraRig, check_camera
 from twr.viz.decor import Decor
 from twr.viz.overlay import Line, draw_text, panel_origin, text_scale

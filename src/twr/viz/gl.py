@@ -1,23 +1,20 @@
 """The headless OpenGL backend of the off-screen renderer (EGL or OSMesa) and its limits.
 
-``MUJOCO_GL`` is read when ``mujoco`` is first imported, so it is set here before
-that import; if ``mujoco`` was imported earlier with another backend (for instance
+``MUJOCO_GL`` is read when ``mujoco`` is first imported; ``import twr`` sets it to
+``egl`` unless it is set. If ``mujoco`` was imported with another backend (for instance
 glfw, which needs a display), the renderer is still built on EGL or OSMesa (see
 :func:`make_renderer`).
 """
 
 from __future__ import annotations
 
+import importlib
 import os
 
-os.environ.setdefault("MUJOCO_GL", "egl")  # before anything imports mujoco
+import mujoco
+import numpy as np
 
-import importlib  # noqa: E402
-
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
-
-from twr.core.errors import TwrError  # noqa: E402
+from twr.core.errors import TwrError
 
 _BACKENDS = ("egl", "osmesa")  # headless GL backends tried in this order
 

@@ -14,43 +14,39 @@ mouse controls turn and zoom it; ``top`` and ``side`` are the videos' cameras
 TWR-A's body is painted :data:`twr.viz.palette.ROBOT_A_RGB` in the plant's model (visual
 fields only).
 
-The window is made with GLFW, which needs an X or Wayland display; ``MUJOCO_GL`` is
-set to ``glfw`` here before ``mujoco`` is imported (the videos' off-screen renderer
-still picks EGL or OSMesa for itself).
+The window is made by MuJoCo's viewer with GLFW, which needs an X or Wayland display,
+whatever ``MUJOCO_GL`` says (that variable picks the off-screen renderer's backend).
 """
 
 from __future__ import annotations
 
 import os
+import time
+import warnings
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
-os.environ.setdefault("MUJOCO_GL", "glfw")  # before anything imports mujoco
+import mujoco
+import numpy as np
 
-import time  # noqa: E402
-import warnings  # noqa: E402
-from pathlib import Path  # noqa: E402
-from typing import TYPE_CHECKING, Any  # noqa: E402
-
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
-
-from twr.core.errors import TwrError  # noqa: E402
-from twr.model.contract import CHASSIS_BODY  # noqa: E402
-from twr.viz.camera import (  # noqa: E402
+from twr.core.errors import TwrError
+from twr.model.contract import CHASSIS_BODY
+from twr.viz.camera import (
     CHASE_DISTANCE_M,
     CHASE_ELEVATION_DEG,
     CameraRig,
     check_camera,
 )
-from twr.viz.decor import Decor  # noqa: E402
-from twr.viz.frames import robot_of  # noqa: E402
-from twr.viz.overlay import (  # noqa: E402
+from twr.viz.decor import Decor
+from twr.viz.frames import robot_of
+from twr.viz.overlay import (
     Line,
     overlay_lines,
     panel_origin,
     text_panel,
     text_scale,
 )
-from twr.viz.palette import paint_robot  # noqa: E402
+from twr.viz.palette import paint_robot
 
 if TYPE_CHECKING:
     from twr.model.robot import Robot
