@@ -72,7 +72,7 @@ class _Returning:
         return self.value
 
 
-@pytest.mark.parametrize("value", [1.0, (1.0,), (1.0, 2.0, 3.0), "vw", None, (math.nan, 0.0)])
+@pytest.mark.parametrize("value", [1.0, (1.0,), (1.0, 2.0, 3.0, 4.0), "vw", None, (math.nan, 0.0)])
 def test_a_wrong_return_value_is_one_config_error_naming_the_law(value):
     with pytest.raises(ConfigError) as err:
         twr.simulate(_short(), plant="kinematic", controller=_Returning(value))

@@ -32,6 +32,10 @@ class ReferenceView(Protocol):
         """Returns the signed distance travelled by ``t`` (m) and its integral from 0 (m s)."""
         ...
 
+    def acceleration(self, t: float) -> float:
+        """Returns the forward acceleration at time ``t`` s, m/s^2 (0 at a speed step)."""
+        ...
+
 
 @dataclass(frozen=True, slots=True)
 class Observation:
@@ -50,6 +54,8 @@ class Observation:
         TWR-B's forward speed (m/s) and yaw rate (rad/s) at ``t``.
     reference
         TWR-B's whole trajectory: ``reference.state(t2)`` for any time ``t2``.
+    a_b
+        TWR-B's forward acceleration at ``t``, m/s^2 (0 at a speed step).
     """
 
     t: float
@@ -58,6 +64,7 @@ class Observation:
     v_b: float
     w_b: float
     reference: ReferenceView
+    a_b: float = 0.0
 
     def body_error(self) -> Posture:
         """Returns the posture error B - A in TWR-A's body frame, z of eqs. (9)-(11)."""
@@ -66,7 +73,9 @@ class Observation:
 
 @runtime_checkable
 class Controller(Protocol):
-    """A tracking law: an :class:`Observation` in, ``(v_a m/s, w_a rad/s)`` out.
+    """A tracking law: an :class:`Observation` in, ``(v_a m/s, w_a rad/s)`` out, or
+    ``(v_a, w_a, a_a)``: the command and the acceleration (m/s^2) it asks the robot to
+    lean for, which a balancing plant feeds forward to its inner loop.
 
     Optional attributes, read once per run: ``reset()``, called before it; ``rate_hz``
     (Hz), the rate to call it at, which the loop honours or refuses (a period that is

@@ -225,8 +225,10 @@ class BalancingPlant(Plant):
         estimated = self.estimator is not None
         self._inner.reset(self.robot.motor_controls, self._pitch_limit, estimated=estimated)
 
-    def advance(self, v: float, w: float, steps: int) -> None:
-        """Runs ``steps`` physics steps with the outer command (v m/s, w rad/s) held."""
+    def advance(self, v: float, w: float, steps: int, accel: float = 0.0) -> None:
+        """Runs ``steps`` physics steps with the outer command (v m/s, w rad/s) held; the
+        inner loop leans for ``accel`` (m/s^2) on top of the shaper's acceleration
+        reference."""
         if self.fell:
             return
         robot, world, inner = self.robot, self.world, self._inner
@@ -237,7 +239,7 @@ class BalancingPlant(Plant):
         shaper, in_kernel = self._shaper, self._shaper_in_kernel
         shaper_params, shaper_state = shaper.kernel_inputs if in_kernel else _NO_SHAPER
         inner.shaped = not in_kernel
-        v_ref, w_ref, a_ref = v, w, 0.0
+        v_ref, w_ref, a_ref = v, w, accel
         estimator, sensors = self.estimator, self.sensors
         per_inner, until = self._per_inner, self._until_inner
         while steps > 0:
@@ -246,7 +248,7 @@ class BalancingPlant(Plant):
                     inner.set_estimate(estimator.update(sensors.read(), inner.torques))
                 if not in_kernel:
                     v_ref, w_ref = (float(x) for x in shaper.step(v, w))
-                    a_ref = float(shaper.accel)
+                    a_ref = float(shaper.accel) + accel
                 status = inner_update(
                     xmat, qvel, warnings, ctrl, io, shaper_params, shaper_state, gains,
                     lqi_model, params, state, v_ref, w_ref, a_ref,

@@ -40,8 +40,9 @@ def inner_update(
     ``xmat`` and the free joint's ``qvel``); the LQR sees it, or the estimate in ``io``
     when ``io`` says so. ``(v, w)`` is the held outer command, shaped here by
     :func:`twr.control.shaping.shape_command` (``shaper``, ``shaper_state``) into the
-    references (v, w, a); or ``(v, w, a)`` are already shaped when ``io`` says so (a
-    shaper called in Python; the shaper arrays are then not read).
+    references (v, w, a), ``a`` (m/s^2) the shaper's acceleration reference plus the
+    ``a`` given (the law's feedforward); or ``(v, w, a)`` are already shaped when ``io``
+    says so (a shaper called in Python; the shaper arrays are then not read).
     ``gains`` to ``state`` are the LQI's (:attr:`twr.control.balance.BalanceController.
     kernel_inputs`). ``warnings`` are MuJoCo's warning counters, ``ctrl`` its controls.
     Returns :data:`OK` or the reason of a fall, with the fallen pitch in ``io``; ``io``
@@ -64,7 +65,7 @@ def inner_update(
             return FELL_ESTIMATE
     if io[_SHAPED] == 0.0:
         v, w = shape_command(shaper, shaper_state, v, w)
-        a = shaper_state[SHAPER_ACCEL]
+        a = shaper_state[SHAPER_ACCEL] + a  # the shaper's ramp and the law's feedforward
     left, right = lqi_torques(gains, model, params, state, s0, s1, s2, s3, v, w, a)
     io[_PEAK_TORQUE] = max(io[_PEAK_TORQUE], abs(left), abs(right))
     io[_UPDATES] += 1.0

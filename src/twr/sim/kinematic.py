@@ -59,8 +59,9 @@ class KinematicPlant(Plant):
         x, y, psi = self._posture
         return np.array([x, y, wrap_angle(psi)])
 
-    def advance(self, v: float, w: float, steps: int) -> None:
-        # One exact arc: the held command makes the substeps redundant.
+    def advance(self, v: float, w: float, steps: int, accel: float = 0.0) -> None:
+        # One exact arc: the held command makes the substeps redundant; the speed is the
+        # command's at once, so an acceleration to lean for means nothing here.
         self._posture = unicycle_advance(self._posture, v, w, steps * self._timestep)
         self._vw = (v, w)
 

@@ -70,6 +70,7 @@ class OuterLoop:
         self.t = t = timing.grid_time(self.step, self.dt)
         self.pa = plant.posture().tolist()
         xb, yb, psib, self.vb, self.wb = self.reference.state(t)
+        self.ab = self.reference.acceleration(t)
         self.pb = [xb, yb, psib]
         self.readings = plant.readings()
         self.done = self.step >= self.total_steps or plant.fell
@@ -81,12 +82,13 @@ class OuterLoop:
     def observation(self) -> Observation:
         """Returns what the tracking law sees at the current update."""
         return Observation(
-            self.t, tuple(self.seen), tuple(self.pb), self.vb, self.wb, self.reference
+            self.t, tuple(self.seen), tuple(self.pb), self.vb, self.wb, self.reference, self.ab
         )
 
-    def act(self, u: Sequence[float]) -> None:
+    def act(self, u: Sequence[float], accel: float = 0.0) -> None:
         """Logs the current row with the command ``u`` as the plant limits it; unless the
-        run is done, advances the plant one outer period with that command held."""
+        run is done, advances the plant one outer period with that command held and the
+        acceleration ``accel`` (m/s^2) fed forward."""
         plant = self.plant
         if not self.done:
             u = plant.limit_command(float(u[0]), float(u[1]))
@@ -94,7 +96,7 @@ class OuterLoop:
         if self.done:
             return
         n = min(self.steps_per_update, self.total_steps - self.step)
-        plant.advance(u[0], u[1], n)
+        plant.advance(u[0], u[1], n, accel)
         self.step += n
         if plant.fell and plant.fall_time is not None:
             # The physics stopped at the fall: the last row is there, not at the grid.

@@ -68,9 +68,10 @@ class Plant(abc.ABC):
         """Places TWR-A at ``posture`` ``(x m, y m, psi rad)`` moving forward at ``speed`` m/s."""
 
     @abc.abstractmethod
-    def advance(self, v: float, w: float, steps: int) -> None:
-        """Runs ``steps`` physics steps with the command ``(v m/s, w rad/s)`` held; stops
-        early, setting :attr:`fell`, if the robot falls."""
+    def advance(self, v: float, w: float, steps: int, accel: float = 0.0) -> None:
+        """Runs ``steps`` physics steps with the command ``(v m/s, w rad/s)`` held and the
+        acceleration ``accel`` (m/s^2) fed forward; stops early, setting :attr:`fell`, if
+        the robot falls."""
 
     def limit_command(self, v: float, w: float) -> tuple[float, float]:
         """Returns the command clipped to :attr:`limits`' ``v_max`` and ``w_max``."""

@@ -186,21 +186,20 @@ def law_steps(controller: Controller, scenario: Scenario, timestep: float) -> in
     return timing.rate_steps(rate, timestep, field_name)
 
 
-def checked_command(u: Any, name: str) -> tuple[float, float]:
-    """Returns a law's return value as (v m/s, w rad/s), or raises a ConfigError naming
-    the law if it is not two finite numbers."""
+def checked_command(u: Any, name: str) -> tuple[float, float, float]:
+    """Returns a law's return value as (v m/s, w rad/s, a m/s^2; a = 0 when it gives two),
+    or raises a ConfigError naming the law if it is not two or three finite numbers."""
     try:
-        v, w = u
-        v, w = float(v), float(w)
+        values = tuple(float(x) for x in u)
     except (TypeError, ValueError):
+        values = ()
+    if len(values) not in (2, 3):
         raise ConfigError(
-            "controller", f"{name}.command must return (v m/s, w rad/s), got {u!r}"
-        ) from None
-    if not (math.isfinite(v) and math.isfinite(w)):
-        raise ConfigError(
-            "controller", f"{name}.command returned a non-finite command ({v!r}, {w!r})"
+            "controller", f"{name}.command must return (v m/s, w rad/s[, a m/s^2]), got {u!r}"
         )
-    return v, w
+    if not all(math.isfinite(x) for x in values):
+        raise ConfigError("controller", f"{name}.command returned a non-finite command {u!r}")
+    return values if len(values) == 3 else (*values, 0.0)
 
 
 def simulate(
@@ -285,10 +284,10 @@ def _run(
         if on_update is not None:  # the state of this update's row, before the plant advances
             on_update(loop.t, loop.plant, np.array(loop.pb))
         if loop.done:
-            u = (math.nan, math.nan)
+            loop.act((math.nan, math.nan))
         else:
-            u = checked_command(law.command(loop.observation()), name)
-        loop.act(u)
+            v, w, a = checked_command(law.command(loop.observation()), name)
+            loop.act((v, w), a)
         if loop.done:
             return
         if progress is not None and loop.k % report_every == 0:
