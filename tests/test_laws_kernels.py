@@ -145,10 +145,10 @@ def test_previews_plan_is_the_window_average_of_the_reference_ahead():
     pv = trk.make_controller("preview", window=window, speed_delay=delay)
     ref = Reference((0.0, 0.0, 0.0), [Segment(5.0, 0.8, 0.0), Segment(3.0, 0.0, 0.0)])
     for t in np.linspace(3.0, 7.0, 81):
-        v_p, offset = pv.plan(ref, t)
+        v_p, offset = pv.speed_plan(ref, t)
         ramp = min(max((5.0 - delay + window / 2 - t) / window, 0.0), 1.0)
         assert v_p == pytest.approx(0.8 * ramp, abs=1e-12)
-    offsets = [abs(pv.plan(ref, t)[1]) for t in np.linspace(4.0, 6.0, 201)]
+    offsets = [abs(pv.speed_plan(ref, t)[1]) for t in np.linspace(4.0, 6.0, 201)]
     assert max(offsets) == pytest.approx(0.8 * window / 8, abs=1e-12)
 
 

@@ -27,6 +27,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numba
+import numba.extending
 from numba.core import caching, event
 
 ENGINE = "python" if numba.config.DISABLE_JIT else "jit"
@@ -61,9 +62,10 @@ def callee_stamp(function: Callable) -> str:
     """Returns a digest of what numba compiles into ``function`` from outside its file.
 
     That is the source file of every kernel it calls, directly or through other
-    kernels, and the value of every number, string or tuple it reads as a global
-    (numba freezes globals into the machine code). With the function's own file,
-    which numba checks itself, this decides whether its cached code is current.
+    kernels (:func:`kernel_ready` helpers included), and the value of every number,
+    string or tuple it reads as a global (numba freezes globals into the machine code).
+    With the function's own file, which numba checks itself, this decides whether its
+    cached code is current.
     """
     digest = hashlib.sha256()
     seen: set[int] = set()
@@ -78,6 +80,8 @@ def callee_stamp(function: Callable) -> str:
                 values += [(n, getattr(module, n)) for n in sorted(names) if hasattr(module, n)]
         for name, value in values:
             callee = getattr(value, "py_func", None)  # a numba dispatcher
+            if callee is None and getattr(value, _KERNEL_READY, False):
+                callee = value  # compiled into the caller from its own source
             if callee is not None and id(callee) not in seen:
                 digest.update(_source_digest(callee))
                 visit(callee)
@@ -141,6 +145,17 @@ class _CompileNotice(event.Listener):
 
     def on_end(self, event: event.Event) -> None:
         pass
+
+
+def kernel_ready(function: Callable) -> Callable:
+    """Returns ``function`` unchanged, and lets compiled kernels call it (numba compiles
+    the same source into each kernel that calls it). For small helpers that Python code
+    calls too, on floats or on arrays, where a compiled dispatcher would only add cost."""
+    setattr(function, _KERNEL_READY, True)
+    return numba.extending.register_jitable(function)
+
+
+_KERNEL_READY = "_twr_kernel_ready"
 
 
 def warm_up(compile_all: Callable[[], None]) -> bool:

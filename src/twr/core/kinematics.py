@@ -5,7 +5,8 @@ heading in radians, counter-clockwise from the inertial x axis, eq. (1).
 Errors are TWR-B minus TWR-A, as in eqs. (6)-(7).
 
 The posture functions work on one robot, given as any sequence of three floats,
-and return tuples of floats: the loop calls them at every outer update. The
+and return tuples of floats: the loop calls them at every outer update, and compiled
+kernels call the same source (:func:`twr.core.jit.kernel_ready`). The
 error dynamics and their Jacobians, used to design the tracking LQR, work on
 arrays and broadcast over a batch.
 """
@@ -18,6 +19,8 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from twr.core.jit import kernel_ready
+
 Array = NDArray[np.float64]
 Posture = tuple[float, float, float]
 
@@ -28,6 +31,7 @@ V, W = 0, 1
 """Indices of a velocity command ``(v, w)``: m/s forward, rad/s yaw rate (eq. 18)."""
 
 
+@kernel_ready
 def wrap_angle(angle):
     """Returns ``angle`` (a float or an array, rad) wrapped to the interval (-pi, pi]."""
     # Operators only, so one expression serves floats and numpy arrays alike.
@@ -62,6 +66,7 @@ def unicycle_advance(posture: Sequence[float], v: float, w: float, dt: float) ->
     return x + chord * math.cos(mid), y + chord * math.sin(mid), psi + w * dt
 
 
+@kernel_ready
 def posture_error(posture_a: Sequence[float], posture_b: Sequence[float]) -> Posture:
     """Returns the inertial posture error B - A, eqs. (6)-(8), heading error wrapped.
 
@@ -74,6 +79,7 @@ def posture_error(posture_a: Sequence[float], posture_b: Sequence[float]) -> Pos
     )
 
 
+@kernel_ready
 def body_error(posture_a: Sequence[float], posture_b: Sequence[float]) -> Posture:
     """Returns the posture error in TWR-A's body frame, z = R_AI (xi_b - xi_a), eqs. (9)-(11)."""
     ex, ey, epsi = posture_error(posture_a, posture_b)

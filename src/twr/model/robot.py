@@ -293,6 +293,12 @@ class Robot:
         return balance_state_of(self._chassis_xmat, self._root_qvel)
 
     @property
+    def root_qpos(self) -> np.ndarray:
+        """Returns the view of the free joint's position in ``data.qpos``: x, y, z (m), then
+        the quaternion (w, x, y, z)."""
+        return self._root_qpos
+
+    @property
     def state_views(self) -> tuple[np.ndarray, np.ndarray]:
         """Returns the views :func:`balance_state_of` reads: chassis xmat (9,), root qvel (6,)."""
         return self._chassis_xmat, self._root_qvel

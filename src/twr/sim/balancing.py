@@ -43,6 +43,7 @@ from twr.model.robot import Robot, load_robot
 from twr.sim.inner import FELL_WARNING, OK, InnerIO, fall_reason, inner_update
 from twr.sim.plant import Plant
 from twr.sim.sensors import PoseNoise, SensorReader
+from twr.sim.stepping import advance
 from twr.sim.world import World, fit_to_scenario
 
 _NO_SHAPER = (np.zeros(0), np.zeros(0))  # what the kernel is given when it does not shape
@@ -142,7 +143,7 @@ class BalancingPlant(Plant):
             )  # fmt: skip
         self._pitch_limit = math.radians(sim.pitch_limit_deg)
         self._inner = InnerIO()
-        self._until_inner = 0
+        self.until_inner = 0
         self._reset_inner()
         jit.warm_up(self._warm_up)
 
@@ -162,6 +163,7 @@ class BalancingPlant(Plant):
             )
         self._shaper = value
         self._shaper_in_kernel = runs_in_kernel(value)
+        self._views = None
 
     @property
     def shaper_in_kernel(self) -> bool:
@@ -216,7 +218,7 @@ class BalancingPlant(Plant):
         self.balance.reset()
         self._shaper.reset(speed, 0.0)
         self._reset_inner()
-        self._until_inner = 0
+        self.until_inner = 0
         self.fell = False
         self.fall_time = None
         self.fall_reason = ""
@@ -228,9 +230,57 @@ class BalancingPlant(Plant):
     def advance(self, v: float, w: float, steps: int, accel: float = 0.0) -> None:
         """Runs ``steps`` physics steps with the outer command (v m/s, w rad/s) held; the
         inner loop leans for ``accel`` (m/s^2) on top of the shaper's acceleration
-        reference."""
+        reference.
+
+        With the stock shaper and the true state, the whole period is one compiled call
+        (:func:`twr.sim.stepping.advance`, which steps MuJoCo itself); a shaper of one's
+        own or an estimator is called from Python at each inner update.
+        """
         if self.fell:
             return
+        inner = self._inner
+        inner.shaped = not self._shaper_in_kernel
+        if self.steps_compiled:
+            status = self._advance_compiled(v, w, accel, steps)
+        else:
+            status = self._advance_python(v, w, accel, steps)
+        if status != OK:
+            self._fall(status)
+        elif self.robot.has_warning():
+            self._fall(FELL_WARNING)
+
+    def kernel_views(self) -> tuple:
+        """Returns what :func:`twr.sim.stepping.advance` takes of this plant before the
+        command: the model's and data's addresses, MuJoCo's arrays, the inner update's,
+        the shaper's, the LQI's and the pushes' (the stock shaper only).
+
+        The arrays are the objects' own, written in place, so the tuple is made again
+        only when :attr:`shaper` or :attr:`balance` is replaced.
+        """
+        key = (id(self._shaper), id(self.balance))
+        if self._views is None or self._views[0] != key:
+            robot, world = self.robot, self.world
+            data = robot.data
+            xmat, qvel = robot.state_views
+            shaper = self._shaper.kernel_inputs if self._shaper_in_kernel else _NO_SHAPER
+            views = (
+                robot.model._address, data._address, xmat, qvel, data.warning.number,
+                data.ctrl, world.xfrc, self._inner.array, *shaper, *self.balance.kernel_inputs,
+                world.pushes, world.push_vectors, world.push_fixed,
+            )  # fmt: skip
+            self._views = (key, views)
+        return self._views[1]
+
+    def _advance_compiled(self, v: float, w: float, accel: float, steps: int) -> int:
+        world = self.world
+        status, self.until_inner, step, event = advance(
+            *self.kernel_views(), v, w, accel, steps, self.until_inner, self._per_inner,
+            world.steps, world.next_event,
+        )  # fmt: skip
+        world.moved_to(step, event)
+        return status
+
+    def _advance_python(self, v: float, w: float, accel: float, steps: int) -> int:
         robot, world, inner = self.robot, self.world, self._inner
         xmat, qvel = robot.state_views
         data = robot.data
@@ -238,10 +288,9 @@ class BalancingPlant(Plant):
         gains, lqi_model, params, state = self.balance.kernel_inputs
         shaper, in_kernel = self._shaper, self._shaper_in_kernel
         shaper_params, shaper_state = shaper.kernel_inputs if in_kernel else _NO_SHAPER
-        inner.shaped = not in_kernel
         v_ref, w_ref, a_ref = v, w, accel
         estimator, sensors = self.estimator, self.sensors
-        per_inner, until = self._per_inner, self._until_inner
+        per_inner, until = self._per_inner, self.until_inner
         while steps > 0:
             if until == 0:
                 if estimator is not None:
@@ -254,17 +303,40 @@ class BalancingPlant(Plant):
                     lqi_model, params, state, v_ref, w_ref, a_ref,
                 )  # fmt: skip
                 if status != OK:
-                    self._until_inner = 0
-                    self._fall(status)
-                    return
+                    self.until_inner = 0
+                    return status
                 until = per_inner
             n = steps if steps < until else until
             world.step(n)
             steps -= n
             until -= n
-        self._until_inner = until
-        if robot.has_warning():
-            self._fall(FELL_WARNING)
+        self.until_inner = until
+        return OK
+
+    @property
+    def steps_compiled(self) -> bool:
+        """Returns whether :meth:`advance` is one compiled call: the stock shaper (in the
+        kernel) and the true state (no estimator, which runs in Python)."""
+        return self._shaper_in_kernel and self.estimator is None
+
+    def pose_noise_draws(self, n: int) -> np.ndarray:
+        """Returns the pose noise (m, m, rad) of the next ``n`` updates, (n, 3), drawn from
+        the run's generator in the order :meth:`measured_posture` would draw it."""
+        return self._pose.draws(n, self.rng)
+
+    def compiled_run(self, loop, law):
+        """Returns the compiled outer loop (:class:`twr.sim.compiled.CompiledRun`) for a
+        built-in law when :attr:`steps_compiled`, else None."""
+        from twr.sim.compiled import CompiledRun
+
+        if not (self.steps_compiled and CompiledRun.takes(law)):
+            return None
+        return CompiledRun(loop, law)
+
+    def fall_at(self, status: int | None) -> None:
+        """Records the fall a compiled caller met: its :mod:`twr.sim.inner` status, or
+        None for a MuJoCo warning after the last inner update."""
+        self._fall(FELL_WARNING if status is None else status)
 
     def _fall(self, status: int) -> None:
         self.fell = True
@@ -286,6 +358,10 @@ class BalancingPlant(Plant):
             0.0, 0.0, 0.0,
         )  # fmt: skip
         scratch.step(0.0, 0.0)
+        # No steps: nothing moves, but the kernels that step MuJoCo are compiled (or loaded).
+        views = self.kernel_views()
+        advance(*views, 0.0, 0.0, 0.0, 0, 0, self._per_inner, 0, self.world.next_event)
+        self.world.step(0)
 
     # -- reading -------------------------------------------------------------------------
 

@@ -28,6 +28,8 @@ _CTRL_LEFT, _CTRL_RIGHT, _GEAR_LEFT, _GEAR_RIGHT, _PITCH_LIMIT, _USE_MEASURED, _
 _MEASURED = 7  # 4 entries: the estimated reduced state
 _PEAK_PITCH, _PEAK_TORQUE, _UPDATES, _SATURATED, _LEFT, _RIGHT, _FALL_PITCH = range(11, 18)
 _N_IO = 18
+TORQUE_LEFT, TORQUE_RIGHT = _LEFT, _RIGHT
+"""Where in :class:`InnerIO`'s array the last update's (left, right) torques are, N m."""
 
 
 @njit

@@ -11,13 +11,21 @@ from __future__ import annotations
 
 import abc
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, Protocol
 
 from twr.control.limits import CommandLimits
 from twr.core.kinematics import Array
 
 if TYPE_CHECKING:
     from twr.model.robot import Robot
+
+
+class CompiledStretch(Protocol):
+    """Runs a loop's updates, from its current one, in one compiled call."""
+
+    def run(self, k_end: int) -> None:
+        """Runs the updates to ``k_end`` (exclusive), or to the end of the run or a fall."""
+        ...
 
 READINGS = ("v_a", "w_a", "pitch", "torque_left", "torque_right")
 """What :meth:`Plant.readings` returns, in order: m/s, rad/s, rad, N m, N m."""
@@ -72,6 +80,13 @@ class Plant(abc.ABC):
         """Runs ``steps`` physics steps with the command ``(v m/s, w rad/s)`` held and the
         acceleration ``accel`` (m/s^2) fed forward; stops early, setting :attr:`fell`, if
         the robot falls."""
+
+    def compiled_run(self, loop: Any, law: object) -> CompiledStretch | None:
+        """Returns a runner of ``loop``'s updates (a :class:`twr.sim.outer.OuterLoop`) in
+        compiled stretches with ``law``
+        (:class:`twr.sim.compiled.CompiledRun`), or None where the plant or the law cannot
+        run so; the loop then calls the law from Python."""
+        return None
 
     def limit_command(self, v: float, w: float) -> tuple[float, float]:
         """Returns the command clipped to :attr:`limits`' ``v_max`` and ``w_max``."""

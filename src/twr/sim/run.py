@@ -153,7 +153,7 @@ def warn_before_run(
     dt = plant.timestep
     per_update = timing.rate_steps(scenario.controller.rate_hz, dt, "controller.rate_hz")
     steps = timing.run_steps(scenario.duration, dt)
-    times = [timing.grid_time(k, dt) for k in range(0, steps + 1, per_update)]
+    times = (timing.grid_time(k, dt) for k in range(0, steps + 1, per_update))
     short, when = closest_shortfall(
         reference, scenario.robot.start, scenario.robot.speed, times,
         v_max=limits.v_max, accel=limits.accel_max,
@@ -277,19 +277,30 @@ def _run(
     progress: Callable[[float], None] | None,
     on_update: Callable[[float, Plant, Array], None] | None,
 ) -> None:
-    """Runs the outer loop to the end or the fall."""
+    """Runs the outer loop to the end or the fall.
+
+    Where the plant offers it (:meth:`twr.sim.plant.Plant.compiled_run`: a built-in law
+    on the balancing robot), the updates between progress reports run in one compiled
+    call, unless ``on_update`` must see every update; any other law is called from
+    Python at each update.
+    """
     report_every = max(1, (len(loop.rows) - 1) // 100)
+    stretch = loop.plant.compiled_run(loop, law) if on_update is None else None
     while True:
+        if stretch is not None:  # to the next report (or the end), in one compiled call
+            stretch.run((loop.k // report_every + 1) * report_every if progress else len(loop.rows))
+            if not (loop.plant.fell or loop.step >= loop.total_steps):
+                if progress is not None:
+                    progress(loop.step / loop.total_steps)
+                continue
         loop.observe()
         if on_update is not None:  # the state of this update's row, before the plant advances
             on_update(loop.t, loop.plant, np.array(loop.pb))
         if loop.done:
             loop.act((math.nan, math.nan))
-        else:
-            v, w, a = checked_command(law.command(loop.observation()), name)
-            loop.act((v, w), a)
-        if loop.done:
             return
+        v, w, a = checked_command(law.command(loop.observation()), name)
+        loop.act((v, w), a)
         if progress is not None and loop.k % report_every == 0:
             progress(loop.step / loop.total_steps)
 

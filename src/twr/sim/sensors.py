@@ -105,6 +105,13 @@ class PoseNoise:
         """Returns whether :meth:`measure` adds any noise."""
         return self._sensors.pose_noisy
 
+    def draws(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        """Returns the noise of ``n`` measurements, (n, 3) in (m, m, rad), drawn from ``rng``
+        as ``n`` calls of :meth:`measure` would draw it (zeros when not noisy)."""
+        if not self.noisy:
+            return np.zeros((n, 3))
+        return self._std * rng.standard_normal((n, 3))
+
     def measure(self, true: Array, rng: np.random.Generator) -> Array:
         """Returns the ``true`` posture plus the noise drawn from ``rng``, heading wrapped."""
         if not self.noisy:

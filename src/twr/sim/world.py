@@ -9,8 +9,9 @@ their exact physics steps. The pieces:
 - :func:`simulated_model` edits the MJCF through :class:`mujoco.MjSpec`
   (chassis mass and COM height, wheel radius) and the compiled model's ground
   (slope as tilted gravity, friction of every contact);
-- :class:`PushSchedule` turns the ``[[push]]`` list into forces on the chassis centre
-  of mass through ``data.xfrc_applied`` (world frame, applied at the body's COM).
+- the ``[[push]]`` list becomes forces on the chassis centre of mass through
+  ``data.xfrc_applied`` (world frame, applied at the body's COM), switched by the
+  compiled :func:`twr.sim.stepping.world_step` at their exact steps.
 """
 
 from __future__ import annotations
@@ -21,11 +22,11 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from twr.config.scenario import GroundConfig, MismatchConfig, PushConfig, Scenario
+from twr.config.scenario import GroundConfig, MismatchConfig, Scenario
 from twr.core.errors import ConfigError, ModelError
-from twr.core.timing import nearest_steps
 from twr.model.contract import CHASSIS_BODY, TYRE_VISUALS, WHEEL_GEOMS
 from twr.model.robot import Robot, compile_spec, scene_spec
+from twr.sim.stepping import first_event, push_table, world_step
 
 
 def gravity_vector(ground: GroundConfig, g: float) -> np.ndarray:
@@ -97,53 +98,6 @@ def apply_ground(model: mujoco.MjModel, ground: GroundConfig) -> None:
         model.geom_friction[:, 0] = ground.friction
 
 
-class PushSchedule:
-    """The scenario's pushes as step-indexed on/off events of a chassis force.
-
-    Parameters
-    ----------
-    pushes
-        The ``[[push]]`` list.
-    timestep
-        Physics step, s: a push starts at the step nearest to ``start_s`` and lasts
-        the number of steps nearest to ``duration_s``, at least one.
-    """
-
-    def __init__(self, pushes: tuple[PushConfig, ...], timestep: float):
-        self._pushes = pushes
-        spans = []
-        for p in pushes:
-            start = nearest_steps(p.start_s, timestep)
-            spans.append((start, start + max(1, nearest_steps(p.duration_s, timestep))))
-        self._spans = spans
-        self.events = sorted({s for span in spans for s in span})
-        self._vectors: list[np.ndarray | None] = [None] * len(pushes)
-
-    def reset(self) -> None:
-        """Forgets the force directions fixed at the pushes' starts."""
-        self._vectors = [None] * len(self._pushes)
-
-    def next_event(self, step: int) -> int | None:
-        """Returns the first event step strictly after ``step``, or None."""
-        for e in self.events:
-            if e > step:
-                return e
-        return None
-
-    def force(self, step: int, heading: float) -> np.ndarray:
-        """Returns the total force (N, world) from ``step`` on; fixes robot-frame directions."""
-        total = np.zeros(3)
-        for i, (p, (start, end)) in enumerate(zip(self._pushes, self._spans, strict=True)):
-            if start <= step < end:
-                if self._vectors[i] is None:
-                    angle = math.radians(p.direction_deg)
-                    if p.frame == "robot":
-                        angle += heading
-                    self._vectors[i] = p.force_n * np.array([math.cos(angle), math.sin(angle), 0.0])
-                total += self._vectors[i]
-        return total
-
-
 def fit_to_scenario(robot: Robot, scenario: Scenario) -> None:
     """Sets the scenario's physics step and, if it gives one, its motor torque limit."""
     robot.model.opt.timestep = scenario.simulation.timestep
@@ -183,7 +137,11 @@ class World:
             spec = scene_spec(scenario.robot.model)
             self._robot = Robot(simulated_model(spec, scenario.mismatch, scenario.ground))
             fit_to_scenario(self._robot, scenario)
-        self._pushes = PushSchedule(scenario.pushes, scenario.simulation.timestep)
+        self.pushes = push_table(scenario.pushes, scenario.simulation.timestep)
+        self.push_vectors = np.zeros((len(self.pushes), 3))
+        self.push_fixed = np.zeros(len(self.pushes))
+        data = self._robot.data
+        self.xfrc = data.xfrc_applied[self._robot.chassis_body]
         self.reset()
 
     @property
@@ -196,35 +154,28 @@ class World:
         """Returns the physics steps taken since :meth:`reset`."""
         return self._steps
 
+    @property
+    def next_event(self) -> int:
+        """Returns the step of the next push event (:data:`twr.sim.stepping.NO_EVENT`: none)."""
+        return self._next_event
+
+    def moved_to(self, steps: int, next_event: int) -> None:
+        """Takes the clock and the next event a compiled caller of
+        :func:`~twr.sim.stepping.world_step` left."""
+        self._steps, self._next_event = steps, next_event
+
     def reset(self) -> None:
         """Restarts the world's clock at step 0, with no push on (call after the robot's reset)."""
         self._steps = 0
-        self._pushes.reset()
-        events = self._pushes.events
-        self._next_event: float = events[0] if events else math.inf
+        self.push_vectors[:] = 0.0
+        self.push_fixed[:] = 0.0
+        self._next_event = first_event(self.pushes)
         self._robot.data.xfrc_applied[:] = 0.0
 
     def step(self, n: int) -> None:
         """Advances the physics ``n`` steps, switching the pushes on and off at their steps."""
         robot = self._robot
-        model, data = robot.model, robot.data
-        step, end, event = self._steps, self._steps + n, self._next_event
-        while step < end:
-            if step == event:
-                event = self._switch_pushes(step)
-            m = int(min(end, event)) - step
-            mujoco.mj_step(model, data, m)
-            step += m
-        if step == event:  # a push ends (or starts) right here
-            self._switch_pushes(step)
-        self._steps = step
-
-    def _switch_pushes(self, step: int) -> float:
-        """Sets the chassis force of the pushes active from ``step`` on; returns the next
-        event's step."""
-        robot = self._robot
-        force = self._pushes.force(step, float(robot.posture()[2]))
-        robot.data.xfrc_applied[robot.chassis_body, :3] = force
-        nxt = self._pushes.next_event(step)
-        self._next_event = math.inf if nxt is None else nxt
-        return self._next_event
+        self._steps, self._next_event = world_step(
+            robot.model._address, robot.data._address, robot.state_views[0], self.xfrc,
+            self.pushes, self.push_vectors, self.push_fixed, self._steps, n, self._next_event,
+        )  # fmt: skip

@@ -35,7 +35,7 @@ import numpy as np
 
 from twr.control.laws.kanayama import kanayama_law
 from twr.control.laws.lqr import lqr_law
-from twr.control.observation import Observation
+from twr.control.observation import Observation, ReferenceView
 from twr.core.errors import ConfigError
 from twr.core.jit import njit
 
@@ -158,6 +158,10 @@ def _warm_up() -> None:
     bounded_command(KANAYAMA, np.ones(3), 1.0, 1.0, 0.1, 0.1, 0.1, 1.0, 0.0)
 
 
+Plan = tuple[float, float, float]
+"""What a law's kernel takes at an update besides the error: (v m/s, w rad/s, offset m)."""
+
+
 class TrackingController:
     """Base of the built-in tracking laws: the two bounds and the call.
 
@@ -198,12 +202,25 @@ class TrackingController:
     def reset(self) -> None:
         """Forgets any internal state (the laws here have none)."""
 
+    def plan(self, reference: ReferenceView, t: float, v_b: float, w_b: float) -> Plan:
+        """Returns what the law's kernel takes at time ``t`` in place of TWR-B's velocities
+        ``(v_b m/s, w_b rad/s)``: (v m/s, w rad/s, offset m), the offset subtracted from
+        the along-track error. Here the reference's own velocities and no offset; a law
+        that plans from the reference's future overrides it.
+
+        It reads only the reference and the time, never the robot, so a compiled loop can
+        take it for every update before the run.
+        """
+        return v_b, w_b, 0.0
+
     def command(self, obs: Observation) -> tuple[float, float]:
-        """Returns the bounded command ``(v_a m/s, w_a rad/s)`` for TWR-A."""
+        """Returns the bounded command ``(v_a m/s, w_a rad/s)`` for TWR-A: the kernel
+        (:func:`bounded_command`) of the error and the law's :meth:`plan` at ``obs.t``."""
+        v, w, offset = self.plan(obs.reference, obs.t, float(obs.v_b), float(obs.w_b))
         z1, z2, z3 = obs.body_error()
         return bounded_command(
             self.code, self.gains, self.braking_accel, self.heading_gain_max,
-            z1, z2, z3, float(obs.v_b), float(obs.w_b),
+            z1 - offset, z2, z3, v, w,
         )  # fmt: skip
 
     @property

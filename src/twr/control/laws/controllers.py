@@ -32,7 +32,7 @@ from twr.control.laws.lqr import (
     PAPER_Q,
     PAPER_R,
     check_weights,
-    lqr_gain,
+    design_gain,
     pack_gains,
 )
 from twr.core.errors import ConfigError, DesignError
@@ -81,7 +81,7 @@ class PaperController(TrackingController):
 
     def _design(self, v_q: float, w_q: float) -> tuple[Array, Array]:
         try:
-            return lqr_gain(v_q, w_q, self.Q, self.R)
+            return design_gain(v_q, w_q, self.Q, self.R)
         except DesignError as exc:
             raise ConfigError("controller.Q", f"gives no stabilizing gain: {exc}") from exc
 

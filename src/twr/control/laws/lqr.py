@@ -16,6 +16,7 @@ scipy and no Python objects, so that a compiled loop can call it.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 
@@ -173,3 +174,15 @@ def lqr_law(
         k0, k1, k2 = gains[at], gains[at + 1], gains[at + 2]
         j0, j1, j2 = gains[at + 3], gains[at + 4], gains[at + 5]
     return v_q - (k0 * z1 + k1 * z2 + k2 * z3), w_q - (j0 * z1 + j1 * z2 + j2 * z3)
+
+
+@functools.lru_cache(maxsize=256)
+def _gain_cached(v_q: float, w_q: float, q: tuple, r: tuple) -> tuple[Array, Array]:
+    return lqr_gain(v_q, w_q, q, r)
+
+
+def design_gain(v_q: float, w_q: float, q: tuple, r: tuple) -> tuple[Array, Array]:
+    """Returns :func:`lqr_gain` at ``(v_q, w_q)`` for the weights ``q``, ``r`` (tuples):
+    solved once per process for each, then copied (a law of every run designs it)."""
+    k, eig = _gain_cached(float(v_q), float(w_q), tuple(q), tuple(r))
+    return k.copy(), eig.copy()

@@ -21,49 +21,18 @@ ramp of slope :math:`\Delta v / T` centred on it, the plan with the least along-
 error for that slope: :math:`|\Delta v| T / 8` at the most.
 
 The plan reads the reference's future (``obs.reference`` at ``obs.t``) in Python, at
-the outer rate; :func:`preview_command` turns the plan's values into the command.
+the outer rate (:meth:`PreviewController.plan`); the feedforward law's kernel turns the
+plan's values into the command, as for every built-in law.
 """
 
 from __future__ import annotations
 
-import functools
 import math
 
-import numpy as np
-
-from twr.control.laws.base import FEEDFORWARD, bounded_command
+from twr.control.laws.base import Plan
 from twr.control.laws.controllers import FeedforwardController
-from twr.control.laws.lqr import pack_gains
-from twr.control.observation import Observation, ReferenceView
+from twr.control.observation import ReferenceView
 from twr.core.errors import ConfigError
-from twr.core.jit import njit
-
-
-@njit
-def preview_command(
-    gains: np.ndarray,
-    braking_accel: float,
-    heading_gain_max: float,
-    z1: float,
-    z2: float,
-    z3: float,
-    v_p: float,
-    offset: float,
-    w_p: float,
-):
-    """Returns the bounded command ``(v_a m/s, w_a rad/s)`` of the feedforward law for
-    the planned speed ``v_p`` (m/s), the plan's along-track offset ``offset`` (m) and
-    the yaw rate ``w_p`` (rad/s) ahead, given the body-frame error ``z``."""
-    return bounded_command(
-        FEEDFORWARD, gains, braking_accel, heading_gain_max, z1 - offset, z2, z3, v_p, w_p
-    )
-
-
-@functools.cache
-def _warm_up() -> None:
-    """Compiles (or loads) :func:`preview_command` once per process, before any run steps."""
-    gains = pack_gains((1.0, 0.0), np.ones((2, 3)), np.ones((2, 3)), (1.0,) * 3, (1.0,) * 2)
-    preview_command(gains, 1.0, 1.0, 0.1, 0.1, 0.1, 1.0, 0.0, 0.0)
 
 
 class PreviewController(FeedforwardController):
@@ -83,9 +52,7 @@ class PreviewController(FeedforwardController):
         As :class:`~twr.control.laws.controllers.FeedforwardController`.
 
     On a plant without an acceleration limit (the kinematic one) :math:`T = D =
-    D_\\omega = 0` and the law is ``feedforward``. :meth:`command` is
-    :func:`preview_command` of the plan at ``obs.t``, which takes :attr:`gains`,
-    :attr:`braking_accel` and :attr:`heading_gain_max` before the error and the plan.
+    D_\\omega = 0` and the law is ``feedforward``.
     """
 
     kind = "preview"
@@ -106,9 +73,8 @@ class PreviewController(FeedforwardController):
                     f"controller.{name}", f"must be a finite number >= 0 s, got {value}"
                 )
         self.window, self.speed_delay, self.yaw_delay = window, speed_delay, yaw_delay
-        _warm_up()
 
-    def plan(self, ref: ReferenceView, t: float) -> tuple[float, float]:
+    def speed_plan(self, ref: ReferenceView, t: float) -> tuple[float, float]:
         """Returns the planned speed v_p (m/s) and the along-track offset d_b - bar d_b (m)
         at time ``t`` s along the reference ``ref``."""
         half = 0.5 * self.window
@@ -119,12 +85,7 @@ class PreviewController(FeedforwardController):
         mean = (ref.distance(t + half)[1] - ref.distance(t - half)[1]) / self.window
         return v_p, ref.distance(t)[0] - mean
 
-    def command(self, obs: Observation) -> tuple[float, float]:
-        """Returns the bounded command ``(v_a m/s, w_a rad/s)`` for the plan at ``obs.t``."""
-        v_p, offset = self.plan(obs.reference, obs.t)
-        w_p = obs.reference.velocity(obs.t + self.yaw_delay)[1]
-        z1, z2, z3 = obs.body_error()
-        return preview_command(
-            self.gains, self.braking_accel, self.heading_gain_max,
-            z1, z2, z3, float(v_p), float(offset), float(w_p),
-        )  # fmt: skip
+    def plan(self, reference: ReferenceView, t: float, v_b: float, w_b: float) -> Plan:
+        """Returns the plan at ``t``: (v_p m/s, the yaw rate ``yaw_delay`` ahead, the offset)."""
+        v_p, offset = self.speed_plan(reference, t)
+        return float(v_p), float(reference.velocity(t + self.yaw_delay)[1]), float(offset)
