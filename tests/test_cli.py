@@ -177,7 +177,7 @@ def test_unreadable_and_absurd_scenarios(tmp_path):
 
 
 def test_bench_and_sweep_refuse_bad_options_at_once(tmp_path):
-    _bad_input(twr("bench", "--repeats", "x"), "--repeats")
+    _bad_input(twr("bench", "perf", "--repeats", "x"), "--repeats")
     blocker = tmp_path / "file"
     blocker.write_text("")
     proc = twr("sweep", "paper-1", "--n", "2", "--out", str(blocker))

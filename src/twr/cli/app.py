@@ -438,9 +438,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-figures", action="store_true", help="print the comparison only")
     p.set_defaults(func=_cmd_paper)
 
-    from twr.bench import perf as bench
+    from twr.cli import bench as bench_cmd
 
-    bench.add_parser(sub)
+    bench_cmd.add_parser(sub)
 
     if importlib.util.find_spec("twr.experiments.steps") is not None:
         from twr.experiments import steps as balance_cmd
