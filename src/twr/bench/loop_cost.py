@@ -60,9 +60,9 @@ def timed_run(scenario: Any) -> Split:
     spent = {"advance": 0.0, "physics": 0.0, "steps": 0}
 
     class TimedPlant(twr.BalancingPlant):
-        def advance(self, v: float, w: float, steps: int) -> None:
+        def advance(self, *args: Any, **kwargs: Any) -> None:  # whatever Plant.advance takes
             t = clock()
-            super().advance(v, w, steps)
+            super().advance(*args, **kwargs)
             spent["advance"] += clock() - t
 
     def timed_step(model, data, n=1):
