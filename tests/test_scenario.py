@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from twr.config import scenario as sc
+from twr import config as sc
 from twr.control.laws import KINDS
 from twr.core import reference as ref
 from twr.core.errors import ConfigError
@@ -48,7 +48,8 @@ def test_full_file_parses(tmp_path):
     assert s.simulation.timestep == 0.002
 
 
-def test_empty_file_is_all_defaults():
+def test_an_empty_document_in_code_is_all_defaults():
+    # In code the defaults are a choice; an empty file is refused (tests/test_config_checks.py).
     assert sc.from_dict({}) == sc.Scenario()
 
 
@@ -69,8 +70,8 @@ def test_shapes(shape, keys):
         ({"colour": "red"}, "colour"),
         ({"duration": -1.0}, "duration"),
         ({"robot": {"start": [math.nan, 1.0, 90.0]}}, "robot.start[0]"),
-        ({"controller": {"R": [10.0, 0.0]}}, "controller.R[1]"),
-        ({"controller": {"Q": [1.0, -2.0, 3.0]}}, "controller.Q[1]"),
+        ({"controller": {"R": [10.0, 0.0]}}, "controller.R"),
+        ({"controller": {"Q": [1.0, -2.0, 3.0]}}, "controller.Q"),
         ({"controller": {"v_max": -2.0}}, "controller.v_max"),
         ({"robot": {"speed": math.inf}}, "robot.speed"),
         (
