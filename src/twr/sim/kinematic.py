@@ -10,19 +10,6 @@ from twr.control.shaping import CommandLimits
 from twr.core.kinematics import Array, unicycle_advance, wrap_angle
 from twr.sim.plant import Plant, ideal_limits
 
-FAULT_TABLES = ("ground", "mismatch", "sensors", "estimator", "balance")
-"""Scenario tables of the balancing robot's world and inner loop (``[[push]]`` too)."""
-
-
-def ignored_tables(scenario) -> list[str]:
-    """Returns the scenario's tables that the kinematic plant does not apply (not defaults)."""
-    names = ["[[push]]"] if scenario.pushes else []
-    for name in FAULT_TABLES:
-        table = getattr(scenario, name)
-        if table != type(table)():
-            names.append(f"[{name}]")
-    return names
-
 
 class KinematicPlant(Plant):
     """The ideal unicycle of eq. (2): executes (v_a, w_a) exactly, integrated in closed form.

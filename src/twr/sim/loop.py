@@ -22,14 +22,14 @@ from typing import Any
 
 import numpy as np
 
-from twr.config.scenario import PLANTS, Scenario
+from twr.config import PLANTS, Scenario, ignored_tables
 from twr.control import shaping
 from twr.control.laws import heading_gain_limit, make_controller
 from twr.control.observation import Controller, Observation
 from twr.core.errors import ConfigError, TwrWarning
 from twr.core.kinematics import Array
 from twr.sim import metrics as met
-from twr.sim.kinematic import KinematicPlant, ignored_tables
+from twr.sim.kinematic import KinematicPlant
 from twr.sim.plant import Plant
 from twr.sim.runlog import LOG_COLUMNS, add_errors, record
 from twr.sim.runlog import write_log_csv as _write_log

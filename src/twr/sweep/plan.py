@@ -21,9 +21,9 @@ from typing import Any
 
 import numpy as np
 
-from twr.config import scenario as sc
+from twr import config as sc
+from twr.config import FAULT_TABLES
 from twr.core.errors import ConfigError
-from twr.sim.kinematic import FAULT_TABLES
 from twr.sim.metrics import METRIC_KEYS
 
 _NOT_VARIABLE = {"name", "seed"}  # the sweep sets these itself
@@ -137,7 +137,7 @@ def field_kind(dotted: str) -> str:
             args = typing.get_args(annotation)
             annotation = args[0] if args[-1] is Ellipsis else args[int(tokens[i + 1]) % len(args)]
             i += 1
-        if isinstance(annotation, type) and issubclass(annotation, sc._Config):
+        if isinstance(annotation, type) and issubclass(annotation, sc.Table):
             cls = annotation
             i += 1
             continue
@@ -227,10 +227,10 @@ def check_vary(base_doc: dict[str, Any], vary: Sequence[Vary], plant: str) -> No
             )
         if not (math.isfinite(v.low) and math.isfinite(v.high) and v.low <= v.high):
             raise ConfigError(option, f"needs finite LOW <= HIGH, got {v.low:g}:{v.high:g}")
-        if v.field == "sensors.encoder_counts" and v.low < sc._MIN_ENCODER_COUNTS and v.high >= 0.5:
+        if v.field == "sensors.encoder_counts" and v.low < sc.MIN_ENCODER_COUNTS and v.high >= 0.5:
             raise ConfigError(
                 option,
-                f"must lie within 0:0 or at or above {sc._MIN_ENCODER_COUNTS} (fewer counts "
+                f"must lie within 0:0 or at or above {sc.MIN_ENCODER_COUNTS} (fewer counts "
                 f"are not a valid encoder), got {v.low:g}:{v.high:g}",
             )
         for bound in (v.low, v.high):  # both ends, on their grid, must make a valid scenario
