@@ -31,6 +31,7 @@ def test_paths_reach_every_depth():
             "robot.start": (0.0, 0.0, math.pi),  # radians: values as in code
             "sensors.gyro_noise": 0.01,
             "estimator.kind": "kalman",
+            "controller.Q[1]": 50.0,
         }
     )
     assert [p.force_n for p in s.pushes] == [1.0, 5.0] and s.pushes[0].start_s == 2.0
@@ -38,6 +39,7 @@ def test_paths_reach_every_depth():
     assert s.reference.segments[0] == PAPER.reference.segments[0]
     assert s.robot.start == (0.0, 0.0, math.pi) and s.robot.speed == PAPER.robot.speed
     assert (s.sensors.gyro_noise, s.estimator.kind) == (0.01, "kalman")
+    assert s.controller.Q == (300.0, 50.0, 100.0)  # the paper's Q with one weight changed
     # Attribute names work as well as a file's keys.
     assert base.updated({"pushes[0].force_n": 3.0}).pushes[0].force_n == 3.0
 
@@ -61,6 +63,9 @@ def test_with_controller_and_replace_agree_with_updated():
         ({"duration": 30.0, "push": ({"start_s": 35.0},)}, "push[0].start_s"),
         ({"controller": {}, "controller.kind": "preview"}, "controller"),
         ({"controller.R": (1.0, -1.0)}, "controller.R"),
+        ({"controller.R[1]": 0.0}, "controller.R"),  # the law's check, on the whole R
+        ({"controller.Q[3]": 1.0}, "controller.Q[3]"),
+        ({"controller.Q[0].x": 1.0}, "controller.Q[0].x"),
     ],
 )
 def test_a_bad_path_or_value_names_the_field(changes, field):

@@ -42,7 +42,8 @@ class Table(BaseModel):
         """Returns a copy with the fields at dotted paths replaced, validated again.
 
         A path names a field as an error message does: ``duration``, ``controller.kind``,
-        ``push[0].force_n`` (or ``push.0.force_n``), ``reference.segments[1].v``. Values
+        ``push[0].force_n`` (or ``push.0.force_n``), ``reference.segments[1].v``,
+        ``controller.Q[1]``. Values
         are as in code, not as in a file: SI units, headings in radians. A path that
         names no field, or a value the field refuses, raises ConfigError naming it;
         the table itself is never changed.
@@ -78,10 +79,10 @@ class Table(BaseModel):
                 return value.updated(changes)
             except ConfigError as exc:
                 raise within(key, exc) from None
-        item_table = table_of(type(self).model_fields[name].annotation)
-        if not isinstance(value, tuple) or item_table is None:
+        if not isinstance(value, tuple):
             path = next(iter(changes))
             raise ConfigError(f"{key}.{path}", f"{key} is a value, not a table")
+        item_table = table_of(type(self).model_fields[name].annotation)
         items = list(value)
         by_index: dict[int, dict[str, Any]] = {}
         for path, item_value in changes.items():
@@ -95,6 +96,8 @@ class Table(BaseModel):
             else:
                 by_index.setdefault(int(index), {})[rest] = item_value
         for index, sub in by_index.items():
+            if item_table is None:  # a vector: its items are numbers
+                raise ConfigError(f"{key}[{index}].{next(iter(sub))}", "is not a field of a number")
             item = items[index]
             if not isinstance(item, Table):  # held as another type, e.g. a reference Segment
                 item = item_table.model_validate(item, from_attributes=True)
