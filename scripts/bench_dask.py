@@ -33,8 +33,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from twr import config as sc
 from twr.bench.perf import bare_steps_per_second
-from twr.config import scenario as sc
 from twr.sweep import plan as sweep_plan
 from twr.sweep import run as sweep
 

@@ -13,7 +13,7 @@ import warnings
 import numpy as np
 
 import twr
-from twr.config import scenario as sc
+from twr import config as sc
 from twr.control.laws import KINDS
 from twr.control.shaping import LEAN_ACCEL
 from twr.experiments.media import preview_bound

@@ -8,7 +8,7 @@ frame (0 = from behind), and bisects the force between survival and fall to 0.5 
 
 import sys
 
-from twr.config import scenario as sc
+from twr import config as sc
 from twr.sim.loop import simulate
 
 

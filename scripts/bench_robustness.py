@@ -3,7 +3,7 @@
 Usage: .venv/bin/python scripts/bench_robustness.py
 """
 
-from twr.config import scenario as sc
+from twr import config as sc
 from twr.sim.loop import simulate
 
 MISMATCHES = (

@@ -4,7 +4,7 @@ Usage: .venv/bin/python scripts/bench_sensors.py   (BENCHMARKS.md, "Sensors and 
 """
 
 import twr
-from twr.config import scenario as sc
+from twr import config as sc
 
 MEMS = {"gyro_noise": 0.005, "accel_noise": 0.05, "encoder_counts": 1024}
 """Consumer MEMS IMU and encoders: rad/s and m/s^2 white per 500 Hz sample, counts/rev."""

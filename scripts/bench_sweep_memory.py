@@ -14,7 +14,7 @@ import argparse
 import os
 import resource
 
-from twr.config import scenario as sc
+from twr import config as sc
 from twr.sweep.run import run_sweep
 
 

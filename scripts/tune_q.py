@@ -19,7 +19,7 @@ import math
 import numpy as np
 
 import twr
-from twr.config import scenario as sc
+from twr import config as sc
 from twr.control.laws import PAPER_Q
 
 

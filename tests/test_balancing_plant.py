@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from twr.config import scenario as sc
+from twr import config as sc
 from twr.control.laws import lqr_gain
 from twr.control.shaping import CommandLimits, CommandShaper, along_track_damping, unstable_pole
 from twr.core.errors import ConfigError

@@ -429,7 +429,7 @@ def test_every_option_of_every_command_has_help():
 
 
 def test_schema_prints_the_scenario_json_schema():
-    from twr.config import scenario
+    from twr import config as scenario
 
     proc = twr("schema")
     assert proc.returncode == 0, proc.stderr

@@ -9,7 +9,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import twr
-from twr.config import scenario as sc
+from twr import config as sc
 from twr.control.observation import Observation
 from twr.core.errors import ConfigError
 from twr.core.kinematics import body_error

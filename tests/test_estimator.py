@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from twr.config import scenario as sc
+from twr import config as sc
 from twr.control.estimator import KalmanEstimator
 from twr.model.robot import Robot
 from twr.sim.loop import simulate

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from twr.config import scenario as sc
+from twr import config as sc
 from twr.model.robot import DEFAULT_SCENE, Robot
 from twr.sim import world as faults
 from twr.sim.loop import simulate

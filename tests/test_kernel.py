@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import twr
-from twr.config import scenario as sc
+from twr import config as sc
 from twr.control.shaping import CommandShaper
 from twr.core import jit
 from twr.model.files import model_path
@@ -138,15 +138,15 @@ def test_the_library_api_is_visible():
 
 
 _CONSTANT_SPEED = """
-import numpy as np, twr, twr.config.scenario
+import numpy as np, twr, twr.config
 class Constant:
     def command(self, obs):
         return 0.8, 0.0
-doc = twr.config.scenario.to_dict(twr.load_scenario("paper-1"))
+doc = twr.config.to_dict(twr.load_scenario("paper-1"))
 doc.update(duration=6.0)
 doc["reference"] = {"start": [0.0, 0.0, 0.0], "shape": "line", "v": 1.0}
 doc["robot"].update(start=[0.0, 0.0, 0.0], speed=0.0)
-r = twr.simulate(twr.config.scenario.from_dict(doc), controller=Constant())
+r = twr.simulate(twr.config.from_dict(doc), controller=Constant())
 print(float(np.mean(r.log["v_a"][-100:])))
 """
 

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from twr.config import scenario as sc
+from twr import config as sc
 from twr.sim import metrics as met
 from twr.sim.balancing import BalancingPlant
 from twr.sim.loop import simulate

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import twr
-from twr.config import scenario as sc
+from twr import config as sc
 from twr.control.balance import discretize_zoh, wip_model
 from twr.control.shaping import unstable_pole
 from twr.core.errors import ConfigError, DesignError, ModelError, TwrError

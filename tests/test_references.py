@@ -9,7 +9,7 @@ import pytest
 from scipy.integrate import quad
 
 import twr
-from twr.config import scenario as sc
+from twr import config as sc
 from twr.core.errors import TwrWarning
 from twr.core.reference import Reference, Segment
 

@@ -687,7 +687,7 @@ def test_stills_are_the_frames_of_their_time_from_each_camera(tmp_path):
     # path), and the two cameras show different views.
     from PIL import Image
 
-    from twr.config import scenario as sc
+    from twr import config as sc
     from twr.sim.loop import simulate
 
     scenario = sc.resolve("paper-2").replace(duration=1.5)

@@ -236,7 +236,7 @@ def test_the_model_without_constraint_islands_moves_as_with_them():
     # pushed robot that then falls over with its motors off and lies on the floor (the
     # chassis in contact too), must end in the same state to the last bit with islands
     # on as with them off.
-    from twr.config import scenario as sc
+    from twr import config as sc
     from twr.sim.balancing import BalancingPlant
     from twr.sim.loop import simulate
 

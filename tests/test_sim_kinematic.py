@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from twr.config import scenario as sc
+from twr import config as sc
 from twr.control.laws import make_controller
 from twr.control.observation import Observation
 from twr.core import kinematics as kin

@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from twr.config import scenario as sc
+from twr import config as sc
 from twr.sim.loop import simulate
 
 

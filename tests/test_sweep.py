@@ -12,7 +12,7 @@ import time
 
 import pytest
 
-from twr.config import scenario as sc
+from twr import config as sc
 from twr.core.errors import ConfigError
 from twr.sim import loop as sim
 from twr.sim.metrics import METRIC_KEYS

@@ -4,7 +4,7 @@ import importlib.util
 from pathlib import Path
 
 import twr
-from twr.config import scenario as sc
+from twr import config as sc
 from twr.control.laws import PAPER_Q
 
 _SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "tune_q.py"

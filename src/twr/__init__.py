@@ -78,7 +78,7 @@ def load_scenario(name_or_path: str):
 
     Raises :class:`twr.core.errors.ConfigError` naming the field of a bad file.
     """
-    from twr.config.scenario import resolve
+    from twr.config import resolve
 
     return resolve(str(name_or_path))
 
@@ -99,7 +99,7 @@ def simulate(scenario, plant="mujoco", controller=None, **kwargs):
 
 def __getattr__(name: str):
     if name in ("RunResult", "Scenario"):
-        from twr.config import scenario
+        from twr import config as scenario
         from twr.sim import loop as sim
 
         return {"RunResult": sim.RunResult, "Scenario": scenario.Scenario}[name]

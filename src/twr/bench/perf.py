@@ -90,7 +90,7 @@ def replay_steps_per_second() -> float:
     import mujoco
     from mujoco import rollout
 
-    from twr.config.scenario import resolve
+    from twr.config import resolve
     from twr.sim.balancing import BalancingPlant
     from twr.sim.loop import simulate
 
@@ -149,7 +149,7 @@ def parallel_bare_scaling() -> float:
 
 def closed_loop_steps_per_second() -> float:
     """Returns physics steps/s of a 20 s paper-1 run's loop (plant built beforehand)."""
-    from twr.config.scenario import resolve
+    from twr.config import resolve
     from twr.sim.balancing import BalancingPlant
     from twr.sim.loop import simulate
 
@@ -172,7 +172,7 @@ def simulate_wall() -> float:
 
 
 def _sweep_steps(runs: int, duration: float | None = None) -> tuple[int, float]:
-    from twr.config.scenario import resolve
+    from twr.config import resolve
     from twr.sweep import run as sweep
 
     base = resolve(_SCENARIO)

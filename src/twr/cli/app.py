@@ -89,7 +89,7 @@ def _progress(label: str) -> Iterator[Any]:
 
 
 def _cmd_scenarios(args: argparse.Namespace) -> int:
-    from twr.config.scenario import BUILTIN
+    from twr.config import BUILTIN
 
     for name, (description, _) in BUILTIN.items():
         print(f"{name:10s} {description}")
@@ -97,7 +97,7 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
 
 
 def _cmd_schema(args: argparse.Namespace) -> int:
-    from twr.config import scenario
+    from twr import config as scenario
 
     print(json.dumps(scenario.json_schema(), indent=2))
     return EXIT_OK
@@ -141,7 +141,7 @@ def _video_options(args: argparse.Namespace) -> None:
 
 def _scenario(args: argparse.Namespace) -> Any:
     """Returns the scenario of ``twr run`` or ``twr view``, with its options applied."""
-    from twr.config import scenario as sc
+    from twr import config as sc
 
     scenario = sc.resolve(args.scenario)
     if args.model is not None:
@@ -301,7 +301,7 @@ def _size(text: str) -> tuple[int, int]:
 
 def build_parser() -> argparse.ArgumentParser:
     """Returns the argument parser of ``twr``."""
-    from twr.config.scenario import PLANTS
+    from twr.config import PLANTS
     from twr.control.laws import KINDS
 
     parser = _Parser(

@@ -55,7 +55,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from twr.config.scenario import Scenario, resolve
+from twr.config import Scenario, resolve
 from twr.core.errors import ConfigError, TwrWarning
 from twr.core.kinematics import body_error, posture_error
 from twr.sim import metrics as met

@@ -20,7 +20,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from twr.config import scenario as sc
+from twr import config as sc
 from twr.control.laws import KINDS
 from twr.core.errors import ConfigError
 from twr.core.io import check_folder, check_outputs, write_json

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from twr.config import scenario as sc
+from twr import config as sc
 from twr.control.laws import PAPER_DESIGN_POINT, PAPER_Q, PAPER_R, lqr_gain
 from twr.sim.loop import RunResult, simulate
 

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from twr.config.scenario import SimulationConfig, model_file
+from twr.config import SimulationConfig, model_file
 from twr.control.balance import BalanceController, balance_controller_for
 from twr.core.errors import ConfigError
 from twr.model.robot import BALANCE_STATE, Robot, load_robot

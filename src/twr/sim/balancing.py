@@ -34,7 +34,7 @@ import math
 import mujoco
 import numpy as np
 
-from twr.config.scenario import Scenario
+from twr.config import Scenario
 from twr.control.balance import (
     LQI_SATURATED,
     BalanceController,

@@ -13,7 +13,7 @@ from collections import deque
 import mujoco
 import numpy as np
 
-from twr.config.scenario import SensorsConfig
+from twr.config import SensorsConfig
 from twr.control.estimator import ACCEL, ENCODERS, GYRO, MEASUREMENT
 from twr.core.errors import ConfigError
 from twr.model.contract import SENSORS

@@ -19,7 +19,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from twr.config.scenario import GroundConfig, MismatchConfig, PushConfig
+from twr.config import GroundConfig, MismatchConfig, PushConfig
 from twr.core.errors import ModelError
 from twr.model.robot import compile_spec
 

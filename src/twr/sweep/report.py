@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from twr.config import scenario as sc
+from twr import config as sc
 from twr.sim.metrics import SETTLING_POSITION_M
 
 if TYPE_CHECKING:

@@ -45,7 +45,7 @@ from functools import cached_property
 from pathlib import Path
 from typing import Any
 
-from twr.config import scenario as sc
+from twr import config as sc
 from twr.core.errors import ConfigError
 from twr.sim.metrics import METRIC_KEYS
 from twr.sweep.plan import Plan, Vary, check_vary, draw_run, parse_vary
