@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from twr.cli import balance as balance_cli
-from twr.config.scenario import Scenario
+from twr.config import Scenario
 from twr.control import pendulum
 from twr.control.balance import BalanceController, allocate_torques, balance_controller_for
 from twr.control.cascade import response_delays

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from twr.config import scenario as sc
+from twr import config as sc
 from twr.control.cascade import along_track_damping, response_delays, unstable_pole
 from twr.control.laws import lqr_gain
 from twr.control.limits import CommandLimits

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from twr.config.scenario import Scenario
+from twr.config import Scenario
 from twr.control.balance import allocate_torques
 from twr.control.cascade import response_delays
 from twr.control.limits import UNLIMITED, CommandLimits, robot_limits

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from twr.config import scenario as sc
+from twr import config as sc
 from twr.core.errors import ConfigError
 from twr.model.robot import Robot
 from twr.sim.world import World, fit_to_scenario

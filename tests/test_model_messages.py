@@ -11,7 +11,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from twr.config import scenario as sc
+from twr import config as sc
 from twr.core.errors import ModelError
 from twr.model import messages
 from twr.model.files import model_path

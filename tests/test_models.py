@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import twr
-from twr.config import scenario as sc
+from twr import config as sc
 from twr.control.cascade import unstable_pole
 from twr.control.discrete import discretize_zoh
 from twr.control.pendulum import wip_model

@@ -13,7 +13,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from twr.config import scenario as sc
+from twr import config as sc
 from twr.control.lqi import design_balance
 from twr.core.errors import ModelError
 from twr.core.kinematics import wrap_angle

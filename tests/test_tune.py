@@ -2,8 +2,8 @@
 law's Q weights."""
 
 import twr
+from twr import config as sc
 from twr.bench import tune
-from twr.config import scenario as sc
 from twr.control.laws import PAPER_Q
 
 

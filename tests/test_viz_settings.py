@@ -9,7 +9,7 @@ import sys
 
 import pytest
 
-from twr.config import scenario as sc
+from twr import config as sc
 from twr.core.errors import ConfigError
 from twr.viz import settings
 from twr.viz.settings import DEFAULT, MAX_FRAMES, MAX_PIXELS, VideoSettings, video_settings

@@ -19,7 +19,7 @@ import mujoco.viewer
 import numpy as np
 import pytest
 
-from twr.config import scenario as sc
+from twr import config as sc
 from twr.sim.loop import simulate
 from twr.viz import frames, viewer
 from twr.viz.gl import RenderError

@@ -81,8 +81,8 @@ _EXPORTS = {
     "scenario_law": "twr.sim.run",
     "write_log_csv": "twr.sim.run",
     # scenarios
-    "Scenario": "twr.config.scenario",
-    "BUILTIN": "twr.config.scenario",
+    "Scenario": "twr.config",
+    "BUILTIN": "twr.config",
     # what a law sees, and the interfaces to plug in
     "Observation": "twr.control.observation",
     "Controller": "twr.control.observation",
@@ -120,7 +120,7 @@ def load_scenario(name_or_path: str):
     is frozen: change it with ``scenario.replace(duration=5.0)`` or
     ``scenario.with_controller(kind="preview")``, which validate again.
     """
-    from twr.config.scenario import resolve
+    from twr.config import resolve
 
     return resolve(str(name_or_path))
 

@@ -32,7 +32,7 @@ from twr.bench.registry import Log
 
 # twr.sweep's own pieces, as `twr sweep` puts them together: the plan of the runs (which
 # holds the scenario as a document), the cluster, a task of runs, the stream of rows.
-from twr.config.scenario import to_dict
+from twr.config import to_dict
 from twr.sweep import chunk, cluster, store
 from twr.sweep.plan import Plan
 from twr.sweep.stream import stream

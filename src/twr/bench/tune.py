@@ -67,7 +67,7 @@ def tune(scenario: Any, iterations: int, population: int, seed: int = 0, log: Lo
 
 def _scenario(o: SimpleNamespace) -> Any:
     import twr
-    from twr.config.scenario import with_model  # a model name or path, as `twr run --model`
+    from twr.config import with_model  # a model name or path, as `twr run --model`
 
     def named(option: str, exc: ConfigError) -> ConfigError:
         return ConfigError(option, str(exc).removeprefix(f"{exc.field}: "))

@@ -61,7 +61,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 def run(args: argparse.Namespace) -> int:
     """Runs the three step responses, prints the table, plots if asked; returns 0."""
-    from twr.config.scenario import model_file
+    from twr.config import model_file
     from twr.core.errors import ConfigError
     from twr.core.io import check_outputs
     from twr.experiments import steps

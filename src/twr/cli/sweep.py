@@ -20,7 +20,7 @@ def _parse(option: str, text: str, kind: type = int) -> Any:
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Registers the ``sweep`` subcommand and returns its parser."""
-    from twr.config.scenario import PLANTS
+    from twr.config import PLANTS
     from twr.control.laws import KINDS
     from twr.sweep import options as o
 
@@ -95,7 +95,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 def run(args: argparse.Namespace) -> int:
     """Runs the sweep from parsed arguments, prints the summary; returns 0."""
-    from twr.config import scenario as sc
+    from twr import config as sc
     from twr.core.io import progress_bar
     from twr.sweep.report import format_summary
     from twr.sweep.run import run_sweep

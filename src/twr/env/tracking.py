@@ -57,7 +57,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from twr.config.scenario import Scenario, resolve
+from twr.config import Scenario, resolve
 from twr.core import timing
 from twr.core.errors import ConfigError
 from twr.core.kinematics import body_error, posture_error
@@ -83,7 +83,7 @@ class TrackingEnv(gym.Env):
     Parameters
     ----------
     scenario : str or Scenario
-        A built-in name, a TOML path or a :class:`~twr.config.scenario.Scenario`; its robot
+        A built-in name, a TOML path or a :class:`~twr.config.Scenario`; its robot
         model, faults, rates and duration make the episode.
     start_box : (dx m, dy m, dpsi deg) or None
         Half-widths of a uniform box around the scenario's start posture of TWR-A,

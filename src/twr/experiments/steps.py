@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from twr.config.scenario import Scenario, SimulationConfig
+from twr.config import Scenario, SimulationConfig
 from twr.control.shaping import PassThrough
 from twr.core.errors import ConfigError
 from twr.core.timing import grid_time, nearest_steps, rate_steps

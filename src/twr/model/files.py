@@ -38,5 +38,8 @@ def model_file(value: str | Path, base: str | Path | None = None) -> Path:
         path = Path(base) / path
     path = path.resolve()
     if not path.is_file():
-        raise ValueError(f"no model file {path} (nor a shipped model: {', '.join(SHIPPED_MODELS)})")
+        # quoted with escapes if it holds a character that would break a one-line message
+        shown = str(path) if str(path).isprintable() else repr(str(path))
+        shipped = ", ".join(SHIPPED_MODELS)
+        raise ValueError(f"no model file {shown} (nor a shipped model: {shipped})")
     return path

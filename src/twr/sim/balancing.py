@@ -27,7 +27,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from twr.config.scenario import Scenario
+from twr.config import Scenario
 from twr.control.balance import BalanceController
 from twr.control.cascade import response_delays, unstable_pole
 from twr.control.estimator import make_estimator

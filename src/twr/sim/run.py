@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from twr.config.scenario import PLANTS, Scenario
+from twr.config import PLANTS, Scenario, ignored_tables
 from twr.control.feasibility import reference_violations as _violations
 from twr.control.laws import KINDS, heading_gain_limit, make_controller
 from twr.control.observation import Controller, ReferenceView, Shaper
@@ -26,7 +26,7 @@ from twr.control.reach import closest_shortfall
 from twr.core import timing
 from twr.core.errors import ConfigError, TwrWarning
 from twr.core.kinematics import Array
-from twr.sim.kinematic import KinematicPlant, ignored_tables
+from twr.sim.kinematic import KinematicPlant
 from twr.sim.metrics import SETTLING_POSITION_M
 from twr.sim.outer import OuterLoop
 from twr.sim.plant import Plant

@@ -17,7 +17,7 @@ from collections import deque
 import mujoco
 import numpy as np
 
-from twr.config.scenario import SensorsConfig
+from twr.config import SensorsConfig
 from twr.control.estimator import ACCEL, ENCODERS, GYRO, MEASUREMENT
 from twr.core.errors import ConfigError
 from twr.core.kinematics import Array, wrap_angle

@@ -22,7 +22,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from twr.config.scenario import GroundConfig, MismatchConfig, Scenario
+from twr.config import GroundConfig, MismatchConfig, Scenario
 from twr.core.errors import ConfigError, ModelError
 from twr.model.contract import CHASSIS_BODY, TYRE_VISUALS, WHEEL_GEOMS
 from twr.model.robot import Robot, compile_spec, scene_spec

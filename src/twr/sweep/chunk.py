@@ -13,7 +13,7 @@ import warnings
 from collections.abc import Callable
 from typing import Any
 
-from twr.config import scenario as sc
+from twr import config as sc
 from twr.sim.metrics import METRIC_KEYS
 from twr.sweep.plan import Plan, draw_run
 from twr.sweep.report import is_success

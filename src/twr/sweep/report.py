@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from twr.config import scenario as sc
+from twr import config as sc
 from twr.sim.metrics import SETTLING_POSITION_M
 from twr.sweep.store import CSV_FILE, read_rows
 

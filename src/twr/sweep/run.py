@@ -31,7 +31,7 @@ import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from twr.config import scenario as sc
+from twr import config as sc
 from twr.core.errors import ConfigError
 from twr.sweep import chunk, cluster, options, store
 from twr.sweep.plan import Plan, Vary, check_vary, draw_run, parse_vary
