@@ -56,23 +56,34 @@ def test_final_values_skip_a_non_finite_last_state():
     assert math.isfinite(m["rms_position_error_m"])
 
 
-def test_peaks_include_what_the_inner_loop_saw(monkeypatch):
+def test_peaks_include_what_the_inner_loop_saw():
     # The log is at the outer rate (100 Hz), the torques change at 500 Hz: the reported
     # peak torque must be the largest one the plant commanded, not the largest logged.
-    # Seen independently of the plant: the motor controls at every physics call.
-    import mujoco
+    # Seen independently of the plant's statistics: the motor controls at every call of
+    # the world's physics, which a shaper of one's own (the stock one's arithmetic, run
+    # from Python) makes the plant call from Python.
+    from twr.control.shaping import CommandShaper
+
+    class Stock(CommandShaper):
+        def step(self, v_cmd, w_cmd):
+            return super().step(v_cmd, w_cmd)
 
     scenario = sc.BUILTIN["paper-2"][1].with_controller(kind="feedforward")
     plant = BalancingPlant(scenario)
+    s = plant.shaper
+    plant.shaper = Stock(
+        s.limits, s.dt, lead_zero=s.lead_zero, lead_ratio=s.lead_ratio, ramp_time=s.ramp_time
+    )
     (left, gear_left), (right, gear_right) = plant.robot.motor_controls
+    ctrl = plant.robot.data.ctrl
     seen = []
-    step = mujoco.mj_step
+    step = plant.world.step
 
-    def spy(model, data, n=1):
-        seen.append(max(abs(data.ctrl[left] * gear_left), abs(data.ctrl[right] * gear_right)))
-        step(model, data, n)
+    def spy(n):
+        seen.append(max(abs(ctrl[left] * gear_left), abs(ctrl[right] * gear_right)))
+        step(n)
 
-    monkeypatch.setattr(mujoco, "mj_step", spy)
+    plant.world.step = spy
     result = simulate(scenario, plant=plant)
     logged = np.max(np.abs([result.log["torque_left"], result.log["torque_right"]]))
     assert result.metrics["max_wheel_torque_nm"] == pytest.approx(max(seen), rel=1e-12)
