@@ -59,7 +59,7 @@ def test_a_byte_order_mark_is_accepted(tmp_path):
 
 def test_a_duration_under_one_physics_step_is_refused(tmp_path):
     _refused(tmp_path, "duration = 0.0001\n", "duration")
-    _refused(tmp_path, 'name = "x"\n', "duration", "--duration", "0.0001")
+    _refused(tmp_path, 'name = "x"\n', "--duration", "--duration", "0.0001")
     _refused(tmp_path, "duration = 0.004\n[simulation]\ntimestep = 0.005\n", "duration")
     one = PAPER.replace(duration=0.001)  # exactly one step of 1 ms
     assert one.duration == one.simulation.timestep

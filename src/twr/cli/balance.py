@@ -5,12 +5,9 @@ from __future__ import annotations
 
 import argparse
 
-_HELP = "step responses of the inner balance loop on the MuJoCo robot"
 
-
-def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Registers the ``balance`` subcommand and returns its parser."""
-    p = subparsers.add_parser("balance", help=_HELP, description=f"twr balance: {_HELP}.")
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Adds ``twr balance``'s options and command to its parser."""
     p.add_argument(
         "--tilt",
         type=float,
@@ -56,7 +53,6 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         "name (mini, twr); default: twr",
     )
     p.set_defaults(func=run)
-    return p
 
 
 def run(args: argparse.Namespace) -> int:

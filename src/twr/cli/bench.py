@@ -16,14 +16,12 @@ from twr.bench import registry
 from twr.bench.report import markers
 
 
-def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Registers the ``bench`` subcommand and returns its parser."""
-    p = subparsers.add_parser(
-        "bench",
-        help="benchmarks: `twr bench --list` names them, `twr bench NAME` runs one",
-        description="Runs one benchmark and prints its section of BENCHMARKS.md (the command, "
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Adds ``twr bench``'s options and command to its parser."""
+    p.description = (
+        "Runs one benchmark and prints its section of BENCHMARKS.md (the command, "
         "the machine and versions, the figures); without NAME, the performance table "
-        f"({registry.DEFAULT}).",
+        f"({registry.DEFAULT})."
     )
     p.add_argument("--list", action="store_true", help="name every benchmark, one line each")
     names = p.add_subparsers(dest="benchmark", metavar="NAME", title="benchmarks")
@@ -49,7 +47,6 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
             f"{' and '.join(markers(bench.name))}",
         )
     p.set_defaults(func=command)
-    return p
 
 
 def _progress_log(line: str) -> None:

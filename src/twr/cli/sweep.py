@@ -18,19 +18,17 @@ def _parse(option: str, text: str, kind: type = int) -> Any:
         raise ConfigError(option, f"must be {what}, got {text!r}") from None
 
 
-def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Registers the ``sweep`` subcommand and returns its parser."""
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Adds ``twr sweep``'s options and command to its parser."""
     from twr.config import PLANTS
     from twr.control.laws import KINDS
     from twr.sweep import options as o
 
-    p = subparsers.add_parser(
-        "sweep",
-        help="Monte Carlo over start postures and scenario parameters, on a Dask cluster",
-        description="Monte Carlo over start postures of TWR-A and scenario parameters, on a "
+    p.description = (
+        "Monte Carlo over start postures of TWR-A and scenario parameters, on a "
         "local Dask cluster or a --scheduler's; writes sweep.csv (row by row), sweep.json, "
         "summary.json and sweep.png into --out, with failures/run-NNNN.toml for each failed "
-        "run and worst/run-NNNN.toml for the worst that succeeded. See docs/sweep.md.",
+        "run and worst/run-NNNN.toml for the worst that succeeded. See docs/sweep.md."
     )
     p.add_argument("scenario", help="built-in scenario or FILE.toml (the base of every run)")
     p.add_argument(
@@ -90,7 +88,6 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         "(default: the scenario's)",
     )  # fmt: skip
     p.set_defaults(func=run)
-    return p
 
 
 def run(args: argparse.Namespace) -> int:

@@ -42,65 +42,37 @@ checks between tables), :mod:`~twr.config.validation` (pydantic's errors as Conf
 :mod:`~twr.config.files` (TOML and the JSON Schema), :mod:`~twr.config.builtin`.
 """
 
-from twr.config.builtin import BUILTIN, resolve
-from twr.config.fields import MAX_SPEED
-from twr.config.files import from_dict, json_schema, load, to_dict, to_toml, with_model
-from twr.config.reference import PAPER_START, PAPER_TURN_RADIUS, ReferenceConfig
-from twr.config.scenario import FAULT_TABLES, PLANTS, Scenario, ignored_tables
-from twr.config.table import Table
-from twr.config.tables import (
-    ESTIMATORS,
-    MAX_LATENCY_PERIODS,
-    MAX_SLOPE_DEG,
-    MIN_ENCODER_COUNTS,
-    PUSH_FRAMES,
-    SHIPPED_MODELS,
-    BalanceConfig,
-    ControllerConfig,
-    EstimatorConfig,
-    GroundConfig,
-    MismatchConfig,
-    PushConfig,
-    RobotConfig,
-    SensorsConfig,
-    SimulationConfig,
-    model_file,
-)
-from twr.config.validation import range_text
+import importlib
+from typing import Any
 
-__all__ = [
-    "BUILTIN",
-    "ESTIMATORS",
-    "FAULT_TABLES",
-    "MAX_LATENCY_PERIODS",
-    "MAX_SLOPE_DEG",
-    "MAX_SPEED",
-    "MIN_ENCODER_COUNTS",
-    "PAPER_START",
-    "PAPER_TURN_RADIUS",
-    "PLANTS",
-    "PUSH_FRAMES",
-    "SHIPPED_MODELS",
-    "BalanceConfig",
-    "ControllerConfig",
-    "EstimatorConfig",
-    "GroundConfig",
-    "MismatchConfig",
-    "PushConfig",
-    "ReferenceConfig",
-    "RobotConfig",
-    "Scenario",
-    "SensorsConfig",
-    "SimulationConfig",
-    "Table",
-    "from_dict",
-    "ignored_tables",
-    "json_schema",
-    "load",
-    "model_file",
-    "range_text",
-    "resolve",
-    "to_dict",
-    "to_toml",
-    "with_model",
-]
+_EXPORTS = {
+    "twr.config.builtin": ("BUILTIN", "resolve"),
+    "twr.config.catalog": ("catalog",),
+    "twr.config.fields": ("MAX_SPEED",),
+    "twr.config.files": ("from_dict", "json_schema", "load", "to_dict", "to_toml", "with_model"),
+    "twr.config.reference": ("PAPER_START", "PAPER_TURN_RADIUS", "ReferenceConfig"),
+    "twr.config.scenario": ("FAULT_TABLES", "PLANTS", "Scenario", "ignored_tables"),
+    "twr.config.table": ("Table",),
+    "twr.config.tables": (
+        "ESTIMATORS", "MAX_LATENCY_PERIODS", "MAX_SLOPE_DEG", "MIN_ENCODER_COUNTS",
+        "PUSH_FRAMES", "SHIPPED_MODELS", "BalanceConfig", "ControllerConfig", "EstimatorConfig",
+        "GroundConfig", "MismatchConfig", "PushConfig", "RobotConfig", "SensorsConfig",
+        "SimulationConfig", "model_file",
+    ),
+    "twr.config.validation": ("range_text",),
+}  # fmt: skip
+_OWNER = {name: module for module, names in _EXPORTS.items() for name in names}
+
+__all__ = sorted(_OWNER)
+
+
+def __getattr__(name: str) -> Any:
+    # Each name is loaded from its module on first use: listing the built-ins
+    # (twr.config.catalog) must not load the schema and the numerics behind it.
+    if name in _OWNER:
+        return getattr(importlib.import_module(_OWNER[name]), name)
+    raise AttributeError(f"module 'twr.config' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return __all__

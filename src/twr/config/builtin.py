@@ -1,80 +1,35 @@
-"""The built-in scenarios: the paper's two batches, a figure-eight, and the shipped TOML files."""
+"""The built-in scenarios: the TOML files shipped in ``twr/config/scenarios``.
+
+They are written in the format users write, each described by its first line (``# name:
+what``, :mod:`twr.config.catalog`): the paper's two batches, a figure-eight, and the
+references users give (a reversal, stop-and-go, speed steps, a circle).
+"""
 
 from __future__ import annotations
 
-import math
 import tomllib
-from importlib import resources
 from pathlib import Path
 
+from twr.config.catalog import described, scenario_files
 from twr.config.files import from_dict, load
-from twr.config.reference import PAPER_START, PAPER_TURN_RADIUS, ReferenceConfig
 from twr.config.scenario import Scenario
-from twr.config.tables import ControllerConfig, RobotConfig
-from twr.core import reference as ref
 from twr.core.errors import ConfigError
 
-_PAPER_W = 1.0 / PAPER_TURN_RADIUS  # rad/s at 1 m/s
-# The paper shows a straight run, a left turn of radius 1.27 m and a straight run
-# (Fig. 4). A 90-degree turn reproduces the published error amplitudes; its
-# 1.995 s is rounded to 2.0 s so that the segment ends fall on the 10 ms grid
-# of the outer loop (then the feedforward equilibrium is exact on a sampled loop).
-_PAPER_SEGMENTS = (
-    ref.Segment(5.0, 1.0, 0.0),
-    ref.Segment(2.0, 1.0, _PAPER_W),
-    ref.Segment(13.0, 1.0, 0.0),
-)
+
+def _shipped() -> dict[str, tuple[str, Scenario]]:
+    found = {}
+    for entry in scenario_files():
+        name, what = described(entry)
+        scenario = from_dict(tomllib.loads(entry.read_text(encoding="utf-8")))
+        if scenario.name != name:
+            raise ValueError(f"{entry.name}: its first line names {name!r}, its name is "
+                             f"{scenario.name!r}")
+        found[name] = (what, scenario)
+    return found
 
 
-def _paper(name: str, robot_start: tuple[float, float, float]) -> Scenario:
-    return Scenario(
-        name=name,
-        duration=20.0,
-        reference=ReferenceConfig(start=PAPER_START, segments=_PAPER_SEGMENTS),
-        robot=RobotConfig(start=robot_start, speed=1.0),
-        controller=ControllerConfig(kind="paper"),
-    )
-
-
-def _figure8() -> Scenario:
-    return Scenario(
-        name="figure8",
-        duration=30.0,
-        reference=ReferenceConfig(start=(0.0, 0.0, 0.0), shape="figure8", v=0.8, radius=1.5),
-        robot=RobotConfig(start=(0.0, 0.0, 0.0), speed=0.8),
-        controller=ControllerConfig(kind="feedforward"),
-    )
-
-
-BUILTIN: dict[str, tuple[str, Scenario]] = {
-    "paper-1": (
-        "paper's first batch: both robots start at (1 m, 1 m, 90 deg), 1 m/s, 90 deg turn r=1.27 m",
-        _paper("paper-1", PAPER_START),
-    ),
-    "paper-2": (
-        "paper's second batch: same reference, TWR-A starts at (-5 m, 2 m, 90 deg)",
-        _paper("paper-2", (-5.0, 2.0, math.pi / 2)),
-    ),
-    "figure8": (
-        "figure-eight of two 1.5 m circles at 0.8 m/s from an identical start, feedforward",
-        _figure8(),
-    ),
-}
+BUILTIN: dict[str, tuple[str, Scenario]] = _shipped()
 """Built-in scenarios: name -> (one-line description, scenario)."""
-
-
-def _shipped() -> None:
-    """Adds the scenario files shipped in ``twr/config/scenarios`` to :data:`BUILTIN`: the
-    same format users write, each described by its first comment line ``# name: what``."""
-    for entry in sorted(resources.files("twr.config.scenarios").iterdir(), key=lambda e: e.name):
-        if entry.name.endswith(".toml"):
-            text = entry.read_text(encoding="utf-8")
-            first = text.splitlines()[0].lstrip("# ")
-            scenario = from_dict(tomllib.loads(text))
-            BUILTIN[scenario.name] = (first.split(": ", 1)[-1], scenario)
-
-
-_shipped()
 
 
 def resolve(name_or_path: str) -> Scenario:
