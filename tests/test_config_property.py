@@ -243,7 +243,7 @@ _QUIET = (DeprecationWarning, PendingDeprecationWarning, ImportWarning, Resource
 # A gap below the scenario's layer, reported to its owner: the LQR design
 # (twr.control.laws.lqr_gain) refuses some weights that check_weights accepts (zeros on
 # the lateral and heading errors, extreme or subnormal values). It does so after the
-# plant's warnings are printed (twr.sim.loop.simulate designs the law last), in a message
+# plant's warnings are printed (twr.sim.run.simulate designs the law last), in a message
 # that may span lines (a numpy array), and scipy's Riccati solver may warn on the way.
 # Such a run is held to exit 2 with that error as its first line that is not a warning;
 # delete this once the design refuses in one line first.

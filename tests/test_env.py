@@ -14,7 +14,7 @@ from twr.control.observation import Observation
 from twr.core.errors import ConfigError
 from twr.core.kinematics import body_error
 from twr.env.tracking import OBSERVATION, TrackingEnv
-from twr.sim.loop import tracking_controller
+from twr.sim.run import scenario_law
 
 _SHORT = sc.resolve("paper-2").replace(duration=3.0)
 
@@ -34,7 +34,7 @@ def test_passes_gymnasiums_env_checker():
 
 def _drive_with_the_law(scenario):
     env = TrackingEnv(scenario)
-    law = tracking_controller(scenario, env.plant, env.reference)
+    law = scenario_law(scenario, env.plant)
     obs, info = env.reset(seed=0)
     scale = np.array([env.plant.limits.v_max, env.plant.limits.w_max])
     while True:

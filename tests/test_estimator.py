@@ -6,7 +6,7 @@ import pytest
 from twr import config as sc
 from twr.control.estimator import KalmanEstimator
 from twr.model.robot import Robot
-from twr.sim.loop import simulate
+from twr.sim.run import simulate
 
 # A consumer MEMS IMU sampled at the 500 Hz inner rate: MPU-6050-class gyro noise
 # density 0.005 deg/s/sqrt(Hz) to BMI088's 0.014 deg/s/sqrt(Hz) over a 250 Hz bandwidth

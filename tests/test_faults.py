@@ -8,7 +8,7 @@ import pytest
 from twr import config as sc
 from twr.model.robot import DEFAULT_SCENE, Robot
 from twr.sim import world as faults
-from twr.sim.loop import simulate
+from twr.sim.run import simulate
 
 MAX_PUSH_N = 108.59
 """Largest 0.1 s forward push survived on paper-1 (feedforward) at t = 10 s, N (10.9 N s).
@@ -55,7 +55,7 @@ def test_a_push_is_righted_before_the_robot_leans_for_a_ramp():
     # down as a long ramp. With the ramp's lean in full the inner loop aims 13 deg back,
     # the righting torque is gone and the robot falls (measured: at 10.24 s); faded out
     # beyond the largest lean a ramp needs (balance first), it rights itself.
-    from twr.sim.loop import make_plant
+    from twr.sim.run import make_plant
 
     scenario = _push(95.0)
     assert not simulate(scenario).metrics["fell"]

@@ -8,7 +8,7 @@ import pytest
 from twr import config as sc
 from twr.sim import metrics as met
 from twr.sim.balancing import BalancingPlant
-from twr.sim.loop import simulate
+from twr.sim.run import simulate
 
 
 def _log(t, e_x, e_y=None, e_psi=None, pitch=None):

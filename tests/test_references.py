@@ -166,7 +166,7 @@ def test_a_speed_change_is_led_by_the_lean(name, kind, goal):
     # BENCHMARKS.md (0.50 m and 0.37 m). Without it (ramp_time = inf) the lean waits for
     # a speed error to build: more than 15 % more RMS error (measured 0.58 against
     # 0.35 m, and 0.39 against 0.32 m).
-    from twr.sim.loop import make_plant
+    from twr.sim.run import make_plant
 
     scenario = _scenario(name, kind=kind)
     plant = make_plant("mujoco", scenario)

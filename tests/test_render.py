@@ -678,7 +678,7 @@ def test_stills_are_the_frames_of_their_time_from_each_camera(tmp_path):
     from PIL import Image
 
     from twr import config as sc
-    from twr.sim.loop import simulate
+    from twr.sim.run import simulate
 
     scenario = sc.resolve("paper-2").replace(duration=1.5)
     paths = {"chase": tmp_path / "chase.png", "top": tmp_path / "top.png"}

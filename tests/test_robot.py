@@ -316,7 +316,7 @@ def test_the_model_without_constraint_islands_moves_as_with_them():
     # pushed robot that then falls over with its motors off and lies on the floor (the
     # chassis in contact too), must end in the same state to the last bit with islands
     # on as with them off.
-    from twr.sim.loop import simulate
+    from twr.sim.run import simulate
 
     island = int(mujoco.mjtDisableBit.mjDSBL_ISLAND)
     assert Robot().model.opt.disableflags & island  # as shipped

@@ -11,7 +11,7 @@ from twr.control.laws import make_controller
 from twr.control.observation import Observation
 from twr.core import kinematics as kin
 from twr.experiments import paper
-from twr.sim.loop import simulate
+from twr.sim.run import simulate
 
 
 @pytest.fixture(scope="module")

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from twr import config as sc
-from twr.sim.loop import simulate
+from twr.sim.run import simulate
 
 
 @pytest.fixture(scope="module")
@@ -121,14 +121,14 @@ def test_a_far_start_facing_away_saturates_the_yaw_and_still_balances():
     # balance-first allocation keeps it upright and the run settles (at 10.4 s). The
     # chattering transient is sensitive to the start, so the start is the drawn one.
     # 0.05 m is the settling band of the metrics.
-    from twr.sim.loop import make_plant, tracking_controller
+    from twr.sim.run import make_plant, scenario_law
 
     doc = sc.to_dict(sc.resolve("paper-1"))
     doc["controller"]["kind"] = "feedforward"
     doc["robot"]["start"] = [-5.723277785068871, -4.354516661841879, 159.22617329711187]
     scenario = sc.from_dict(doc)
     plant = make_plant("mujoco", scenario)
-    law = tracking_controller(scenario, plant)
+    law = scenario_law(scenario, plant)
     law.heading_gain_max = math.inf
     metrics = simulate(scenario, plant=plant, controller=law).metrics
     assert metrics["torque_saturation_fraction"] > 0.01  # the yaw demand saturated
@@ -150,7 +150,7 @@ def test_the_heading_gain_limit_is_what_keeps_far_starts_upright(kind, start):
     # half the 10 ms outer period and the 6 ms yaw delay at a 60 deg phase margin): the
     # yaw command chatters between +-w_max and the robot tips over. With the limit the
     # same start settles (0.05 m: the settling band of the metrics).
-    from twr.sim.loop import make_plant, tracking_controller
+    from twr.sim.run import make_plant, scenario_law
 
     doc = sc.to_dict(sc.resolve("paper-1"))
     doc["controller"]["kind"] = kind
@@ -159,6 +159,6 @@ def test_the_heading_gain_limit_is_what_keeps_far_starts_upright(kind, start):
     bounded = simulate(scenario).metrics
     assert not bounded["fell"] and bounded["final_position_error_m"] < 0.05
     plant = make_plant("mujoco", scenario)
-    law = tracking_controller(scenario, plant)
+    law = scenario_law(scenario, plant)
     law.heading_gain_max = math.inf
     assert simulate(scenario, plant=plant, controller=law).metrics["fell"]

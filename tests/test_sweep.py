@@ -13,7 +13,7 @@ import pytest
 
 from twr import config as sc
 from twr.core.errors import ConfigError
-from twr.sim import loop as sim
+from twr.sim import run as sim
 from twr.sim.metrics import METRIC_KEYS
 from twr.sweep import chunk, options, timeout
 from twr.sweep import plan as sweep_plan
@@ -154,7 +154,7 @@ _REAL_SIMULATE = sim.simulate
 
 def test_exceptions_are_rows(monkeypatch, tmp_path):
     # The local cluster's workers are forked from this process when it starts, so
-    # they run the patched twr.sim.loop.simulate.
+    # they run the patched twr.sim.run.simulate.
     monkeypatch.setattr(sim, "simulate", _raise_on_some)
     result = sweep.run_sweep(
         BASE, 10, seed=1, box=(2.0, 2.0), workers=2, plant="kinematic", out=tmp_path

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from twr import config as sc
-from twr.sim.loop import simulate
+from twr.sim.run import simulate
 from twr.viz import frames, viewer
 from twr.viz.gl import RenderError
 from twr.viz.settings import VideoSettings

@@ -4,7 +4,7 @@ The agent is the outer (tracking) loop: at each outer update it commands the for
 speed and yaw rate of TWR-A, which the balancing plant (:class:`twr.sim.balancing.
 BalancingPlant`: command shaping, inner LQI, MuJoCo physics) holds for one outer
 period, exactly as :func:`twr.simulate` does with a tracking law: each step is one
-update of the same :class:`twr.sim.loop.OuterLoop`, and the episode ends with the same
+update of the same :class:`twr.sim.outer.OuterLoop`, and the episode ends with the same
 metrics (in ``info["metrics"]`` of the last step); ``tests/test_env.py`` drives it with
 the paper's law and checks that the metrics equal ``twr.simulate``'s.
 
@@ -44,7 +44,7 @@ tracking lost as :func:`twr.sim.metrics.lost_time` defines it (beyond its bounds
 :data:`twr.sim.metrics.LOST_MIN_S`). Truncation: the scenario's duration.
 
 ``info``: ``t`` (s), ``posture_a`` (as the law sees it), ``posture_b``, ``v_b``, ``w_b``
-(what :meth:`twr.sim.loop.Controller.command` takes), and at the end ``metrics``, ``log``
+(what :meth:`twr.control.observation.Controller.command` takes), and at the end ``metrics``, ``log``
 and ``fall_reason``.
 """
 

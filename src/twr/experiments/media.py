@@ -25,7 +25,7 @@ from twr.control.laws import KINDS
 from twr.core.errors import ConfigError
 from twr.core.io import check_folder, check_outputs, write_json
 from twr.experiments import paper
-from twr.sim.loop import simulate
+from twr.sim.run import simulate
 from twr.viz.plots import plot_run
 
 MUJOCO_RUNS = (("paper-1", "paper"), ("paper-2", "paper"), ("figure8", "feedforward"))

@@ -9,7 +9,7 @@ import numpy as np
 
 from twr import config as sc
 from twr.control.laws import PAPER_DESIGN_POINT, PAPER_Q, PAPER_R, lqr_gain
-from twr.sim.loop import RunResult, simulate
+from twr.sim.run import RunResult, simulate
 
 PUBLISHED_K = np.array([[-5.4772, 0.0, 0.0], [0.0, -22.3607, -12.0300]])
 """The gain of eq. (54)."""

@@ -61,7 +61,7 @@ def run_row(
     the exception), every key of :data:`twr.sim.metrics.METRIC_KEYS` (None if the run did
     not finish) and ``success``. ``timeout`` (s) bounds the run's wall time.
     """
-    from twr.sim import loop as sim  # at call time: the command line starts without the simulator
+    from twr.sim import run as sim  # at call time: the command line starts without the simulator
 
     drawn = drawn or {}
     try:
@@ -92,7 +92,7 @@ def run_chunk(plan: Plan, start: int, stop: int) -> list[dict[str, Any]]:
 def warm_up(plan: Plan) -> None:
     """Builds the base's plant here, so that workers forked from this process inherit
     the modules and compiled code :func:`run_chunk` needs instead of each loading them."""
-    from twr.sim import loop as sim
+    from twr.sim import run as sim
 
     with contextlib.suppress(Exception):  # the runs meet it again and report it
         sim.make_plant(plan.plant, sc.from_dict(plan.base))

@@ -11,7 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from twr.core.io import atomic_write  # noqa: E402
-from twr.sim.loop import RunResult  # noqa: E402
+from twr.sim.run import RunResult  # noqa: E402
 
 
 def _trajectory(ax, result: RunResult) -> None:

@@ -1,6 +1,6 @@
 """Videos and stills of a run, from the frames of :class:`twr.viz.frames.FrameRenderer`.
 
-A :class:`VideoRecorder` is handed to :func:`twr.sim.loop.simulate` as ``on_update``.
+A :class:`VideoRecorder` is handed to :func:`twr.sim.run.simulate` as ``on_update``.
 It renders a frame each time the *simulated* time crosses the next frame time
 ``k / fps`` (the first at t = 0) and streams the frames to ffmpeg
 (:mod:`twr.viz.encoder`). The video goes to a temporary file beside the target that
@@ -218,7 +218,7 @@ class VideoRecorder:
 class StillRecorder:
     """Saves the frame of a run at simulated time ``at`` s as PNGs, one per camera.
 
-    Handed to :func:`twr.sim.loop.simulate` as ``on_update``, like :class:`VideoRecorder`:
+    Handed to :func:`twr.sim.run.simulate` as ``on_update``, like :class:`VideoRecorder`:
     the traces and the following cameras advance at every outer update, so a still
     shows what that time's video frame would. ``paths`` maps a camera of
     :data:`twr.viz.camera.CAMERAS` to its PNG; each is written whole

@@ -1,6 +1,6 @@
 """Watching a run live in MuJoCo's own viewer (``twr view``).
 
-A :class:`LiveView` is handed to :func:`twr.sim.loop.simulate` as ``on_update``, the loop
+A :class:`LiveView` is handed to :func:`twr.sim.run.simulate` as ``on_update``, the loop
 of ``twr run``, so a viewed run's metrics are a run's. At each outer update it draws
 TWR-B's ghost and both traces into the viewer's ``user_scn`` (:class:`twr.viz.decor.Decor`,
 the videos' drawing), shows the overlay's lines (:func:`twr.viz.overlay.overlay_lines`)
