@@ -329,9 +329,8 @@ class BalancingPlant(Plant):
         built-in law when :attr:`steps_compiled`, else None."""
         from twr.sim.compiled import CompiledRun
 
-        if not (self.steps_compiled and CompiledRun.takes(law)):
-            return None
-        return CompiledRun(loop, law)
+        compiled = self.steps_compiled and CompiledRun.takes(law)
+        return CompiledRun(loop, law) if compiled else None
 
     def fall_at(self, status: int | None) -> None:
         """Records the fall a compiled caller met: its :mod:`twr.sim.inner` status, or
