@@ -19,7 +19,6 @@ import functools
 import io
 import json
 import math
-import os
 import warnings
 from collections import Counter
 
@@ -240,25 +239,10 @@ def _finite(value) -> bool:
 _QUIET = (DeprecationWarning, PendingDeprecationWarning, ImportWarning, ResourceWarning)
 """Warnings Python does not show by default."""
 
-# A gap below the scenario's layer, reported to its owner: the LQR design
-# (twr.control.laws.lqr_gain) refuses some weights that check_weights accepts (zeros on
-# the lateral and heading errors, extreme or subnormal values). It does so after the
-# plant's warnings are printed (twr.sim.run.simulate designs the law last), in a message
-# that may span lines (a numpy array), and scipy's Riccati solver may warn on the way.
-# Such a run is held to exit 2 with that error as its first line that is not a warning;
-# delete this once the design refuses in one line first.
-_DESIGN_REFUSAL = "twr: error: controller.Q: gives no stabilizing gain"
-
-
 def _wrong(code: int, lines: list[str], caught: list, out) -> str | None:
     """Returns what is wrong with a run's outcome, or None if it keeps the contract."""
     errors = [i for i, line in enumerate(lines) if line.startswith("twr: error: ")]
-    gap = bool(errors) and lines[errors[0]].startswith(_DESIGN_REFUSAL)
-    shown = [
-        w for w in caught
-        if not issubclass(w.category, (TwrWarning, *_QUIET))
-        and not (gap and f"{os.sep}scipy{os.sep}" in w.filename)
-    ]  # fmt: skip
+    shown = [w for w in caught if not issubclass(w.category, (TwrWarning, *_QUIET))]
     if shown:
         return f"a Python warning: {shown[0].category.__name__}: {shown[0].message}"
     if code not in (0, 2):
@@ -266,9 +250,6 @@ def _wrong(code: int, lines: list[str], caught: list, out) -> str | None:
     if code == 2:
         if out.exists():
             return "an output written on exit 2"
-        if gap:
-            before = lines[: errors[0]]
-            return None if all(line.startswith("twr: warning: ") for line in before) else "noise"
         return None if len(lines) == 1 and errors == [0] else "not one error line"
     if not all(line.startswith("twr: warning: ") for line in lines):
         return "stderr beyond warning lines"

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
+from twr.config import ignored_tables
 from twr.control.limits import CommandLimits
 from twr.core.kinematics import Array, unicycle_advance, wrap_angle
 from twr.sim.plant import Plant, ideal_limits
@@ -32,6 +34,14 @@ class KinematicPlant(Plant):
     @property
     def timestep(self) -> float:
         return self._timestep
+
+    def ignores(self, scenario: Any) -> list[str]:
+        """Returns the scenario's fault and inner-loop tables and its robot model: it
+        executes its commands exactly."""
+        ignored = ignored_tables(scenario)
+        if scenario.robot.model is not None:
+            ignored.append("[robot] model")
+        return ignored
 
     @property
     def limits(self) -> CommandLimits:

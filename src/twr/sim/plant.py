@@ -64,6 +64,10 @@ class Plant(abc.ABC):
         command step, or None for a plant that executes its commands exactly."""
         return None
 
+    def ignores(self, scenario: Any) -> list[str]:
+        """Returns the scenario's tables (``"[ground]"``, ...) this plant does not apply."""
+        return []
+
     @property
     def robot(self) -> Robot | None:
         """Returns the simulated MuJoCo robot, for rendering (None: a plant without a scene)."""

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from twr.config import PLANTS, Scenario, ignored_tables
+from twr.config import PLANTS, Scenario
 from twr.control.feasibility import reference_violations as _violations
 from twr.control.laws import KINDS, heading_gain_limit, make_controller
 from twr.control.observation import Controller, ReferenceView, Shaper
@@ -82,15 +82,6 @@ def make_plant(name: str, scenario: Scenario, *, shaper: Shaper | None = None) -
     if name == "kinematic":
         if shaper is not None:
             raise ConfigError("shaper", "the kinematic plant executes commands exactly: no shaper")
-        ignored = ignored_tables(scenario)
-        if scenario.robot.model is not None:
-            ignored.append("[robot] model")
-        if ignored:
-            warnings.warn(
-                f"the kinematic plant ignores {', '.join(ignored)}: it executes commands exactly",
-                TwrWarning,
-                stacklevel=3,
-            )
         c = scenario.controller
         return KinematicPlant(scenario.simulation.timestep, v_max=c.v_max, w_max=c.w_max)
     if name == "mujoco":
@@ -142,10 +133,17 @@ def warn_before_run(
     """Warns, one :class:`TwrWarning` line each, of what cannot go well in the run; returns
     the reference's violations (:func:`reference_violations`).
 
-    Besides the violations: a reference that TWR-A cannot reach within the run from its
-    start at all, even at ``v_max`` and the plant's acceleration limit
+    Besides the violations: the scenario's tables the plant does not apply
+    (:meth:`twr.sim.plant.Plant.ignores`), and a reference that TWR-A cannot reach within
+    the run from its start at all, even at ``v_max`` and the plant's acceleration limit
     (:mod:`twr.control.reach`), so that the run cannot converge whatever the law.
     """
+    ignored = plant.ignores(scenario)
+    if ignored:
+        warnings.warn(
+            f"the {plant.name} plant ignores {', '.join(ignored)}", TwrWarning,
+            stacklevel=stacklevel + 1,
+        )  # fmt: skip
     violations = reference_violations(scenario, plant, reference)
     for line in violations:
         warnings.warn(f"reference infeasible {line}", TwrWarning, stacklevel=stacklevel + 1)
@@ -247,8 +245,9 @@ def simulate(
     else:
         plant_obj = plant
     reference = scenario.reference.build()
-    violations = warn_before_run(scenario, plant_obj, reference)
+    # The law first: a law that cannot be designed is an error, with no warnings before it.
     law = controller if controller is not None else scenario_law(scenario, plant_obj)
+    violations = warn_before_run(scenario, plant_obj, reference)
     name = law_name(law)
     per_update = law_steps(law, scenario, plant_obj.timestep)
     plant_obj.reset(np.asarray(scenario.robot.start, dtype=float), scenario.robot.speed)

@@ -83,7 +83,7 @@ class PaperController(TrackingController):
         try:
             return design_gain(v_q, w_q, self.Q, self.R)
         except DesignError as exc:
-            raise ConfigError("controller.Q", f"gives no stabilizing gain: {exc}") from exc
+            raise ConfigError("controller", f"Q and R give no stabilizing gain: {exc}") from exc
 
     def _reverse_gain(self) -> Array:
         """Returns the gain used when v_b < 0: the paper's law does not look at v_b."""

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import functools
 import math
+import warnings
 from collections.abc import Sequence
 
 import numpy as np
@@ -85,13 +86,20 @@ def lqr_gain(
         )
     try:
         q_mat, r_mat = (np.diag(np.asarray(w, dtype=float)) for w in (q, r))
-        x = scipy.linalg.solve_continuous_are(a, b, q_mat, r_mat)
-        k = np.linalg.solve(r_mat, b.T @ x)
-        eig, _ = np.linalg.eig(a - b @ k)
-    except (TypeError, ValueError, np.linalg.LinAlgError) as exc:  # bad weights, no solution
-        raise DesignError(f"LQR failed at ({v_q:g} m/s, {w_q:g} rad/s): {exc}") from exc
-    if not np.all(eig.real < 0.0):
-        raise DesignError(f"closed loop not stable at ({v_q:g}, {w_q:g}): eigenvalues {eig}")
+        # Weights far apart in scale leave the solver on the edge of its precision: its
+        # numpy warnings become this error, never lines of their own.
+        with warnings.catch_warnings(), np.errstate(all="raise"):
+            warnings.simplefilter("error", RuntimeWarning)
+            x = scipy.linalg.solve_continuous_are(a, b, q_mat, r_mat)
+            k = np.linalg.solve(r_mat, b.T @ x)
+            eig, _ = np.linalg.eig(a - b @ k)
+    except (TypeError, ValueError, ArithmeticError, RuntimeWarning,
+            np.linalg.LinAlgError) as exc:  # fmt: skip
+        text = " ".join(str(exc).split())
+        raise DesignError(f"LQR failed at ({v_q:g} m/s, {w_q:g} rad/s): {text}") from exc
+    if not np.all(np.isfinite(k)) or not np.all(eig.real < 0.0):
+        shown = ", ".join(f"{e:.4g}" for e in eig)
+        raise DesignError(f"closed loop not stable at ({v_q:g}, {w_q:g}): eigenvalues {shown}")
     return k, eig
 
 
