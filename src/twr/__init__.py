@@ -24,12 +24,7 @@ costs a hundred times the rest of ``import twr``: at once if Gymnasium is alread
 imported, else as Gymnasium's own import ends.
 """
 
-import os as _os
 import sys as _sys
-
-# MuJoCo picks its GL backend when it is first imported: off-screen EGL unless told
-# otherwise, so rendering works on a headless machine whatever imports mujoco first.
-_os.environ.setdefault("MUJOCO_GL", "egl")
 
 __version__ = "0.1.0"
 

@@ -1,9 +1,9 @@
 """The headless OpenGL backend of the off-screen renderer (EGL or OSMesa) and its limits.
 
-``MUJOCO_GL`` is read when ``mujoco`` is first imported; ``import twr`` sets it to
-``egl`` unless it is set. If ``mujoco`` was imported with another backend (for instance
-glfw, which needs a display), the renderer is still built on EGL or OSMesa (see
-:func:`make_renderer`).
+``MUJOCO_GL`` is read when ``mujoco`` is first imported, and twr leaves it as the user
+set it (unset, MuJoCo loads GLFW, which needs a display to draw but not to be loaded).
+Whatever backend ``mujoco`` was imported with, the off-screen renderer is built on EGL or
+OSMesa (see :func:`make_renderer`), so a run that renders nothing loads no OpenGL.
 """
 
 from __future__ import annotations
