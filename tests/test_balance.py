@@ -372,8 +372,8 @@ def test_step_metrics_of_a_first_order_step():
 
 def _args(**kw):
     parser = argparse.ArgumentParser()
-    balance_cli.add_parser(parser.add_subparsers())
-    argv = ["balance"]
+    balance_cli.add_arguments(parser)
+    argv = []
     for key, value in kw.items():
         argv += [f"--{key.replace('_', '-')}", str(value)]
     return parser.parse_args(argv)
