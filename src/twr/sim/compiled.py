@@ -37,6 +37,38 @@ _E_X = LOG_COLUMNS.index("e_x")
 
 
 @njit
+def law_command(row, qpos, xmat, law_code, law_gains, braking, heading_max, limits, noisy):
+    """Returns the built-in law's command ``(v m/s, w rad/s)`` at one outer update, clipped
+    to ``limits`` (v_max, w_max): its kernel (:func:`twr.control.laws.base.
+    bounded_command`) on the body-frame error of TWR-A's posture (``qpos`` x, y and the
+    chassis ``xmat``'s heading, plus the pose noise of ``row`` when ``noisy``) from TWR-B's,
+    and the law's plan; ``row`` is the update's row of the per-update table."""
+    x, y = qpos[0], qpos[1]
+    psi = wrap_angle(chassis_euler(xmat)[2])
+    seen = (x, y, psi)
+    if noisy:
+        seen = (x + row[_NX], y + row[_NY], wrap_angle(psi + row[_NPSI]))
+    z1, z2, z3 = body_error(seen, (row[_XB], row[_YB], row[_PSIB]))
+    v, w = bounded_command(
+        law_code, law_gains, braking, heading_max, z1 - row[_OFFSET], z2, z3, row[_VP], row[_WP],
+    )  # fmt: skip
+    return min(max(v, -limits[0]), limits[0]), min(max(w, -limits[1]), limits[1])
+
+
+@njit
+def log_update(row, out, qpos, xmat, qvel, io, v, w) -> None:
+    """Writes the log row ``out`` (:data:`twr.sim.runlog.LOG_COLUMNS` order, the errors
+    left to the caller) of one outer update: its time and TWR-B's state from ``row`` (its
+    row of the per-update table), TWR-A's true posture and readings, the command held."""
+    psi = wrap_angle(chassis_euler(xmat)[2])
+    pitch, _, speed, yaw_rate = balance_state_of(xmat, qvel)
+    out[0], out[1], out[2], out[3] = row[_T], qpos[0], qpos[1], psi
+    out[4], out[5], out[6], out[7], out[8] = row[_XB], row[_YB], row[_PSIB], row[_VB], row[_WB]
+    out[9], out[10], out[11], out[12] = v, w, speed, yaw_rate
+    out[_E_X + 3], out[_E_X + 4], out[_E_X + 5] = pitch, io[TORQUE_LEFT], io[TORQUE_RIGHT]
+
+
+@njit
 def run_updates(
     m, d, xmat, qvel, warnings, ctrl, xfrc, io, shaper, shaper_state, gains, model, params,
     state, pushes, vectors, fixed, qpos, law_code, law_gains, braking, heading_max, limits,
@@ -49,31 +81,18 @@ def run_updates(
     plant clips the command to; ``table`` the per-update values (module constants), whose
     pose noise is added when ``noisy``;
     ``rows`` the log, one row per update in :data:`twr.sim.runlog.LOG_COLUMNS` order
-    (the errors are left to the caller). The row of the last update (the run's end or a
-    fall) is left to the caller, who reads the plant then.
+    (the errors are left to the caller). An update is :func:`law_command`,
+    :func:`log_update`, then :func:`twr.sim.stepping.advance` for one outer period. The
+    row of the last update (the run's end or a fall) is left to the caller, who reads the
+    plant then.
     """
     status = OK
     while k < k_end and step < total:
         row = table[k]
-        x, y = qpos[0], qpos[1]
-        psi = wrap_angle(chassis_euler(xmat)[2])
-        seen = (x, y, psi)
-        if noisy:
-            seen = (x + row[_NX], y + row[_NY], wrap_angle(psi + row[_NPSI]))
-        pb = (row[_XB], row[_YB], row[_PSIB])
-        z1, z2, z3 = body_error(seen, pb)
-        v, w = bounded_command(
-            law_code, law_gains, braking, heading_max, z1 - row[_OFFSET], z2, z3,
-            row[_VP], row[_WP],
+        v, w = law_command(
+            row, qpos, xmat, law_code, law_gains, braking, heading_max, limits, noisy
         )  # fmt: skip
-        v = min(max(v, -limits[0]), limits[0])
-        w = min(max(w, -limits[1]), limits[1])
-        pitch, _, speed, yaw_rate = balance_state_of(xmat, qvel)
-        out = rows[k]
-        out[0], out[1], out[2], out[3] = row[_T], x, y, psi
-        out[4], out[5], out[6], out[7], out[8] = pb[0], pb[1], pb[2], row[_VB], row[_WB]
-        out[9], out[10], out[11], out[12] = v, w, speed, yaw_rate
-        out[_E_X + 3], out[_E_X + 4], out[_E_X + 5] = pitch, io[TORQUE_LEFT], io[TORQUE_RIGHT]
+        log_update(row, rows[k], qpos, xmat, qvel, io, v, w)
         n = min(per_update, total - step)
         status, until, step, event = advance(
             m, d, xmat, qvel, warnings, ctrl, xfrc, io, shaper, shaper_state, gains, model,
@@ -138,7 +157,16 @@ class CompiledRun:
             world.steps, loop.total_steps, loop.steps_per_update, plant.until_inner,
             plant.steps_per_inner, world.next_event,
         )  # fmt: skip
-        world.moved_to(step, event)
+        self.moved_to(k, step, until, event, status)
+
+    def moved_to(self, k: int, step: int, until: int, event: int, status: int) -> None:
+        """Takes where a compiled caller of the kernels left the run (the update ``k``, the
+        physics step, the steps to the next inner update, the next push event, the status
+        of :mod:`twr.sim.inner`) into the loop and the plant, the plant's arrays and
+        MuJoCo's data holding the state there; a MuJoCo warning since the last inner
+        update is a fall."""
+        loop, plant = self.loop, self.plant
+        plant.world.moved_to(step, event)
         plant.until_inner = until
         loop.k, loop.step = k, step
         if status != OK:
@@ -147,5 +175,3 @@ class CompiledRun:
             plant.fall_at(None)
         if plant.fell and plant.fall_time is not None:
             loop.step = timing.nearest_steps(plant.fall_time, loop.dt)
-
-

@@ -1,12 +1,16 @@
 """The physics and the inner loop between two outer updates, compiled: pushes, inner
 updates and MuJoCo's steps, without a return to Python.
 
-:func:`world_step` advances the physics ``n`` steps, switching the pushes on and off
-at their exact steps (:func:`switch_pushes`); :func:`advance` runs one held outer command
-for ``n`` physics steps, with an inner update (:func:`twr.sim.inner.inner_update`) at
-every inner period. They read and write MuJoCo's arrays in place and step it through
-:func:`twr.model.native.step`, so :class:`twr.sim.world.World`, the balancing plant and
-the compiled outer loop (:mod:`twr.sim.compiled`) all run this one source.
+One simulation's work at a physics step is :func:`at_step`: the inner update
+(:func:`twr.sim.inner.inner_update`) when one is due, then the pushes' switch
+(:func:`push_due`) when the step is a push event; between two such steps the physics
+runs with the controls and forces held. :func:`advance` runs one held outer command for
+``n`` physics steps so, stepping MuJoCo itself through :func:`twr.model.native.step`;
+a batch of simulations (:mod:`twr.sim.batch`) calls :func:`at_step` for each and steps
+them together on MuJoCo's batch engine. :func:`world_step` advances the physics alone,
+switching the pushes (:func:`switch_pushes`) at their exact steps. They read and write
+MuJoCo's arrays in place, so :class:`twr.sim.world.World`, the balancing plant, the
+compiled outer loop (:mod:`twr.sim.compiled`) and the batch all run this one source.
 
 The push table (:func:`push_table`) holds one row per push: its start and end steps,
 its force (N), its direction (rad) and whether that direction is relative to the
@@ -85,21 +89,50 @@ def switch_pushes(step, heading, table, vectors, fixed, xfrc) -> int:
 
 
 @njit
+def push_due(step, event, xmat, table, vectors, fixed, xfrc) -> int:
+    """Switches the pushes (:func:`switch_pushes`, the heading read from the chassis
+    ``xmat``) if ``step`` is the next push event ``event``; returns the next event."""
+    if step == event:
+        heading = wrap_angle(chassis_euler(xmat)[2])
+        event = switch_pushes(step, heading, table, vectors, fixed, xfrc)
+    return event
+
+
+@njit
 def world_step(m, d, xmat, xfrc, table, vectors, fixed, step, n, event) -> tuple[int, int]:
     """Advances the physics ``n`` steps from ``step``, switching the pushes at their event
     steps (``event`` the next one); returns the new (step, next event)."""
     end = step + n
     while step < end:
-        if step == event:
-            heading = wrap_angle(chassis_euler(xmat)[2])
-            event = switch_pushes(step, heading, table, vectors, fixed, xfrc)
+        event = push_due(step, event, xmat, table, vectors, fixed, xfrc)
         k = min(end, event) - step
         native.step(m, d, k)
         step += k
-    if step == event:  # a push ends (or starts) right here
-        heading = wrap_angle(chassis_euler(xmat)[2])
-        event = switch_pushes(step, heading, table, vectors, fixed, xfrc)
-    return step, event
+    return step, push_due(step, event, xmat, table, vectors, fixed, xfrc)
+
+
+@njit
+def at_step(
+    xmat, qvel, warnings, ctrl, xfrc, io, shaper, shaper_state, gains, model, params, state,
+    table, vectors, fixed, v, w, a, until, per_inner, step, event,
+):  # fmt: skip
+    """Does what is due at physics step ``step`` with the command ``(v, w)`` held and ``a``
+    fed forward: the inner update when ``until`` (the steps to it) is 0, then the pushes'
+    switch when ``step`` is the push event ``event``.
+
+    Returns (status, until, event): :data:`twr.sim.inner.OK` or the fall's status, at
+    which the simulation stops; the steps to the next inner update; the next push event.
+    The physics may then run ``min(until, event - step)`` steps before anything is due.
+    """
+    if until == 0:
+        status = inner_update(
+            xmat, qvel, warnings, ctrl, io, shaper, shaper_state, gains, model, params, state,
+            v, w, a,
+        )  # fmt: skip
+        if status != OK:
+            return status, 0, event
+        until = per_inner
+    return OK, until, push_due(step, event, xmat, table, vectors, fixed, xfrc)
 
 
 @njit
@@ -108,23 +141,23 @@ def advance(
     state, table, vectors, fixed, v, w, a, n, until, per_inner, step, event,
 ):  # fmt: skip
     """Runs ``n`` physics steps with the command ``(v, w)`` held and ``a`` fed forward, an
-    inner update (the stock shaper's, in the kernel) at every ``per_inner`` steps.
+    inner update (the stock shaper's, in the kernel) at every ``per_inner`` steps
+    (:func:`at_step` at each step something is due, MuJoCo's steps between).
 
     ``until`` is the number of physics steps to the next inner update. Returns (status,
     until, step, event): :data:`twr.sim.inner.OK` or the fall's status, at which the
     physics stopped.
     """
     while n > 0:
-        if until == 0:
-            status = inner_update(
-                xmat, qvel, warnings, ctrl, io, shaper, shaper_state, gains, model, params,
-                state, v, w, a,
-            )  # fmt: skip
-            if status != OK:
-                return status, 0, step, event
-            until = per_inner
-        k = n if n < until else until
-        step, event = world_step(m, d, xmat, xfrc, table, vectors, fixed, step, k, event)
+        status, until, event = at_step(
+            xmat, qvel, warnings, ctrl, xfrc, io, shaper, shaper_state, gains, model, params,
+            state, table, vectors, fixed, v, w, a, until, per_inner, step, event,
+        )  # fmt: skip
+        if status != OK:
+            return status, 0, step, event
+        k = min(n, until, event - step)
+        native.step(m, d, k)
+        step += k
         n -= k
         until -= k
-    return OK, until, step, event
+    return OK, until, step, push_due(step, event, xmat, table, vectors, fixed, xfrc)
