@@ -38,11 +38,12 @@ _E_X = LOG_COLUMNS.index("e_x")
 
 @njit
 def law_command(row, qpos, xmat, law_code, law_gains, braking, heading_max, limits, noisy):
-    """Returns the built-in law's command ``(v m/s, w rad/s)`` at one outer update, clipped
-    to ``limits`` (v_max, w_max): its kernel (:func:`twr.control.laws.base.
-    bounded_command`) on the body-frame error of TWR-A's posture (``qpos`` x, y and the
-    chassis ``xmat``'s heading, plus the pose noise of ``row`` when ``noisy``) from TWR-B's,
-    and the law's plan; ``row`` is the update's row of the per-update table."""
+    """Returns the built-in law's command at one outer update, ``(v m/s, w rad/s, a
+    m/s^2)``: its kernel (:func:`twr.control.laws.base.bounded_command`) on the body-frame
+    error of TWR-A's posture (``qpos`` x, y and the chassis ``xmat``'s heading, plus the
+    pose noise of ``row`` when ``noisy``) from TWR-B's and the law's plan, clipped to
+    ``limits`` (v_max, w_max), and the acceleration it feeds forward; ``row`` is the
+    update's row of the per-update table."""
     x, y = qpos[0], qpos[1]
     psi = wrap_angle(chassis_euler(xmat)[2])
     seen = (x, y, psi)
@@ -52,7 +53,8 @@ def law_command(row, qpos, xmat, law_code, law_gains, braking, heading_max, limi
     v, w = bounded_command(
         law_code, law_gains, braking, heading_max, z1 - row[_OFFSET], z2, z3, row[_VP], row[_WP],
     )  # fmt: skip
-    return min(max(v, -limits[0]), limits[0]), min(max(w, -limits[1]), limits[1])
+    v = min(max(v, -limits[0]), limits[0])
+    return v, min(max(w, -limits[1]), limits[1]), row[_ACCEL]
 
 
 @njit
@@ -89,14 +91,14 @@ def run_updates(
     status = OK
     while k < k_end and step < total:
         row = table[k]
-        v, w = law_command(
+        v, w, a = law_command(
             row, qpos, xmat, law_code, law_gains, braking, heading_max, limits, noisy
         )  # fmt: skip
         log_update(row, rows[k], qpos, xmat, qvel, io, v, w)
         n = min(per_update, total - step)
         status, until, step, event = advance(
             m, d, xmat, qvel, warnings, ctrl, xfrc, io, shaper, shaper_state, gains, model,
-            params, state, pushes, vectors, fixed, v, w, row[_ACCEL], n, until, per_inner,
+            params, state, pushes, vectors, fixed, v, w, a, n, until, per_inner,
             step, event,
         )  # fmt: skip
         k += 1
@@ -115,11 +117,27 @@ class CompiledRun:
         loop steps compiled (:attr:`twr.sim.balancing.BalancingPlant.steps_compiled`).
     law
         A built-in law (:meth:`takes`).
+    plan
+        The per-update table without the pose noise (:meth:`plan_table` of the loop and
+        the law), for runs that share it; None: made here.
     """
 
-    def __init__(self, loop: OuterLoop, law: TrackingController):
+    def __init__(
+        self, loop: OuterLoop, law: TrackingController, plan: np.ndarray | None = None
+    ):
         plant = loop.plant
         self.loop, self.law, self.plant = loop, law, plant
+        table = self.plan_table(loop, law) if plan is None else plan
+        if plant.pose_noisy:
+            table = table.copy()
+            table[:, _NX:] = plant.pose_noise_draws(len(table))
+        self.table = table
+
+    @staticmethod
+    def plan_table(loop: OuterLoop, law: TrackingController) -> np.ndarray:
+        """Returns the per-update table of ``loop``'s updates but the pose noise: the time,
+        TWR-B's state and the law's plan (:meth:`twr.control.laws.base.TrackingController.
+        plan`), which depend on neither the robot nor the run's seed."""
         updates = len(loop.rows) - 1
         reference, plan, per, dt = loop.reference, law.plan, loop.steps_per_update, loop.dt
         rows = []
@@ -130,9 +148,7 @@ class CompiledRun:
         table = np.zeros((updates, _N_TABLE))
         if updates:
             table[:, :_ACCEL] = rows
-        if plant.pose_noisy:
-            table[:, _NX:] = plant.pose_noise_draws(updates)
-        self.table = table
+        return table
 
     @staticmethod
     def takes(law: object) -> bool:

@@ -70,6 +70,12 @@ def run_row(
         return row(index, doc, drawn, None, f"timeout: {exc}")
     except Exception as exc:  # a failed run is a result of the sweep, not its end
         return row(index, doc, drawn, None, f"{type(exc).__name__}: {exc}")
+    return result_row(index, doc, drawn, result)
+
+
+def result_row(index: int, doc: dict[str, Any], drawn: dict[str, Any], result: Any) -> dict:
+    """Returns the row of a finished run from its :class:`twr.sim.run.RunResult`: its
+    metrics, and a fall as its error (``fell: REASON``)."""
     m = result.metrics
     reason = result.extras.get("fall_reason", "")
     error = (f"fell: {reason}" if reason else "fell") if m["fell"] else ""

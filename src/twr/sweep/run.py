@@ -12,9 +12,9 @@ Each run is the base scenario with
 Run ``i`` draws from ``numpy.random.default_rng([seed, i])`` alone
 (:func:`twr.sweep.plan.draw_run`), so its row depends on the sweep seed and its index,
 never on the cluster, the worker count or the chunking. The runs go to a Dask cluster
-(:mod:`twr.sweep.cluster`) as tasks of contiguous runs (:func:`twr.sweep.chunk.run_chunk`);
-a run never raises: a fall, an exception or a run longer than ``--run-timeout`` is a row
-with its reason.
+(:mod:`twr.sweep.cluster`) as tasks of contiguous runs, stepped together on MuJoCo's batch
+engine where they can be (:func:`twr.sweep.batch.run_chunk_batched`); a run never raises:
+a fall, an exception or a run longer than ``--run-timeout`` is a row with its reason.
 
 The client keeps a bounded window of tasks in flight and appends each finished chunk's
 rows to ``sweep.csv`` in run order (:mod:`twr.sweep.stream`, :mod:`twr.sweep.store`), so
@@ -33,7 +33,7 @@ from pathlib import Path
 
 from twr import config as sc
 from twr.core.errors import ConfigError
-from twr.sweep import chunk, cluster, options, store
+from twr.sweep import batch, cluster, options, store
 from twr.sweep.plan import Plan, Vary, check_vary, draw_run, parse_vary
 from twr.sweep.report import OUTPUT_FILES, write_outputs
 from twr.sweep.result import SweepResult
@@ -122,7 +122,7 @@ def run_sweep(
     if done == n:
         runs_left = contextlib.nullcontext()
     else:
-        runs_left = cluster.client(scheduler, min(workers, n), lambda: chunk.warm_up(plan))
+        runs_left = cluster.client(scheduler, min(workers, n), lambda: batch.warm_up(plan))
     with runs_left as client:  # connected before anything is written
         out_dir.mkdir(exist_ok=True)
         writer = store.RowWriter(out_dir / store.CSV_FILE)
@@ -135,7 +135,10 @@ def run_sweep(
             if progress is not None:
                 progress(done, failed)
             if client is not None:
-                stream(client, plan, done, failed, writer, progress, chunk.run_chunk)
+                stream(
+                    client, plan, done, failed, writer, progress, batch.run_chunk_batched,
+                    batch.TASK_TARGET_S,
+                )  # fmt: skip
         finally:
             writer.close()
     wall = time.perf_counter() - wall0

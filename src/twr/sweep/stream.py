@@ -13,9 +13,9 @@ from twr.sweep.plan import Plan
 from twr.sweep.store import RowWriter
 
 TASK_TARGET_S = 0.5
-"""Work per task the chunking aims at, s: long beside what a task costs a worker on
-Dask (BENCHMARKS.md, "Sweeps on Dask"), short beside a sweep, so that the tail stays
-balanced."""
+"""Work per task the chunking aims at by default, s: long beside what a task costs a
+worker on Dask (BENCHMARKS.md, "Sweeps on Dask"), short beside a sweep, so that the tail
+stays balanced."""
 
 WINDOW_PER_THREAD = 2
 """Tasks in flight (or finished and waiting for an earlier one) per worker thread."""
@@ -31,6 +31,7 @@ def stream(
     writer: RowWriter,
     progress: Callable[[int, int], None] | None,
     runner: ChunkRunner,
+    task_target_s: float = TASK_TARGET_S,
 ) -> None:
     """Runs runs ``done`` .. ``plan.n - 1`` on ``client`` with ``runner`` and appends
     their rows to ``writer`` in run order.
@@ -39,7 +40,7 @@ def stream(
     again at most once a second: workers may join or leave) are in flight, and finished
     chunks that wait for an earlier one count against the same window, so the client's
     memory does not grow with the number of runs. A chunk holds one run until rows have
-    said how long a run takes; then about :data:`TASK_TARGET_S` of work, and no more
+    said how long a run takes; then about ``task_target_s`` of work, and no more
     than a quarter of the remaining runs per worker thread. ``progress`` is called with
     (runs written, failed runs among them) as rows are written; ``failed`` counts the
     failures among the first ``done`` runs.
@@ -57,7 +58,7 @@ def stream(
         balanced = math.ceil((plan.n - next_start) / (4 * threads))  # even at the tail
         if not run_s[1]:
             return 1  # until a run has said how long runs take
-        return max(1, min(balanced, round(TASK_TARGET_S / max(run_s[0] / run_s[1], 1e-6))))
+        return max(1, min(balanced, round(task_target_s / max(run_s[0] / run_s[1], 1e-6))))
 
     def submit(start: int, stop: int) -> None:
         fut = client.submit(runner, plan, start, stop, pure=False)

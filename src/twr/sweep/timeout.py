@@ -53,4 +53,9 @@ def call_with_timeout(fn: Callable[[], Any], timeout: float | None) -> Any:
             timer.cancel()
     except RunTimeout:
         pass
-    raise RunTimeout(f"run exceeded --run-timeout {timeout:g} s")
+    raise exceeded(timeout)
+
+
+def exceeded(timeout: float) -> RunTimeout:
+    """Returns the exception of a run that went on past ``timeout`` s."""
+    return RunTimeout(f"run exceeded --run-timeout {timeout:g} s")
