@@ -60,7 +60,7 @@ import numpy as np
 from twr.config import Scenario, resolve
 from twr.core import timing
 from twr.core.errors import ConfigError
-from twr.core.kinematics import body_error, posture_error
+from twr.env.kernels import observe, reward
 from twr.sim import metrics as met
 from twr.sim.outer import OuterLoop
 from twr.sim.run import warn_before_run
@@ -140,8 +140,8 @@ class TrackingEnv(gym.Env):
         )
         self._loop = self._outer_loop()
         self._errors = np.full((len(self._loop.rows), 3), np.nan)  # t s, |e_xy| m, e_psi deg
-        self._pos_d2 = 1.0 / met.SETTLING_POSITION_M**2
-        self._head_d2 = 1.0 / math.radians(met.SETTLING_HEADING_DEG) ** 2
+        self._obs = np.zeros(len(OBSERVATION))
+        self._heading_error = 0.0  # rad, of the current update
         self._period = self._loop.steps_per_update * self._loop.dt
         self._done = True
 
@@ -157,12 +157,12 @@ class TrackingEnv(gym.Env):
         """Reads the state at the current update: the observation and the errors."""
         loop = self._loop
         loop.observe()
-        e = body_error(loop.seen, loop.pb)
-        v_a, w_a, pitch = loop.readings[:3]
-        pitch_rate = self.plant.pitch_rate()
-        self._obs = np.array([*e, loop.vb, loop.wb, pitch, pitch_rate, v_a, w_a], dtype=np.float64)
-        ex, ey, epsi = posture_error(loop.pa, loop.pb)
-        self._errors[loop.k] = (loop.t, math.hypot(ex, ey), math.degrees(epsi))
+        xmat, qvel = self.plant.robot.state_views
+        pos, self._heading_error, head_deg = observe(
+            self._obs, tuple(loop.pa), tuple(loop.seen), tuple(loop.pb), loop.vb, loop.wb,
+            xmat, qvel,
+        )  # fmt: skip
+        self._errors[loop.k] = (loop.t, pos, head_deg)
 
     def _info(self) -> dict[str, Any]:
         loop = self._loop
@@ -198,45 +198,37 @@ class TrackingEnv(gym.Env):
         loop, plant = self._loop, self.plant
         loop.act((v, w))
         self._snapshot()
-        _, pos, head = self._errors[loop.k]
-        reward = -self._period * (
-            pos * pos * self._pos_d2
-            + math.radians(head) ** 2 * self._head_d2
-            + self.effort_weight * float(a @ a)
-        )
-        lost = self._lost()
-        terminated = bool(plant.fell or lost)
+        r = reward(
+            self._period, self._errors[loop.k, 1], self._heading_error, a[0], a[1],
+            self.effort_weight,
+        )  # fmt: skip
+        terminated = bool(plant.fell or lost_by(self._errors, loop.k))
         truncated = not terminated and loop.step >= loop.total_steps
         if terminated:
-            left = max(0.0, self.scenario.duration - loop.t)
-            reward -= FAIL_COST * left
+            r -= self.fail_cost(loop.t)
         info = self._info()
         if terminated or truncated:
             self._done = True
-            info.update(self._finish())
-        return self._obs.copy(), float(reward), terminated, truncated, info
+            info.update(self.finish(loop, time.perf_counter() - self._wall0))
+        return self._obs.copy(), float(r), terminated, truncated, info
 
-    def _lost(self) -> bool:
-        """Returns True if tracking is lost now (:func:`twr.sim.metrics.lost_time` so far)."""
-        k = self._loop.k
-        _, pos, head = self._errors[k]
-        if not met.lost_now(pos, head, self._errors[0, 1]):
-            return False
-        t, pos, head = self._errors[: k + 1].T
-        return met.lost_time(t, pos, head) is not None
+    def fail_cost(self, t: float) -> float:
+        """Returns what a fall or lost tracking at ``t`` s costs: :data:`FAIL_COST` per
+        second of the episode left."""
+        return FAIL_COST * max(0.0, self.scenario.duration - t)
 
-    def _finish(self) -> dict[str, Any]:
-        """Logs the last row and returns the run's metrics, log and fall reason."""
-        loop = self._loop
+    def finish(self, loop: OuterLoop, wall: float) -> dict[str, Any]:
+        """Logs the last row of an ended episode's ``loop`` (on this environment's plant)
+        and returns its ``info`` at the end: the metrics (``wall`` s its wall time), the
+        log and the fall reason."""
         loop.done = True  # an ended episode (a lost one too) logs its last row, no command
         loop.act((math.nan, math.nan))
         log = loop.log()
-        wall = time.perf_counter() - self._wall0
         metrics = loop.metrics(
             log, scenario=self.scenario.name, controller="agent", wall=wall,
             feasible=not self._violations,
         )  # fmt: skip
-        return {"metrics": metrics, "log": log, "fall_reason": self.plant.fall_reason}
+        return {"metrics": metrics, "log": log, "fall_reason": loop.plant.fall_reason}
 
     # -- rendering --------------------------------------------------------------------------
 
@@ -256,6 +248,16 @@ class TrackingEnv(gym.Env):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+
+def lost_by(errors: np.ndarray, k: int) -> bool:
+    """Returns True if tracking is lost at update ``k`` (:func:`twr.sim.metrics.lost_time`
+    of the errors so far: rows of t s, |e_xy| m, e_psi deg)."""
+    _, pos, head = errors[k]
+    if not met.lost_now(pos, head, errors[0, 1]):
+        return False
+    t, pos, head = errors[: k + 1].T
+    return met.lost_time(t, pos, head) is not None
 
 
 def _checked_action(action: Any) -> np.ndarray:
