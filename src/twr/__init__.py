@@ -19,9 +19,10 @@ TWR-B's velocities and its whole trajectory). Every public name is listed in
 ``twr.__all__``.
 
 Importing twr registers the Gymnasium environment ``twr/Tracking-v0``
-(:class:`twr.env.tracking.TrackingEnv`, docs/env.md) without importing Gymnasium, which
-costs a hundred times the rest of ``import twr``: at once if Gymnasium is already
-imported, else as Gymnasium's own import ends.
+(:class:`twr.env.tracking.TrackingEnv`, and for ``gymnasium.make_vec`` the vector
+environment :class:`twr.env.vector.TrackingVectorEnv`; docs/env.md) without importing
+Gymnasium, which costs a hundred times the rest of ``import twr``: at once if Gymnasium
+is already imported, else as Gymnasium's own import ends.
 """
 
 import sys as _sys
@@ -36,7 +37,11 @@ def _register_env() -> None:
     import gymnasium
 
     if ENV_ID not in gymnasium.registry:
-        gymnasium.register(id=ENV_ID, entry_point="twr.env.tracking:TrackingEnv")
+        gymnasium.register(
+            id=ENV_ID,
+            entry_point="twr.env.tracking:TrackingEnv",
+            vector_entry_point="twr.env.vector:TrackingVectorEnv",
+        )
 
 
 class _RegisterOnGymnasiumImport:

@@ -132,13 +132,14 @@ class TrackingEnv(gym.Env):
         self.plant = BalancingPlant(self.scenario)
         self.reference = self.scenario.reference.build()
         self._violations = warn_before_run(self.scenario, self.plant, self.reference)
-        self._scale = np.array([self.plant.limits.v_max, self.plant.limits.w_max])
+        # (v_max m/s, w_max rad/s): the command of the action (1, 1)
+        self.scale = np.array([self.plant.limits.v_max, self.plant.limits.w_max])
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float64)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(9,), dtype=np.float64)
         self._steps = timing.rate_steps(
             self.scenario.controller.rate_hz, self.plant.timestep, "controller.rate_hz"
         )
-        self._loop = self._outer_loop()
+        self._loop = self.outer_loop()
         self._errors = np.full((len(self._loop.rows), 3), np.nan)  # t s, |e_xy| m, e_psi deg
         self._obs = np.zeros(len(OBSERVATION))
         self._heading_error = 0.0  # rad, of the current update
@@ -147,11 +148,25 @@ class TrackingEnv(gym.Env):
 
     # -- twr.sim.outer.OuterLoop, one outer update per step --------------------------------
 
-    def _outer_loop(self) -> OuterLoop:
+    def outer_loop(self) -> OuterLoop:
+        """Returns a new outer loop of an episode on this environment's plant, at update 0."""
         return OuterLoop(
             self.plant, self.reference, duration=self.scenario.duration,
             steps_per_update=self._steps,
         )  # fmt: skip
+
+    @property
+    def period(self) -> float:
+        """Returns the outer period, s: the time of one step."""
+        return self._period
+
+    def draw_start(self, rng: np.random.Generator) -> np.ndarray:
+        """Returns an episode's start posture of TWR-A: the scenario's, moved within
+        ``start_box`` by a uniform draw from ``rng`` when there is a box."""
+        start = np.asarray(self.scenario.robot.start, dtype=float)
+        if self._box is not None:
+            start = start + rng.uniform(-self._box, self._box)
+        return start
 
     def _snapshot(self) -> None:
         """Reads the state at the current update: the observation and the errors."""
@@ -176,11 +191,8 @@ class TrackingEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
-        start = np.asarray(self.scenario.robot.start, dtype=float)
-        if self._box is not None:
-            start = start + self.np_random.uniform(-self._box, self._box)
-        self.plant.reset(start, self.scenario.robot.speed)
-        self._loop = self._outer_loop()
+        self.plant.reset(self.draw_start(self.np_random), self.scenario.robot.speed)
+        self._loop = self.outer_loop()
         self._errors[:] = np.nan
         self._wall0 = time.perf_counter()
         self._snapshot()
@@ -193,8 +205,8 @@ class TrackingEnv(gym.Env):
     def step(self, action):
         if self._done:
             raise RuntimeError("the episode has ended: call reset()")
-        a = _checked_action(action)
-        v, w = (a * self._scale).tolist()
+        a = checked_action(action)
+        v, w = (a * self.scale).tolist()
         loop, plant = self._loop, self.plant
         loop.act((v, w))
         self._snapshot()
@@ -260,7 +272,7 @@ def lost_by(errors: np.ndarray, k: int) -> bool:
     return met.lost_time(t, pos, head) is not None
 
 
-def _checked_action(action: Any) -> np.ndarray:
+def checked_action(action: Any) -> np.ndarray:
     """Returns the action as two floats clipped to [-1, 1]; ValueError if it is not two
     finite numbers."""
     try:

@@ -28,10 +28,18 @@ from twr.sim.outer import OuterLoop
 from twr.sim.runlog import LOG_COLUMNS
 from twr.sim.stepping import advance
 
-# Columns of the per-update table: time, TWR-B's posture and velocities, the law's plan,
-# the acceleration fed forward, and the pose noise to add to what the law sees.
+TABLE_COLUMNS = (
+    "t", "x_b", "y_b", "psi_b", "v_b", "w_b", "v_plan", "w_plan", "offset", "accel",
+    "noise_x", "noise_y", "noise_psi",
+)  # fmt: skip
+"""Columns of the per-update table: the update's time (s), TWR-B's posture (m, m, rad) and
+velocities (m/s, rad/s), the law's plan (m/s, rad/s, m), the acceleration fed forward
+(m/s^2), and the pose noise added to what the law sees (m, m, rad)."""
+
 _T, _XB, _YB, _PSIB, _VB, _WB, _VP, _WP, _OFFSET, _ACCEL, _NX, _NY, _NPSI = range(13)
-_N_TABLE = 13
+_N_TABLE = len(TABLE_COLUMNS)
+POSE_NOISE = slice(_NX, _N_TABLE)
+"""The per-update table's pose-noise columns."""
 _COLUMNS = len(LOG_COLUMNS)
 _E_X = LOG_COLUMNS.index("e_x")
 
@@ -107,6 +115,21 @@ def run_updates(
     return k, step, until, event, status
 
 
+def update_table(reference, times, plan=None) -> np.ndarray:
+    """Returns the per-update table (:data:`TABLE_COLUMNS`) at ``times`` (s), no pose noise:
+    TWR-B's state from ``reference`` and the law's ``plan(reference, t, v_b, w_b) -> (v, w,
+    offset)`` (None: TWR-B's velocities, no offset)."""
+    rows = []
+    for t in times:
+        xb, yb, psib, vb, wb = reference.state(t)
+        planned = (vb, wb, 0.0) if plan is None else plan(reference, t, float(vb), float(wb))
+        rows.append((t, xb, yb, psib, vb, wb, *planned))
+    table = np.zeros((len(rows), _N_TABLE))
+    if rows:
+        table[:, :_ACCEL] = rows
+    return table
+
+
 class CompiledRun:
     """:func:`run_updates` on an outer loop: a built-in law on a plant that steps compiled.
 
@@ -122,15 +145,13 @@ class CompiledRun:
         the law), for runs that share it; None: made here.
     """
 
-    def __init__(
-        self, loop: OuterLoop, law: TrackingController, plan: np.ndarray | None = None
-    ):
+    def __init__(self, loop: OuterLoop, law: TrackingController, plan: np.ndarray | None = None):
         plant = loop.plant
         self.loop, self.law, self.plant = loop, law, plant
         table = self.plan_table(loop, law) if plan is None else plan
         if plant.pose_noisy:
             table = table.copy()
-            table[:, _NX:] = plant.pose_noise_draws(len(table))
+            table[:, POSE_NOISE] = plant.pose_noise_draws(len(table))
         self.table = table
 
     @staticmethod
@@ -138,17 +159,9 @@ class CompiledRun:
         """Returns the per-update table of ``loop``'s updates but the pose noise: the time,
         TWR-B's state and the law's plan (:meth:`twr.control.laws.base.TrackingController.
         plan`), which depend on neither the robot nor the run's seed."""
-        updates = len(loop.rows) - 1
-        reference, plan, per, dt = loop.reference, law.plan, loop.steps_per_update, loop.dt
-        rows = []
-        for k in range(updates):
-            t = timing.grid_time(k * per, dt)
-            xb, yb, psib, vb, wb = reference.state(t)
-            rows.append((t, xb, yb, psib, vb, wb, *plan(reference, t, float(vb), float(wb))))
-        table = np.zeros((updates, _N_TABLE))
-        if updates:
-            table[:, :_ACCEL] = rows
-        return table
+        per, dt = loop.steps_per_update, loop.dt
+        times = [timing.grid_time(k * per, dt) for k in range(len(loop.rows) - 1)]
+        return update_table(loop.reference, times, law.plan)
 
     @staticmethod
     def takes(law: object) -> bool:
@@ -176,18 +189,24 @@ class CompiledRun:
         self.moved_to(k, step, until, event, status)
 
     def moved_to(self, k: int, step: int, until: int, event: int, status: int) -> None:
-        """Takes where a compiled caller of the kernels left the run (the update ``k``, the
-        physics step, the steps to the next inner update, the next push event, the status
-        of :mod:`twr.sim.inner`) into the loop and the plant, the plant's arrays and
-        MuJoCo's data holding the state there; a MuJoCo warning since the last inner
-        update is a fall."""
-        loop, plant = self.loop, self.plant
-        plant.world.moved_to(step, event)
-        plant.until_inner = until
-        loop.k, loop.step = k, step
-        if status != OK:
-            plant.fall_at(status)
-        elif plant.robot.has_warning():
-            plant.fall_at(None)
-        if plant.fell and plant.fall_time is not None:
-            loop.step = timing.nearest_steps(plant.fall_time, loop.dt)
+        """Takes where a compiled caller of the kernels left the run into the loop and the
+        plant (:func:`moved_to`)."""
+        moved_to(self.loop, k, step, until, event, status)
+
+
+def moved_to(loop: OuterLoop, k: int, step: int, until: int, event: int, status: int) -> None:
+    """Takes where a compiled caller of the kernels left a run (the update ``k``, the
+    physics step, the steps to the next inner update, the next push event, the status of
+    :mod:`twr.sim.inner`) into its ``loop`` and the loop's plant, the plant's arrays and
+    MuJoCo's data holding the state there; a MuJoCo warning since the last inner update
+    is a fall."""
+    plant = loop.plant
+    plant.world.moved_to(step, event)
+    plant.until_inner = until
+    loop.k, loop.step = k, step
+    if status != OK:
+        plant.fall_at(status)
+    elif plant.robot.has_warning():
+        plant.fall_at(None)
+    if plant.fell and plant.fall_time is not None:
+        loop.step = timing.nearest_steps(plant.fall_time, loop.dt)
