@@ -40,81 +40,16 @@ from gymnasium.vector.utils import batch_space
 from twr.config.scenario import Scenario
 from twr.core import timing
 from twr.core.errors import ConfigError
-from twr.core.jit import njit
-from twr.core.kinematics import wrap_angle
 from twr.env.kernels import observe, reward
+from twr.env.lanes import IDLE, RESET, STEPPED, act_lanes, observe_lanes
 from twr.env.tracking import OBSERVATION, TrackingEnv, lost_by
-from twr.model.state import chassis_euler
 from twr.sim import batch as lanes
 from twr.sim import metrics as met
 from twr.sim.batch import PlantBatch, periods_due
-from twr.sim.compiled import TABLE_COLUMNS, log_update, moved_to, update_table
-from twr.sim.inner import OK
+from twr.sim.compiled import moved_to, update_table
 from twr.sim.runlog import LOG_COLUMNS
 
-_T, _XB, _YB, _PSIB, _VB, _WB = (TABLE_COLUMNS.index(c) for c in TABLE_COLUMNS[:6])
-_IDLE, _RESET, _STEPPED = 0, 1, 2  # what a sub-environment did in this call
 _lost_now = np.frompyfunc(met.lost_now, 3, 1)  # the quick test before lost_by, elementwise
-
-
-@njit
-def _act(actions, scale, limits, table, rows, qpos, xmat, qvel, io, clock, command, stepping):
-    """Logs each stepping lane's update with the command of its action and holds it for
-    one outer period, as :meth:`twr.sim.outer.OuterLoop.act` does."""
-    for i in range(clock.shape[0]):
-        if not stepping[i]:
-            continue
-        c = clock[i]
-        v, w = actions[i, 0] * scale[0], actions[i, 1] * scale[1]
-        v = min(max(v, -limits[0]), limits[0])
-        w = min(max(w, -limits[1]), limits[1])
-        log_update(table[c[lanes.K]], rows[i, c[lanes.K]], qpos[i], xmat[i], qvel[i], io[i], v, w)
-        command[i, 0], command[i, 1], command[i, 2] = v, w, 0.0
-        c[lanes.LEFT] = min(c[lanes.PER_UPDATE], c[lanes.TOTAL] - c[lanes.STEP])
-        c[lanes.K] += 1
-
-
-@njit
-def _observe(
-    did, obs, seen, info, table, noise, noisy, qpos, xmat, qvel, warnings, clock, errors,
-    rewards, actions, period, effort_weight, fell,
-):  # fmt: skip
-    """Each lane just reset or stepped observes its update on the grid, as
-    :meth:`twr.env.tracking.TrackingEnv.step` does, and a stepped one gets its reward; a
-    stepped lane that fell (its status, or a MuJoCo warning) is left to the caller, its
-    update being at the fall. ``info`` rows: t, x_b, y_b, psi_b, v_b, w_b."""
-    for i in range(clock.shape[0]):
-        if did[i] == _IDLE:
-            continue
-        c = clock[i]
-        fell[i] = False
-        if did[i] == _STEPPED:
-            for n in warnings[i]:
-                if n > 0:
-                    fell[i] = True
-            if c[lanes.STATUS] != OK or fell[i]:
-                fell[i] = True
-                continue
-        k = c[lanes.K]
-        row = table[k]
-        x, y = qpos[i, 0], qpos[i, 1]
-        psi = wrap_angle(chassis_euler(xmat[i])[2])
-        s = seen[i]
-        if noisy and c[lanes.STEP] < c[lanes.TOTAL]:  # the end's posture is seen as it is
-            s[0], s[1], s[2] = (
-                x + noise[i, k, 0],
-                y + noise[i, k, 1],
-                wrap_angle(psi + noise[i, k, 2]),
-            )
-        else:
-            s[0], s[1], s[2] = x, y, psi
-        pb = (row[_XB], row[_YB], row[_PSIB])
-        pos, e_psi, head = observe(obs[i], (x, y, psi), s, pb, row[_VB], row[_WB], xmat[i], qvel[i])
-        errors[i, k, 0], errors[i, k, 1], errors[i, k, 2] = row[_T], pos, head
-        for j in range(6):
-            info[i, j] = row[j]
-        if did[i] == _STEPPED:
-            rewards[i] = reward(period, pos, e_psi, actions[i, 0], actions[i, 1], effort_weight)
 
 
 class TrackingVectorEnv(VectorEnv):
@@ -224,7 +159,7 @@ class TrackingVectorEnv(VectorEnv):
         for i in np.flatnonzero(mask):
             if seeds[i] is not None or self._rngs[i] is None:
                 self._rngs[i], _ = seeding.np_random(seeds[i])
-        self._did[:] = _IDLE
+        self._did[:] = IDLE
         self._reset_lanes(mask)
         self._autoreset[mask] = False
         infos: dict[str, Any] = {}
@@ -249,8 +184,8 @@ class TrackingVectorEnv(VectorEnv):
             self._wall0[i] = time.perf_counter()
         self._lanes.forward(None if len(ids) == self.num_envs else ids)
         self._ended[ids] = False
-        self._did[ids] = _RESET
-        self._run_observe()
+        self._did[ids] = RESET
+        self._observe()
 
     # -- stepping ----------------------------------------------------------------------------
 
@@ -268,7 +203,7 @@ class TrackingVectorEnv(VectorEnv):
         np.clip(actions, -1.0, 1.0, out=self._actions)
         lanes_ = self._lanes
         xmat, qvel, _, _, _, io = lanes_.views[:6]
-        _act(
+        act_lanes(
             self._actions, self.env.scale, self._limits, self._table, self._rows, lanes_.qpos,
             xmat, qvel, io, lanes_.clock, lanes_.command, stepping,
         )  # fmt: skip
@@ -282,11 +217,11 @@ class TrackingVectorEnv(VectorEnv):
                 break
             lanes_.step(count, fewest)
             stepped = fewest
-        self._did[:] = np.where(stepping, _STEPPED, _IDLE)
-        self._run_observe()
+        self._did[:] = np.where(stepping, STEPPED, IDLE)
+        self._observe()
         terminated, truncated, infos = self._outcomes(stepping)
         if resetting.any():
-            self._did[:] = _IDLE
+            self._did[:] = IDLE
             self._reset_lanes(resetting)
             self._rewards[resetting] = 0.0
         self._add_step_infos(infos, np.ones(self.num_envs, np.bool_))
@@ -298,10 +233,10 @@ class TrackingVectorEnv(VectorEnv):
         self._autoreset = ended
         return self._obs.copy(), self._rewards.copy(), terminated, truncated, infos
 
-    def _run_observe(self) -> None:
+    def _observe(self) -> None:
         lanes_ = self._lanes
         xmat, qvel, warnings = lanes_.views[:3]
-        _observe(
+        observe_lanes(
             self._did, self._obs, self._seen, self._info, self._table, self._noise,
             self.env.plant.pose_noisy, lanes_.qpos, xmat, qvel, warnings, lanes_.clock,
             self._errors, self._rewards, self._actions, self.env.period,
@@ -363,7 +298,7 @@ class TrackingVectorEnv(VectorEnv):
         for key in ("metrics", "log", "fall_reason"):
             infos.pop(key, None)
             infos.pop(f"_{key}", None)
-        self._did[:] = _IDLE
+        self._did[:] = IDLE
         self._reset_lanes(ended)
         self._add_step_infos(infos, np.ones(self.num_envs, np.bool_))
 
