@@ -120,13 +120,19 @@ class _FunctionCache(caching.FunctionCache):
     _impl_class = _CacheImpl
 
 
-def njit(function: Callable) -> Callable:
+def njit(function: Callable | None = None, *, inline: bool = False) -> Callable:
     """Returns ``function`` compiled by numba (no Python objects inside), cached on disk.
 
     The cache entry is valid while the function's file, the files of the kernels it
-    calls and the constants it reads are unchanged.
+    calls and the constants it reads are unchanged. ``@njit(inline=True)`` has numba
+    write the function into each compiled caller instead of calling it: for small kernels
+    called once per simulation step, where a call passes each array argument with two
+    atomic reference-count updates that cost more than the function's own work.
     """
-    dispatcher = numba.njit(cache=True, nogil=True)(function)
+    if function is None:
+        return lambda f: njit(f, inline=inline)
+    options = {"inline": "always"} if inline else {}
+    dispatcher = numba.njit(cache=True, nogil=True, **options)(function)
     if ENGINE == "jit":
         dispatcher._cache = _FunctionCache(function)  # numba's Dispatcher.enable_caching
     return dispatcher

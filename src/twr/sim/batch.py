@@ -44,7 +44,7 @@ _INTEGRATION = mujoco.mjtState.mjSTATE_INTEGRATION
 _KERNEL_ARRAYS = slice(7, None)  # kernel_views() from the inner update's io to the pushes'
 
 
-@njit
+@njit(inline=True)
 def lane_due(
     i, xmat, qvel, warnings, ctrl, xfrc, io, shaper, shaper_state, gains, model, params, state,
     pushes, vectors, fixed, clock, command,
@@ -65,7 +65,7 @@ def lane_due(
     return min(c[LEFT], until, event - c[STEP])
 
 
-@njit
+@njit(inline=True)
 def _elapse(c, stepped) -> None:
     c[STEP] += stepped
     c[LEFT] -= stepped

@@ -88,7 +88,7 @@ def switch_pushes(step, heading, table, vectors, fixed, xfrc) -> int:
     return nxt
 
 
-@njit
+@njit(inline=True)
 def push_due(step, event, xmat, table, vectors, fixed, xfrc) -> int:
     """Switches the pushes (:func:`switch_pushes`, the heading read from the chassis
     ``xmat``) if ``step`` is the next push event ``event``; returns the next event."""
@@ -111,7 +111,7 @@ def world_step(m, d, xmat, xfrc, table, vectors, fixed, step, n, event) -> tuple
     return step, push_due(step, event, xmat, table, vectors, fixed, xfrc)
 
 
-@njit
+@njit(inline=True)
 def at_step(
     xmat, qvel, warnings, ctrl, xfrc, io, shaper, shaper_state, gains, model, params, state,
     table, vectors, fixed, v, w, a, until, per_inner, step, event,
