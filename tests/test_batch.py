@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import twr
-from twr.config import scenario as sc
+from twr import config as sc
 from twr.sim import batch as lanes
 from twr.sim import batch_runs
 from twr.sim.balancing import BalancingPlant

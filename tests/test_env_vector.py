@@ -9,7 +9,7 @@ import pytest
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
 import twr
-from twr.config import scenario as sc
+from twr import config as sc
 from twr.core.errors import ConfigError
 from twr.env.tracking import TrackingEnv
 from twr.env.vector import TrackingVectorEnv

@@ -37,7 +37,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from twr.config.scenario import Scenario
+from twr.config import Scenario
 from twr.core import timing
 from twr.core.errors import ConfigError
 from twr.env.kernels import observe, reward

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from twr.config.scenario import Scenario
+from twr.config import Scenario
 from twr.core import jit
 from twr.sim import batch
 from twr.sim.batch import PlantBatch, SimulationError, stacked, updates_due

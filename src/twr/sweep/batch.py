@@ -31,7 +31,7 @@ import time
 import warnings
 from typing import Any
 
-from twr.config import scenario as sc
+from twr import config as sc
 from twr.sweep import chunk
 from twr.sweep.plan import Plan, draw_run
 from twr.sweep.timeout import exceeded
