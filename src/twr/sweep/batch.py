@@ -4,12 +4,12 @@
 gives the rows :func:`twr.sweep.chunk.run_chunk` gives, bit for bit but for the wall
 times. The runs of a chunk that the batch takes (:func:`twr.sim.batch_runs.takes`: a
 built-in law, the stock shaper, the true state) run as lanes of one
-:class:`mujoco.batch.Batch` per robot model file, on the worker's threads
-(:func:`twr.sim.batch_runs.run_batched`); the others run alone, one after another, as
-:func:`~twr.sweep.chunk.run_chunk` runs them: a run with an estimator (which runs in
-Python at every inner update), a run on the kinematic plant, a run whose scenario or
-plant does not build (its row is the error), and a run that MuJoCo refused inside the
-batch (alone, it gives the row ``twr run`` gives).
+:class:`mujoco.batch.Batch` per robot model file (:func:`twr.sim.batch_runs.run_batched`),
+on the worker's threads, shared among the tasks it runs at once; the others run alone,
+one after another, as :func:`~twr.sweep.chunk.run_chunk` runs them: a run with an
+estimator (which runs in Python at every inner update), a run on the kinematic plant, a
+run whose scenario or plant does not build (its row is the error), and a run that MuJoCo
+refused inside the batch (alone, it gives the row ``twr run`` gives).
 
 Runs whose scenarios differ only in TWR-A's start and speed, the reference, the duration
 and the seed (when no pose noise draws from it) share one plant and law, built once per
@@ -52,13 +52,15 @@ _lock = threading.Lock()  # a plant is lent to one task at a time
 
 
 def _threads() -> int:
-    """Returns the threads of the Dask worker running this task (1 outside a worker)."""
+    """Returns the threads of the Dask worker running this task, shared among the tasks it
+    runs at once (a worker of T threads runs up to T tasks): 1 outside a worker."""
     try:
         from distributed import get_worker
 
-        return max(1, int(get_worker().state.nthreads))
+        state = get_worker().state
     except (ImportError, ValueError):
         return 1
+    return max(1, int(state.nthreads) // max(1, int(state.executing_count)))
 
 
 def _template_key(doc: dict[str, Any], scenario: sc.Scenario) -> str:
