@@ -12,7 +12,7 @@ Neither knows about MuJoCo or about scenario files.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 from twr.core.kinematics import Posture, body_error
 
@@ -34,6 +34,19 @@ class ReferenceView(Protocol):
 
     def acceleration(self, t: float) -> float:
         """Returns the forward acceleration at time ``t`` s, m/s^2 (0 at a speed step)."""
+        ...
+
+    def speed_steps(self, t0: float, t1: float) -> list[tuple[float, float]]:
+        """Returns the steps of the speed in ``[t0, t1)`` s: (time s, change m/s), in order."""
+        ...
+
+    def largest_speed_step(self) -> float:
+        """Returns the largest |change| of :meth:`speed_steps` at any time, m/s."""
+        ...
+
+    def acceleration_steps(self, t0: float, t1: float) -> tuple[Any, Any]:
+        """Returns the steps of the acceleration in ``[t0, t1)`` s: arrays of times (s) and
+        changes (m/s^2), in order."""
         ...
 
 

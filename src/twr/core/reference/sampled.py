@@ -85,6 +85,10 @@ class SampledTrajectory:
         d = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * steps)])
         e = np.concatenate([[0.0], np.cumsum(0.5 * (d[1:] + d[:-1]) * steps)])
         self._d, self._e = d, e
+        # The speed as the pieces read it, linear between grid points: its acceleration
+        # steps at each point, from none before the first sample and back to none after.
+        chords = np.diff(v) / steps
+        self._accel_steps = np.diff(np.concatenate([[0.0], chords, [0.0]]))
         end = self.state(self.period)
         self._end = (end[0], end[1], float(self._heading[-1]))
         self.start = np.array(self.state(0.0)[:3])
@@ -168,6 +172,23 @@ class SampledTrajectory:
         if self.period < duration:
             out.append((self.period, Segment(duration - self.period, float(v[-1]), float(w[-1]))))
         return out
+
+    def speed_steps(self, t0: float, t1: float) -> list[tuple[float, float]]:
+        """Returns the steps of the speed in ``[t0, t1)`` s: none, the splines are smooth and
+        the speed holds before the first sample and after the last."""
+        return []
+
+    def largest_speed_step(self) -> float:
+        """Returns the largest |change| of :meth:`speed_steps`: 0, there are none."""
+        return 0.0
+
+    def acceleration_steps(self, t0: float, t1: float) -> tuple[np.ndarray, np.ndarray]:
+        """Returns the steps in ``[t0, t1)`` s of the acceleration of the speed as
+        :meth:`pieces` has it (linear between the points of the fine grid), as (times s,
+        changes m/s^2): at each grid point, from none before the first sample and back to
+        none after the last."""
+        lo, hi = np.searchsorted(self._grid, [t0, t1])
+        return self._grid[lo:hi], self._accel_steps[lo:hi]
 
     @property
     def start_posture(self) -> Posture:

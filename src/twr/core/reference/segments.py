@@ -152,6 +152,21 @@ class Reference:
         self._period_end = np.array(postures[-1])
         self._end_posture = postures[-1]
         self._cycle_starts: tuple[int, list] = (0, self._p0.tolist())
+        # The speed steps within a period, (times, changes): at segment starts, and for a
+        # periodic reference at 0 (from the last segment's end, one period earlier).
+        ends = [s.end_speed for s in self.segments]
+        steps = [(t, s.v - before) for t, s, before in zip(
+            self._t0, self.segments, ends[-1:] + ends[:-1], strict=True
+        ) if (t > 0.0 or periodic) and s.v != before]  # fmt: skip
+        self._steps = ([t for t, _ in steps], [dv for _, dv in steps])
+        # The acceleration steps within a period, from none before 0 (the first speed
+        # holds there), and the one back to none past the end of a reference that holds.
+        accels = [s.accel for s in self.segments]
+        before = [accels[-1] if periodic else 0.0] + accels[:-1]
+        jumps = [(t, a - b) for t, a, b in zip(self._t0, accels, before, strict=True) if a != b]
+        if not periodic and accels[-1] != 0.0:
+            jumps.append((self.period, -accels[-1]))
+        self._accel_steps = (np.array([t for t, _ in jumps]), np.array([da for _, da in jumps]))
 
     def _starts(self, cycles: int) -> list:
         """Returns the segment start postures of cycle ``cycles`` (0 is the first), cached."""
@@ -220,6 +235,56 @@ class Reference:
             t += seg.duration
             i += 1
         return out
+
+    def speed_steps(self, t0: float, t1: float) -> list[tuple[float, float]]:
+        """Returns the steps of the speed in ``[t0, t1)`` s, as (time s, change m/s) in time
+        order: where a segment starts at another speed than the one before it ended (a
+        periodic reference's first one too, at each repetition; none at 0, and none past
+        the end of a reference that holds its last speed)."""
+        times, changes = self._steps
+        if not self.periodic:
+            lo, hi = bisect.bisect_left(times, t0), bisect.bisect_left(times, t1)
+            return list(zip(times[lo:hi], changes[lo:hi], strict=True))
+        out = []
+        period = self.period
+        for c in range(max(0, math.floor(t0 / period)), max(0, math.floor(t1 / period)) + 1):
+            base = c * period
+            lo = bisect.bisect_left(times, t0 - base)
+            hi = bisect.bisect_left(times, t1 - base)
+            out.extend((base + t, dv) for t, dv in zip(times[lo:hi], changes[lo:hi], strict=True)
+                       if c > 0 or t > 0.0)  # fmt: skip
+        return out
+
+    def largest_speed_step(self) -> float:
+        """Returns the largest |change| of :meth:`speed_steps` at any time, m/s (0: none)."""
+        return max((abs(dv) for dv in self._steps[1]), default=0.0)
+
+    def acceleration_steps(self, t0: float, t1: float) -> tuple[np.ndarray, np.ndarray]:
+        """Returns the steps of the acceleration in ``[t0, t1)`` s, as (times s, changes
+        m/s^2) in time order: at segment starts, from none before 0, and back to none at
+        the end of a reference that holds its last speed.
+
+        With :meth:`acceleration` and the speed steps they describe the speed in full:
+        piecewise linear, its acceleration piecewise constant.
+        """
+        times, changes = self._accel_steps
+        if not self.periodic:
+            lo, hi = np.searchsorted(times, [t0, t1])
+            return times[lo:hi], changes[lo:hi]
+        period = self.period
+        out_t, out_a = [], []
+        for c in range(max(0, math.floor(t0 / period)), max(0, math.floor(t1 / period)) + 1):
+            base = c * period
+            lo, hi = np.searchsorted(times, [t0 - base, t1 - base])
+            cycle_t, cycle_a = base + times[lo:hi], changes[lo:hi]
+            if c == 0:  # at 0 the step is from none, not from the last segment's
+                cycle_t, cycle_a = cycle_t[cycle_t > 0.0], cycle_a[cycle_t > 0.0]
+                first = self.segments[0].accel
+                if first != 0.0 and t0 <= 0.0 < t1:
+                    cycle_t, cycle_a = np.append(0.0, cycle_t), np.append(first, cycle_a)
+            out_t.append(cycle_t)
+            out_a.append(cycle_a)
+        return np.concatenate(out_t), np.concatenate(out_a)
 
     def distance(self, t: float) -> tuple[float, float]:
         """Returns the signed distance TWR-B has travelled by time ``t`` s (the integral of

@@ -46,6 +46,7 @@ def waypoint_segments(
     corner_radius: float,
     accel: float,
     turn_rate: float,
+    wait: float = 0.0,
 ) -> tuple[Posture, tuple[Segment, ...]]:
     """Returns (the start posture, the segments) of TWR-B driving through ``points``.
 
@@ -61,6 +62,8 @@ def waypoint_segments(
         Acceleration of the speed ramps, m/s^2 (> 0).
     turn_rate
         Yaw rate of a turn on the spot, rad/s (> 0; with ``corner_radius = 0``).
+    wait
+        Time TWR-B stands at the first waypoint before it drives, s (>= 0).
 
     Raises
     ------
@@ -80,15 +83,16 @@ def waypoint_segments(
         headings.append(math.atan2(dy, dx))
     turns = [wrap_angle(headings[i] - headings[i - 1]) for i in range(1, len(headings))]
     start = (pts[0][0], pts[0][1], headings[0])
+    rest = (Segment(wait, 0.0, 0.0),) if wait > 0.0 else ()
     if corner_radius == 0.0:
-        segments: list[Segment] = []
+        segments: list[Segment] = list(rest)
         for i, length in enumerate(lengths):
             if i > 0 and abs(turns[i - 1]) > _STRAIGHT:
                 turn = turns[i - 1]
                 segments.append(Segment(abs(turn) / turn_rate, 0.0, math.copysign(turn_rate, turn)))
             segments.extend(_ramp_segments(length, speed, accel))
         return start, tuple(segments)
-    return start, _rounded(lengths, turns, speed, corner_radius, accel)
+    return start, rest + _rounded(lengths, turns, speed, corner_radius, accel)
 
 
 def _rounded(
