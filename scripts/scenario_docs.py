@@ -105,6 +105,9 @@ def allowed(p: dict[str, Any], defs: dict[str, Any]) -> str:
             each = items[0].removeprefix("number ").removeprefix("finite number")
             return f"{len(items)} numbers, each {each}" if each else f"{len(items)} finite numbers"
         return "[" + ", ".join(items) + "]"
+    if kind == "array" and "$ref" not in p["items"]:
+        least = p.get("minItems", 0)
+        return f"list ({least} or more) of {allowed(p['items'], defs)}"
     if kind == "array":
         name = p["items"]["$ref"].rsplit("/", 1)[-1]
         least = p.get("minItems", 0)

@@ -7,7 +7,7 @@ import tomllib
 from importlib import resources
 from pathlib import Path
 
-from twr.config.files import from_dict, load
+from twr.config.files import from_dict, load, with_paths
 from twr.config.reference import PAPER_START, PAPER_TURN_RADIUS, ReferenceConfig
 from twr.config.scenario import Scenario
 from twr.config.tables import ControllerConfig, RobotConfig
@@ -66,11 +66,12 @@ BUILTIN: dict[str, tuple[str, Scenario]] = {
 def _shipped() -> None:
     """Adds the scenario files shipped in ``twr/config/scenarios`` to :data:`BUILTIN`: the
     same format users write, each described by its first comment line ``# name: what``."""
-    for entry in sorted(resources.files("twr.config.scenarios").iterdir(), key=lambda e: e.name):
+    folder = resources.files("twr.config.scenarios")
+    for entry in sorted(folder.iterdir(), key=lambda e: e.name):
         if entry.name.endswith(".toml"):
             text = entry.read_text(encoding="utf-8")
             first = text.splitlines()[0].lstrip("# ")
-            scenario = from_dict(tomllib.loads(text))
+            scenario = from_dict(with_paths(tomllib.loads(text), Path(str(folder))))
             BUILTIN[scenario.name] = (first.split(": ", 1)[-1], scenario)
 
 

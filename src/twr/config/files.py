@@ -18,7 +18,6 @@ from typing import Any
 
 import tomli_w
 
-from twr.config.reference import SHAPE_KEYS
 from twr.config.scenario import Scenario
 from twr.config.tables import model_file
 from twr.config.validation import shown, within
@@ -40,7 +39,8 @@ def load(path: str | Path) -> Scenario:
 
     The file is UTF-8, with or without a byte-order mark. A file without a key (empty,
     or comments only) is refused: it would run the default scenario, which is more
-    likely a mistake than a wish. A relative ``[robot] model`` path is relative to the file.
+    likely a mistake than a wish. A relative ``[robot] model`` or ``[reference]
+    trajectory`` path is relative to the file (:func:`with_paths`).
     """
     path = Path(path)
     name = shown(path)
@@ -64,13 +64,23 @@ def load(path: str | Path) -> Scenario:
             f"{name} has no keys: give the tables and keys that differ from the defaults "
             "(docs/scenario.md), or at least a name",
         )
+    return from_dict(with_paths(data, path.resolve().parent))
+
+
+def with_paths(data: dict[str, Any], folder: Path) -> dict[str, Any]:
+    """Returns the parsed document ``data`` with its relative file paths (``[robot] model``,
+    ``[reference] trajectory``) taken relative to ``folder``, the scenario file's, not to
+    the working directory."""
     robot = data.get("robot")
     if isinstance(robot, dict) and isinstance(robot.get("model"), str):
-        try:  # relative to the file, not to the working directory
-            robot["model"] = str(model_file(robot["model"], path.resolve().parent))
+        try:
+            robot["model"] = str(model_file(robot["model"], folder))
         except ValueError as exc:
             raise ConfigError("robot.model", str(exc)) from None
-    return from_dict(data)
+    reference = data.get("reference")
+    if isinstance(reference, dict) and isinstance(reference.get("trajectory"), str):
+        reference["trajectory"] = str(folder / reference["trajectory"])
+    return data
 
 
 def with_model(scenario: Scenario, path: str | Path) -> Scenario:
@@ -85,15 +95,11 @@ def with_model(scenario: Scenario, path: str | Path) -> Scenario:
 
 def to_dict(s: Scenario) -> dict[str, Any]:
     """Returns the TOML document of ``s``: every table, headings in degrees, the
-    reference as its segments (the keys of a named shape left out)."""
-    doc = s.model_dump(
-        mode="json",
-        by_alias=True,
-        exclude_none=True,
-        exclude={"reference": {"shape", *SHAPE_KEYS}},
-    )
-    if not s.reference.periodic:
-        del doc["reference"]["periodic"]
+    reference as its segments (those of a named shape or a waypoint path) or its
+    trajectory file (:meth:`~twr.config.reference.ReferenceConfig.file_keys`)."""
+    doc = s.model_dump(mode="json", by_alias=True, exclude_none=True)
+    keep = s.reference.file_keys()
+    doc["reference"] = {k: v for k, v in doc["reference"].items() if k in keep}
     return _with_headings(doc, math.degrees)
 
 

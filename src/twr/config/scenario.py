@@ -101,6 +101,8 @@ class Scenario(Table):
                 "counts and latency given; choose complementary or kalman",
             )
         speed, v_max = self.robot.speed, self.controller.v_max
+        if jump := self.reference.speed_violation(v_max):
+            raise ConfigError("reference.trajectory", jump)
         if abs(speed) > v_max:
             raise ConfigError(
                 "robot.speed",

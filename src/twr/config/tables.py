@@ -83,7 +83,8 @@ class ControllerConfig(Table):
         description="Tracking law: paper (the paper's LQR), feedforward (LQR plus the reference's "
         "velocities), scheduled (LQR redesigned along the reference), kanayama (Kanayama's "
         "nonlinear law), preview (feedforward of the reference's future, planned for the "
-        "robot's delay and acceleration).",
+        "robot's delay and acceleration), lean (feedforward of the reference planned at the "
+        "robot's lean limit, its lean started ahead of each acceleration).",
     )
     Q: Annotated[tuple[_QWeight, _QWeight, _QWeight], vector(3)] = Field(
         PAPER_Q,
