@@ -115,9 +115,8 @@ def preview_bound(scenario: sc.Scenario, accel: float) -> float:
     """Returns the least along-track error a robot whose acceleration is bounded by
     ``accel`` (m/s^2) can keep on the scenario's largest speed step, even knowing it is
     coming: dv^2 / (8 a), m (0 without speed steps)."""
-    segments = scenario.reference.build().segments
-    steps = [abs(b.v - a.v) for a, b in zip(segments, segments[1:], strict=False)]
-    return max(steps, default=0.0) ** 2 / (8.0 * accel)
+    steps = scenario.reference.build().speed_steps(0.0, scenario.duration)
+    return max((abs(dv) for _, dv in steps), default=0.0) ** 2 / (8.0 * accel)
 
 
 def scenario_table() -> str:

@@ -108,7 +108,8 @@ def scenario_law(scenario: Scenario, plant: Plant) -> Controller:
     A plant that cannot accelerate at will gives the braking bound; one with a response
     of its own (``response_delays``) gives the heading gain's limit; ``preview`` also
     takes the plant's response delays and, where the acceleration is limited, a window
-    (``controller.preview_s``, or the time to reach ``v_max`` at the lean limit).
+    (``controller.preview_s``, or the time to reach ``v_max`` at the lean limit);
+    ``lean`` the plant's acceleration limit and ``lean_model``.
     """
     c = scenario.controller
     limits = plant.limits
@@ -116,24 +117,24 @@ def scenario_law(scenario: Scenario, plant: Plant) -> Controller:
     delays = plant.response_delays()
     speed_delay, yaw_delay = delays if delays is not None else (0.0, 0.0)
     heading_gain = heading_gain_limit(period, yaw_delay) if delays is not None else math.inf
-    preview = {}
+    own = {}
     if c.kind == "preview":
         window = 0.0
         if math.isfinite(limits.accel_max):
             window = c.preview_s if c.preview_s is not None else c.v_max / limits.accel_max
-        preview = {"window": window, "speed_delay": speed_delay, "yaw_delay": yaw_delay}
+        own = {"window": window, "speed_delay": speed_delay, "yaw_delay": yaw_delay}
+    if c.kind == "lean":
+        own = {"accel": limits.accel_max, "lean": plant.lean_model()}
     return make_controller(
         c.kind, Q=c.Q, R=c.R, gains=c.gains, braking_accel=limits.braking_accel,
-        heading_gain_max=heading_gain, **preview,
+        heading_gain_max=heading_gain, **own,
     )  # fmt: skip
 
 
 def reference_violations(scenario: Scenario, plant: Plant, reference: Any) -> list[str]:
     """Returns what of the run's reference ``plant`` cannot follow, a line each (empty:
     feasible): speeds, turn rates, rollover and speed changes beyond its limits."""
-    return _violations(
-        reference.segments, scenario.duration, plant.limits, periodic=reference.periodic
-    )
+    return _violations(reference, scenario.duration, plant.limits)
 
 
 def warn_before_run(
