@@ -42,7 +42,7 @@ def _drive_with_the_law(scenario):
             info["t"], tuple(info["posture_a"]), tuple(info["posture_b"]), info["v_b"],
             info["w_b"], env.reference,
         )  # fmt: skip
-        u = law.command(seen)
+        u = law.command(seen)[:2]  # the environment takes (v, w)
         obs, reward, terminated, truncated, info = env.step(np.asarray(u) / scale)
         if terminated or truncated:
             return info, terminated, truncated

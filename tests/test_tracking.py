@@ -8,14 +8,17 @@ import pytest
 from twr.control import laws as trk
 from twr.control.laws.base import heading_bounded, heading_gain
 from twr.control.observation import Observation
+from twr.core import reference as ref
 from twr.core.errors import ConfigError, DesignError
 from twr.experiments import paper
 
 
-def _command(law, posture_a, posture_b, v_b, w_b, t=0.0):
-    """Returns the law's command for one observation (the reference is unused by these laws)."""
-    obs = Observation(t, tuple(posture_a), tuple(posture_b), v_b, w_b, reference=None)
-    return law.command(obs)
+def _command(law, posture_a, posture_b, v_b, w_b):
+    """Returns the law's command (v, w) for one observation: TWR-B at ``posture_b``,
+    driving on at ``(v_b, w_b)``."""
+    reference = ref.Reference(posture_b, (ref.Segment(1.0, v_b, w_b),))
+    obs = Observation(0.0, tuple(posture_a), tuple(posture_b), v_b, w_b, reference)
+    return law.command(obs)[:2]
 
 
 def test_paper_gain_and_eigenvalues_match_eq_54():

@@ -44,6 +44,12 @@ cascade's along-track mode keeps the damping the lead gives it; a lean taken fro
 change of the speed reference instead (its derivative, filtered) makes that mode
 unstable well short of the model's full lean.
 
+A tracking law may feed an acceleration forward with its command (the command ramps
+at that rate on purpose, :class:`twr.control.observation.Controller`). The ramp that
+acceleration integrates to passes the lead unadvanced: the lead's output less its
+response to that ramp, exactly, so that a planned ramp is followed as planned, and the
+lead shapes what the law adds to it. The inner loop leans for the acceleration itself.
+
 No MuJoCo here: the shaping is a function of the limits and of the inner period only.
 """
 
@@ -61,10 +67,10 @@ LEAD_RATIO = 5.0
 """Pole over zero of the speed channel's lead compensator."""
 
 # Layout of the shaper's parameter and state arrays (the compiled function's inputs).
-_DECAY, _GAIN, _V_MAX, _DV, _W_MAX, _LATERAL, _DW, _ACCEL, _PER_GAP, _JERK = range(10)
-_N_PARAMS = 10
-_LEAD, _V, _W, _A = range(4)
-_N_STATE = 4
+_DECAY, _GAIN, _V_MAX, _DV, _W_MAX, _LATERAL, _DW, _ACCEL, _PER_GAP, _JERK, _DT = range(11)
+_N_PARAMS = 11
+_LEAD, _V, _W, _A, _RAMP = range(5)
+_N_STATE = 5
 SHAPER_ACCEL = _A
 """Index of the acceleration reference, m/s^2, in the shaper's state array."""
 
@@ -84,22 +90,29 @@ def lead_coefficients(lead_zero: float, lead_ratio: float, dt: float) -> tuple[f
 
 
 @njit
-def shape_command(params: np.ndarray, state: np.ndarray, v_cmd: float, w_cmd: float):
-    """Advances the shaper ``state`` (lead, v, w, a) one inner update toward the held command.
+def shape_command(
+    params: np.ndarray, state: np.ndarray, v_cmd: float, w_cmd: float, a_cmd: float = 0.0
+):
+    """Advances the shaper ``state`` (lead, v, w, a, ramp lag) one inner update toward the
+    held command, which ramps at ``a_cmd`` m/s^2 (the acceleration fed forward with it).
 
     Returns the new (v_ref m/s, w_ref rad/s); the acceleration reference (m/s^2) is
     left in ``state[SHAPER_ACCEL]``. ``params`` holds, in order: the lead's decay per
     update and high-frequency gain (:func:`lead_coefficients`), v_max, the speed slew per
     update, w_max, the lateral acceleration limit, the yaw-rate slew per update, the slew
-    as an acceleration, one over the gap (m/s) the slew closes in the ramp time and the
-    acceleration reference's change per update (both 0 for no acceleration reference).
+    as an acceleration, one over the gap (m/s) the slew closes in the ramp time, the
+    acceleration reference's change per update (both 0 for no acceleration reference)
+    and the update period (s).
     """
     # Discrete lead: q tracks v_cmd through a first-order lag at the lead pole;
     # out = q + (v_cmd - q) * pole / zero. With no lead, decay 0 and gain 1: out = v_cmd.
-    decay = params[_DECAY]
+    decay, gain = params[_DECAY], params[_GAIN]
     q = decay * state[_LEAD] + (1.0 - decay) * v_cmd
     state[_LEAD] = q
-    v = q + (v_cmd - q) * params[_GAIN]
+    # The ramp the command is said to follow passes unled: the lead's lag of the ramp
+    # integrated from a_cmd, e' = decay (e + a dt), and its output's excess (gain - 1) e.
+    state[_RAMP] = decay * (state[_RAMP] + a_cmd * params[_DT])
+    v = q + (v_cmd - q) * gain - (gain - 1.0) * state[_RAMP]
     v = min(max(v, -params[_V_MAX]), params[_V_MAX])
     dv = params[_DV]
     state[_V] += min(max(v - state[_V], -dv), dv)
@@ -177,7 +190,7 @@ class CommandShaper:
         per_gap, jerk = (1.0 / (accel * ramp), accel * dt / ramp) if leans else (0.0, 0.0)
         self._params[:] = (
             decay, gain, lim.v_max, accel * dt, lim.w_max, lim.lateral_accel_max,
-            lim.yaw_accel_max * dt, accel, per_gap, jerk,
+            lim.yaw_accel_max * dt, accel, per_gap, jerk, dt,
         )  # fmt: skip
 
     @property
@@ -242,11 +255,12 @@ class CommandShaper:
 
     def reset(self, v: float = 0.0, w: float = 0.0) -> None:
         """Starts the shaped reference at (v m/s, w rad/s), at rest in the lead."""
-        self._state[:] = (v, v, w, 0.0)
+        self._state[:] = (v, v, w, 0.0, 0.0)
 
-    def step(self, v_cmd: float, w_cmd: float) -> tuple[float, float]:
-        """Returns the next (v_ref m/s, w_ref rad/s) toward the command."""
-        return shape_command(self._params, self._state, v_cmd, w_cmd)
+    def step(self, v_cmd: float, w_cmd: float, a_cmd: float = 0.0) -> tuple[float, float]:
+        """Returns the next (v_ref m/s, w_ref rad/s) toward the command, which ramps at
+        ``a_cmd`` m/s^2."""
+        return shape_command(self._params, self._state, v_cmd, w_cmd, a_cmd)
 
     @property
     def kernel_inputs(self) -> tuple[np.ndarray, np.ndarray]:

@@ -110,7 +110,7 @@ class CompiledRun:
             rows.append((t, xb, yb, psib, vb, wb, *plan(reference, t, float(vb), float(wb))))
         table = np.zeros((updates, _N_TABLE))
         if updates:
-            table[:, :_ACCEL] = rows
+            table[:, :_NX] = rows
         if plant.pose_noisy:
             table[:, _NX:] = plant.pose_noise_draws(updates)
         self.table = table

@@ -66,7 +66,7 @@ def inner_update(
         if not math.isfinite(s0 + s1 + s2 + s3):
             return FELL_ESTIMATE
     if io[_SHAPED] == 0.0:
-        v, w = shape_command(shaper, shaper_state, v, w)
+        v, w = shape_command(shaper, shaper_state, v, w, a)
         a = shaper_state[SHAPER_ACCEL] + a  # the shaper's ramp and the law's feedforward
     left, right = lqi_torques(gains, model, params, state, s0, s1, s2, s3, v, w, a)
     io[_PEAK_TORQUE] = max(io[_PEAK_TORQUE], abs(left), abs(right))

@@ -158,17 +158,19 @@ def _warm_up() -> None:
     bounded_command(KANAYAMA, np.ones(3), 1.0, 1.0, 0.1, 0.1, 0.1, 1.0, 0.0)
 
 
-Plan = tuple[float, float, float]
-"""What a law's kernel takes at an update besides the error: (v m/s, w rad/s, offset m)."""
+Plan = tuple[float, float, float, float]
+"""What a law takes at an update besides the error: the kernel's (v m/s, w rad/s, offset m)
+and the acceleration it feeds forward (a m/s^2)."""
 
 
 class TrackingController:
     """Base of the built-in tracking laws: the two bounds and the call.
 
     ``command(obs)`` maps an :class:`~twr.control.observation.Observation` to the
-    command ``(v_a m/s, w_a rad/s)`` of the law :attr:`code` with the packed parameters
-    :attr:`gains`, through :func:`bounded_command`. The plant limits the command to its
-    ``v_max`` and ``w_max``.
+    command ``(v_a m/s, w_a rad/s, a_a m/s^2)``: the law :attr:`code` with the packed
+    parameters :attr:`gains`, through :func:`bounded_command`, and the acceleration of
+    its :meth:`plan`, which a balancing plant leans for. The plant limits the command to
+    its ``v_max`` and ``w_max``.
 
     Parameters
     ----------
@@ -203,25 +205,31 @@ class TrackingController:
         """Forgets any internal state (the laws here have none)."""
 
     def plan(self, reference: ReferenceView, t: float, v_b: float, w_b: float) -> Plan:
-        """Returns what the law's kernel takes at time ``t`` in place of TWR-B's velocities
-        ``(v_b m/s, w_b rad/s)``: (v m/s, w rad/s, offset m), the offset subtracted from
-        the along-track error. Here the reference's own velocities and no offset; a law
-        that plans from the reference's future overrides it.
+        """Returns what the law takes at time ``t`` besides the error: in place of TWR-B's
+        velocities ``(v_b m/s, w_b rad/s)``, (v m/s, w rad/s, offset m) for the kernel,
+        the offset subtracted from the along-track error, and the acceleration (m/s^2) fed
+        forward. Here the reference's own velocities and no offset, and the reference's
+        acceleration for every law whose ``u_q`` follows the reference (all but
+        :data:`PAPER`, whose ``u_q`` is fixed): the robot leans as the reference
+        accelerates. A law that plans from the reference's future overrides it.
 
         It reads only the reference and the time, never the robot, so a compiled loop can
         take it for every update before the run.
         """
-        return v_b, w_b, 0.0
+        a = float(reference.acceleration(t)) if self.code != PAPER else 0.0
+        return v_b, w_b, 0.0, a
 
-    def command(self, obs: Observation) -> tuple[float, float]:
-        """Returns the bounded command ``(v_a m/s, w_a rad/s)`` for TWR-A: the kernel
-        (:func:`bounded_command`) of the error and the law's :meth:`plan` at ``obs.t``."""
-        v, w, offset = self.plan(obs.reference, obs.t, float(obs.v_b), float(obs.w_b))
+    def command(self, obs: Observation) -> tuple[float, float, float]:
+        """Returns the bounded command ``(v_a m/s, w_a rad/s)`` for TWR-A, the kernel
+        (:func:`bounded_command`) of the error and the law's :meth:`plan` at ``obs.t``, and
+        the plan's acceleration ``a_a`` (m/s^2)."""
+        v, w, offset, a = self.plan(obs.reference, obs.t, float(obs.v_b), float(obs.w_b))
         z1, z2, z3 = obs.body_error()
-        return bounded_command(
+        v_a, w_a = bounded_command(
             self.code, self.gains, self.braking_accel, self.heading_gain_max,
             z1 - offset, z2, z3, v, w,
         )  # fmt: skip
+        return v_a, w_a, a
 
     @property
     def kernel_inputs(self) -> tuple[int, np.ndarray, float, float]:

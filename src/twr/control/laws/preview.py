@@ -86,6 +86,9 @@ class PreviewController(FeedforwardController):
         return v_p, ref.distance(t)[0] - mean
 
     def plan(self, reference: ReferenceView, t: float, v_b: float, w_b: float) -> Plan:
-        """Returns the plan at ``t``: (v_p m/s, the yaw rate ``yaw_delay`` ahead, the offset)."""
+        """Returns the plan at ``t``: (v_p m/s, the yaw rate ``yaw_delay`` ahead, the offset,
+        no acceleration: the robot leans for the plan's speed changes as its speed
+        command asks, through the plant's shaper)."""
         v_p, offset = self.speed_plan(reference, t)
-        return float(v_p), float(reference.velocity(t + self.yaw_delay)[1]), float(offset)
+        w_p = reference.velocity(t + self.yaw_delay)[1]
+        return float(v_p), float(w_p), float(offset), 0.0
