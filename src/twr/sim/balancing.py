@@ -31,6 +31,7 @@ from twr.config import Scenario
 from twr.control.balance import BalanceController
 from twr.control.cascade import response_delays, unstable_pole
 from twr.control.estimator import make_estimator
+from twr.control.laws.lean import LeanModel, lean_model
 from twr.control.limits import UNLIMITED, CommandLimits, robot_limits
 from twr.control.lqi import balance_design_for
 from twr.control.observation import Shaper
@@ -201,6 +202,10 @@ class BalancingPlant(Plant):
         else:
             zero, ratio = math.inf, LEAD_RATIO
         return response_delays(self.balance.design, lead_zero=zero, lead_ratio=ratio)
+
+    def lean_model(self) -> LeanModel:
+        """Returns :func:`twr.control.laws.lean_model` of the nominal design."""
+        return lean_model(self.balance.design)
 
     # -- running -------------------------------------------------------------------------
 

@@ -17,6 +17,7 @@ from twr.control.limits import CommandLimits
 from twr.core.kinematics import Array
 
 if TYPE_CHECKING:
+    from twr.control.laws import LeanModel
     from twr.model.robot import Robot
 
 
@@ -62,6 +63,11 @@ class Plant(abc.ABC):
     def response_delays(self) -> tuple[float, float] | None:
         """Returns the mean delays (s) of the robot's speed and yaw-rate responses to a
         command step, or None for a plant that executes its commands exactly."""
+        return None
+
+    def lean_model(self) -> LeanModel | None:
+        """Returns how the robot's inner loop follows a planned acceleration
+        (:func:`twr.control.laws.lean_model`), or None for a plant that does not lean."""
         return None
 
     @property

@@ -21,6 +21,8 @@ feedforward the paper's K with u_q = (v_b, w_b) of the reference
 scheduled   feedforward with K designed at (v_b, 0)
 kanayama    Kanayama et al. (1990), the paper's ref. [1] (:mod:`.kanayama`)
 preview     feedforward of the reference's coming speed (:mod:`.preview`)
+lean        feedforward of the reference planned at the lean limit, its lean
+            started ahead (:mod:`.lean`)
 =========== ===================================================================
 
 Their arithmetic is numba kernels on floats and float64 arrays (:mod:`.base`: the
@@ -41,6 +43,7 @@ from twr.control.laws.controllers import (
     ScheduledController,
 )
 from twr.control.laws.kanayama import KANAYAMA_GAINS
+from twr.control.laws.lean import LeanController, LeanModel, lean_model
 from twr.control.laws.lqr import (
     PAPER_DESIGN_POINT,
     PAPER_Q,
@@ -54,12 +57,14 @@ from twr.core.errors import ConfigError
 __all__ = [
     "KANAYAMA_GAINS",
     "KINDS",
+    "LeanModel",
     "PAPER_DESIGN_POINT",
     "PAPER_Q",
     "PAPER_R",
     "TrackingController",
     "check_weights",
     "heading_gain_limit",
+    "lean_model",
     "lqr_gain",
     "make_controller",
 ]
@@ -70,6 +75,7 @@ _CLASSES = {
     "scheduled": ScheduledController,
     "kanayama": KanayamaController,
     "preview": PreviewController,
+    "lean": LeanController,
 }
 
 KINDS = tuple(_CLASSES)
@@ -87,14 +93,16 @@ def make_controller(
     window: float = 0.0,
     speed_delay: float = 0.0,
     yaw_delay: float = 0.0,
+    accel: float = math.inf,
+    lean: LeanModel | None = None,
 ) -> TrackingController:
     """Returns the tracking controller named ``kind`` (one of :data:`KINDS`).
 
     ``Q`` and ``R`` are the LQR laws' weights (checked whatever the kind), ``gains``
     Kanayama's; ``braking_accel`` (m/s^2) and ``heading_gain_max`` (1/s) are the bounds
     of :class:`TrackingController`; ``window``, ``speed_delay`` and ``yaw_delay`` (s)
-    are :class:`~twr.control.laws.preview.PreviewController`'s own, which other kinds
-    ignore.
+    are :class:`~twr.control.laws.preview.PreviewController`'s own, ``accel`` (m/s^2)
+    and ``lean`` :class:`~twr.control.laws.lean.LeanController`'s; other kinds ignore them.
     """
     if kind not in _CLASSES:
         raise ConfigError("controller.kind", f"unknown {kind!r}; allowed: {', '.join(KINDS)}")
@@ -107,4 +115,6 @@ def make_controller(
         return PreviewController(
             Q=Q, R=R, window=window, speed_delay=speed_delay, yaw_delay=yaw_delay, **bounds
         )
+    if kind == "lean":
+        return LeanController(Q=Q, R=R, accel=accel, lean=lean, **bounds)
     return _CLASSES[kind](Q=Q, R=R, **bounds)
