@@ -43,6 +43,10 @@ Besides each key's range below, these hold between keys:
   steps, and `sensors.latency_ms` is whole inner-loop periods;
 - `estimator.kind = "true"` only with ideal `[sensors]` (no IMU or encoder imperfection);
 - `robot.speed` is within `controller.v_max`;
+- `[reference]` is one kind of reference: `segments` (the default), `shape`, `waypoints`
+  or `trajectory` (a CSV file, each of its rows checked: a jump between two samples
+  faster than `controller.v_max` is refused); the keys of one kind go with it alone
+  (docs/reference.md);
 - every `[[push]]` starts before the run ends (`start_s` under `duration`), or it would
   never act;
 - speeds (`robot.speed`, `reference.v` and each segment's `v`) are at most

@@ -45,23 +45,56 @@ def _error(name: str, where: str, message: str) -> ConfigError:
     return ConfigError(_FIELD, f"{name} {where}: {message}")
 
 
-def _header(name: str, cells: list[str]) -> list[str]:
+def _lines(path: Path, name: str) -> list[tuple[int, list[str]]]:
+    """Returns the file's rows that are not blank, each with the line it starts on."""
+    try:
+        with path.open(newline="", encoding="utf-8-sig") as f:
+            reader, rows, start = csv.reader(f), [], 1
+            for cells in reader:
+                if any(c.strip() for c in cells):
+                    rows.append((start, cells))
+                start = reader.line_num + 1
+    except FileNotFoundError:
+        raise ConfigError(_FIELD, f"file not found: {shown(path)}") from None
+    except IsADirectoryError:
+        raise ConfigError(_FIELD, f"is a directory, not a CSV file: {shown(path)}") from None
+    except UnicodeDecodeError:
+        raise ConfigError(_FIELD, f"{name} is not UTF-8 text") from None
+    except (OSError, ValueError, csv.Error) as exc:  # ValueError: a NUL in the path
+        raise ConfigError(_FIELD, f"cannot read {name}: {exc}") from None
+    if not rows:
+        message = f"a header row (t, x, y[, psi]) and at least {MIN_SAMPLES} rows of samples"
+        raise ConfigError(_FIELD, f"{name} is empty: it needs {message}")
+    return rows
+
+
+def _header(name: str, row: int, cells: list[str]) -> list[str]:
     """Returns the header's column names, each one of :data:`COLUMNS`, the required there."""
-    names = [c.strip().lstrip("\ufeff") for c in cells]
+    names = [c.strip() for c in cells]
+    where = f"row {row} (the header)"
     for i, column in enumerate(names):
-        where = f"row 1 (the header), column {i + 1}"
         if column not in COLUMNS:
-            raise _error(
-                name, where, f"unknown column {shown(column)!r}; the columns are t, x, y "
-                "and optionally psi (SI units: s, m, m, rad)",
-            )  # fmt: skip
+            message = "the columns are t, x, y and optionally psi (SI units: s, m, m, rad)"
+            raise _error(name, f"{where}, column {i + 1}", f"unknown column {column!r}; {message}")
         if column in names[:i]:
-            raise _error(name, where, f"column {column} is named twice")
+            raise _error(name, f"{where}, column {i + 1}", f"column {column} is named twice")
     for column in COLUMNS[:3]:
         if column not in names:
-            raise _error(name, "row 1 (the header)", f"column {column} is missing (t, x, y and "
-                         "optionally psi are the columns)")  # fmt: skip
+            message = f"column {column} is missing (t, x, y and optionally psi are the columns)"
+            raise _error(name, where, message)
     return names
+
+
+def _number(name: str, row: int, column: str, cell: str) -> float:
+    """Returns the cell as a finite number."""
+    try:
+        value = float(cell)
+    except ValueError:
+        where, message = f"row {row}, column {column}", f"{cell.strip()!r} is not a number"
+        raise _error(name, where, message) from None
+    if not math.isfinite(value):
+        raise _error(name, f"row {row}, column {column}", f"{cell.strip()} is not finite")
+    return value
 
 
 def read_samples(path: str | Path) -> Samples:
@@ -74,62 +107,27 @@ def read_samples(path: str | Path) -> Samples:
     """
     path = Path(path)
     name = shown(path.name)
-    try:
-        with path.open(newline="", encoding="utf-8-sig") as f:
-            rows = [
-                (n, cells) for n, cells in _numbered(csv.reader(f)) if any(c.strip() for c in cells)
-            ]
-    except FileNotFoundError:
-        raise ConfigError(_FIELD, f"file not found: {shown(path)}") from None
-    except IsADirectoryError:
-        raise ConfigError(_FIELD, f"is a directory, not a CSV file: {shown(path)}") from None
-    except UnicodeDecodeError:
-        raise ConfigError(_FIELD, f"{name} is not UTF-8 text") from None
-    except (OSError, csv.Error) as exc:
-        raise ConfigError(_FIELD, f"cannot read {name}: {exc}") from None
-    if not rows:
-        raise ConfigError(
-            _FIELD, f"{name} is empty: it needs a header row (t, x, y[, psi]) and at least "
-            f"{MIN_SAMPLES} rows of samples",
-        )  # fmt: skip
-    names = _header(name, rows[0][1])
+    rows = _lines(path, name)
+    names = _header(name, *rows[0])
     values: dict[str, list[float]] = {c: [] for c in names}
-    numbers = []
+    numbers: list[int] = []
     for row, cells in rows[1:]:
         if len(cells) != len(names):
-            raise _error(name, f"row {row}", f"{len(cells)} values, the header names {len(names)}")
+            column = names[len(cells)] if len(cells) < len(names) else str(len(names) + 1)
+            message = f"{len(cells)} values, the header names {len(names)} columns"
+            raise _error(name, f"row {row}, column {column}", message)
         for column, cell in zip(names, cells, strict=True):
-            try:
-                value = float(cell)
-            except ValueError:
-                raise _error(
-                    name, f"row {row}, column {column}", f"{shown(cell.strip())!r} is not a number"
-                ) from None
-            if not math.isfinite(value):
-                raise _error(name, f"row {row}, column {column}", f"{cell.strip()} is not a "
-                             "finite number")  # fmt: skip
-            values[column].append(value)
+            values[column].append(_number(name, row, column, cell))
         t = values["t"]
         if len(t) > 1 and not t[-1] > t[-2]:
-            raise _error(
-                name, f"row {row}, column t", f"{t[-1]:g} s is not after the {t[-2]:g} s of row "
-                f"{numbers[-1]} (t must increase from row to row)",
-            )  # fmt: skip
+            message = f"{t[-1]:g} s is not after row {numbers[-1]}'s {t[-2]:g} s (t must increase)"
+            raise _error(name, f"row {row}, column t", message)
         numbers.append(row)
     if len(numbers) < MIN_SAMPLES:
-        where = f"row {rows[-1][0]}" if numbers else "row 1 (the header)"
-        raise _error(name, where, f"the file ends after {len(numbers)} sample(s); a spline "
-                     f"needs at least {MIN_SAMPLES}")  # fmt: skip
+        message = f"the file ends after {len(numbers)} sample(s); a spline needs {MIN_SAMPLES}"
+        raise _error(name, f"row {rows[-1][0]}, column t", message)
     psi = tuple(values["psi"]) if "psi" in values else None
     return Samples(tuple(values["t"]), tuple(values["x"]), tuple(values["y"]), psi, tuple(numbers))
-
-
-def _numbered(reader):
-    """Yields (the file line a row starts on, its cells)."""
-    start = 1
-    for cells in reader:
-        yield start, cells
-        start = reader.line_num + 1
 
 
 def jump_violation(samples: Samples, name: str, v_max: float) -> str | None:
