@@ -5,12 +5,19 @@ converging" is the largest heading error once the position error first fell belo
 :data:`CONVERGED_M`; "max after 5 s" is the largest position error from t = 5 s on; the
 bound is the least along-track error any robot held to the plant's acceleration limit
 can keep on the scenario's largest speed step (``twr.experiments.media.preview_bound``).
+"Best" is the best of every built-in law on that figure, named.
+
+The goals of the reference kinds run the shipped examples of each kind (``sine-speed``,
+``square``, ``rectangle``, ``figure8-csv``, with ``stop-go`` and ``speed-steps``), and
+paper-1 on every shipped robot and on a low robot of the tests (:data:`LOW_ROBOT`, in a
+checkout).
 """
 
 from __future__ import annotations
 
 import functools
 import warnings
+from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
 
@@ -22,12 +29,17 @@ from twr.bench.registry import Log
 CONVERGED_M = 0.05
 """Position error, m, below which a run counts as converged for its heading figure."""
 
+LOW_ROBOT = Path(__file__).resolve().parents[3] / "tests" / "robots" / "lowcom.xml"
+"""A robot whose centre of mass is 2.5 cm above its axle (a checkout's tests)."""
 
-@functools.cache  # each (scenario, law) runs once, for its row and for the last one
-def _run(name: str, kind: str) -> Any:
+
+@functools.cache  # each (scenario, law, model) runs once, for its row and for the last one
+def _run(name: str, kind: str, model: str | None = None) -> Any:
     import twr
+    from twr.config import with_model
 
-    return twr.simulate(twr.load_scenario(name).with_controller(kind=kind))
+    scenario = twr.load_scenario(name).with_controller(kind=kind)
+    return twr.simulate(with_model(scenario, model) if model else scenario)
 
 
 def position_error(log: dict[str, np.ndarray]) -> np.ndarray:
@@ -127,6 +139,8 @@ def _rows(log: Log) -> list[tuple[str, str]]:
     )
     log("single runs done")
 
+    rows += _reference_rows(log)
+
     fell, lost = [], []
     for name in twr.BUILTIN:
         for kind in twr.KINDS:
@@ -142,6 +156,70 @@ def _rows(log: Log) -> list[tuple[str, str]]:
             f"falls: {', '.join(fell) or 'none'}; lost: {', '.join(lost) or 'none'}",
         )
     )
+    return rows
+
+
+def _best(name: str, figure: Any) -> tuple[float, str]:
+    """Returns the best (least) ``figure(result)`` of every built-in law on ``name``."""
+    import twr
+
+    return min((figure(_run(name, kind)), kind) for kind in twr.KINDS)
+
+
+def _max_error(result: Any) -> float:
+    return float(result.metrics["max_position_error_m"])
+
+
+def _reference_rows(log: Log) -> list[tuple[str, str]]:
+    """Returns the rows of the goals of the reference kinds and the lean law."""
+    met, rows = report.verdict, []
+    ff = max_after(_run("sine-speed", "feedforward").log, 4.0)
+    best, kind = _best("sine-speed", lambda r: max_after(r.log, 4.0))
+    goal = "sine-speed (1 +- 0.5 m/s, 4 s period): feedforward max after 4 s <= 0.03 m, best"
+    measured = f"feedforward {ff:.4f} m, best {best:.4f} m ({kind})"
+    rows.append((f"{goal} <= 0.02 m", f"{measured}: {met(ff <= 0.03 and best <= 0.02)}"))
+
+    worst, kind = _best("square", _max_error)
+    rms = _run("square", kind).metrics["rms_position_error_m"]
+    measured = f"{worst:.4f} m, RMS {rms:.4f} m ({kind})"
+    ok = worst <= 0.03 and rms <= 0.01
+    rows.append(
+        ("square, turns on the spot: best max <= 0.03 m, RMS <= 0.01 m", f"{measured}: {met(ok)}")
+    )
+
+    for name, after, what in (("stop-go", 0.0, "max"), ("speed-steps", 5.0, "max after 5 s")):
+        worst, kind = _best(name, lambda r, t=after: max_after(r.log, t))
+        bound = _bound(name)
+        measured = f"{worst:.3f} m ({kind}), {worst / bound:.2f} x the {bound:.3f} m bound"
+        rows.append(
+            (f"{name}: best {what} <= 1.5 x bound", f"{measured}: {met(worst <= 1.5 * bound)}")
+        )
+
+    for name, goal_m, what in (
+        ("figure8-csv", 0.005, "CSV figure-eight at 1 m/s, 50 Hz"),
+        ("rectangle", 0.01, "waypoint rectangle, 0.3 m corners, 0.8 m/s"),
+    ):
+        worst, kind = _best(name, _max_error)
+        goal = f"{what} ({name}): best max <= {1e3 * goal_m:g} mm"
+        rows.append((goal, f"{1e3 * worst:.1f} mm ({kind}): {met(worst <= goal_m)}"))
+    log("reference kinds done")
+
+    parts, ok = [], True
+    models = ("twr", "mini") + ((str(LOW_ROBOT),) if LOW_ROBOT.exists() else ())
+    for model in models:
+        lean, ff = (_max_error(_run("paper-1", k, model)) for k in ("lean", "feedforward"))
+        ok &= lean <= ff
+        label = "low robot" if model == str(LOW_ROBOT) else model
+        parts.append(f"{label} {1e3 * lean:.2f} mm (feedforward {1e3 * ff:.2f} mm)")
+    goal = "paper-1: lean <= feedforward on every shipped robot and a low one"
+    rows.append((goal, f"{'; '.join(parts)}: {met(ok)}"))
+
+    rms = _run("reversal", "preview").metrics["rms_position_error_m"]
+    worst = _max_error(_run("paper-1", "preview"))
+    measured = f"{1e3 * worst:.1f} mm, {rms:.3f} m"
+    goal = "kept: paper-1 preview <= 1 mm, reversal preview RMS <= 0.1 m"
+    rows.append((goal, f"{measured}: {met(worst <= 1e-3 and rms <= 0.1)}"))
+    log("robots done")
     return rows
 
 
