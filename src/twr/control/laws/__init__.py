@@ -5,11 +5,14 @@ Each controller maps an observation of both robots
 rad)`` of TWR-A and TWR-B, TWR-B's velocities in m/s and rad/s and its whole
 trajectory) to a velocity command ``(v_a, w_a)`` for TWR-A, through one method,
 
-    ``command(obs) -> (v_a, w_a)``.
+    ``command(obs) -> (v_a, w_a)`` or ``(v_a, w_a, a_a)``,
 
-That method is the whole interface the simulation loop uses, so any object that has
-it (and, optionally, ``reset()``) is a tracking controller. None of them knows about
-MuJoCo; they run at the outer rate, and the plant limits their command.
+``a_a`` the acceleration (m/s^2) the command ramps at, which a balancing plant leans
+for. That method is the whole interface the simulation loop uses, so any object that
+has it (and, optionally, ``reset()``) is a tracking controller. None of them knows
+about MuJoCo; they run at the outer rate, and the plant limits their command. The
+built-in laws return three values: the laws whose ``u_q`` follows the reference feed
+its acceleration (or their plan's) forward, ``paper`` none.
 
 The built-in laws, named in :data:`KINDS` and built by :func:`make_controller`:
 
@@ -27,7 +30,8 @@ lean        feedforward of the reference planned at the lean limit, its lean
 
 Their arithmetic is numba kernels on floats and float64 arrays (:mod:`.base`: the
 bounds shared by all of them and the call); the classes
-(:mod:`.controllers`, :mod:`.preview`) design and pack their parameters.
+(:mod:`.controllers`, :mod:`.preview`, :mod:`.lean`) design and pack their parameters
+and plan what the kernel takes from the reference.
 """
 
 from __future__ import annotations

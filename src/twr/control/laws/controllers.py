@@ -10,7 +10,8 @@ scheduled   (v_b(t), w_b(t))                            (v_b(t), 0), in closed f
 kanayama    Kanayama's nonlinear law (:mod:`twr.control.laws.kanayama`)
 =========== =========================================== ==============================
 
-``preview`` (:mod:`twr.control.laws.preview`) is ``feedforward`` of a planned speed.
+``preview`` (:mod:`twr.control.laws.preview`) and ``lean`` (:mod:`twr.control.laws.lean`)
+are ``feedforward`` of a planned speed.
 Each class packs its parameters once; its ``command`` is
 :func:`~twr.control.laws.base.bounded_command` of its code.
 """

@@ -17,8 +17,9 @@ case, is a ramp of slope :math:`a_\max` centred on the step,
 
 whose distance is ahead of (or behind) the reference's by at most
 :math:`\Delta v^2 / (8 a_\max)` at :math:`t_j` and rejoins it at the ramp's ends: no robot
-so bounded can do better, knowing the step is coming. Where the reference's speed is
-continuous (ramps, splines) the plan is the reference. The kernel's along-track error is
+so bounded can do better, knowing the step is coming. The ramps of steps closer than
+their half-lengths overlap and add. Where the reference's speed is continuous (ramps,
+splines) the plan is the reference. The kernel's along-track error is
 measured to the plan, :math:`\tilde z_1 = z_1 - (d_b - d_p)` (:math:`d` the distance
 travelled), and its speed is the plan's.
 
