@@ -11,7 +11,7 @@ import tomllib
 from pathlib import Path
 
 from twr.config.catalog import described, scenario_files
-from twr.config.files import from_dict, load
+from twr.config.files import from_dict, load, with_paths
 from twr.config.scenario import Scenario
 from twr.core.errors import ConfigError
 
@@ -20,7 +20,9 @@ def _shipped() -> dict[str, tuple[str, Scenario]]:
     found = {}
     for entry in scenario_files():
         name, what = described(entry)
-        scenario = from_dict(tomllib.loads(entry.read_text(encoding="utf-8")))
+        data = tomllib.loads(entry.read_text(encoding="utf-8"))
+        # A shipped trajectory file sits beside its scenario, as a user's does.
+        scenario = from_dict(with_paths(data, Path(str(entry)).parent))
         if scenario.name != name:
             raise ValueError(f"{entry.name}: its first line names {name!r}, its name is "
                              f"{scenario.name!r}")

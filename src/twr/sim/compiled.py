@@ -118,15 +118,15 @@ def run_updates(
 def update_table(reference, times, plan=None) -> np.ndarray:
     """Returns the per-update table (:data:`TABLE_COLUMNS`) at ``times`` (s), no pose noise:
     TWR-B's state from ``reference`` and the law's ``plan(reference, t, v_b, w_b) -> (v, w,
-    offset)`` (None: TWR-B's velocities, no offset)."""
+    offset, acceleration)`` (None: TWR-B's velocities, no offset, no acceleration)."""
     rows = []
     for t in times:
         xb, yb, psib, vb, wb = reference.state(t)
-        planned = (vb, wb, 0.0) if plan is None else plan(reference, t, float(vb), float(wb))
+        planned = (vb, wb, 0.0, 0.0) if plan is None else plan(reference, t, float(vb), float(wb))
         rows.append((t, xb, yb, psib, vb, wb, *planned))
     table = np.zeros((len(rows), _N_TABLE))
     if rows:
-        table[:, :_ACCEL] = rows
+        table[:, :_NX] = rows
     return table
 
 

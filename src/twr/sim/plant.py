@@ -17,6 +17,7 @@ from twr.control.limits import CommandLimits
 from twr.core.kinematics import Array
 
 if TYPE_CHECKING:
+    from twr.control.laws import LeanModel
     from twr.model.robot import Robot
 
 
@@ -67,6 +68,11 @@ class Plant(abc.ABC):
     def ignores(self, scenario: Any) -> list[str]:
         """Returns the scenario's tables (``"[ground]"``, ...) this plant does not apply."""
         return []
+
+    def lean_model(self) -> LeanModel | None:
+        """Returns how the robot's inner loop follows a planned acceleration
+        (:func:`twr.control.laws.lean_model`), or None for a plant that does not lean."""
+        return None
 
     @property
     def robot(self) -> Robot | None:
