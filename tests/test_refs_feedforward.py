@@ -11,7 +11,7 @@ from twr.control.limits import CommandLimits
 from twr.control.observation import Observation
 from twr.control.shaping import CommandShaper, lead_coefficients
 from twr.core import reference as ref
-from twr.sim.loop import make_plant
+from twr.sim.run import make_plant
 
 _LIMITS = CommandLimits(2.0, 3.0, 1.38, 0.69, 2.8, 200.0)
 

@@ -158,18 +158,15 @@ class BalancingPlant(Plant):
     @shaper.setter
     def shaper(self, value: LimitedShaper) -> None:
         if not isinstance(value, LimitedShaper):
-            raise TypeError(
-                f"shaper: {type(value).__name__} needs reset(v, w), step(v_cmd, w_cmd), "
-                "accel and limits (twr.sim.balancing.LimitedShaper)"
-            )
+            raise TypeError(f"shaper: {type(value).__name__} needs reset(v, w), step(v_cmd, "
+                            "w_cmd), accel and limits (twr.sim.balancing.LimitedShaper)")
         self._shaper = value
         self._shaper_in_kernel = runs_in_kernel(value)
         self._views = None
 
     @property
     def shaper_in_kernel(self) -> bool:
-        """Returns whether the shaper runs inside the compiled inner update
-        (:func:`twr.control.shaping.runs_in_kernel`) rather than from Python."""
+        """Returns whether the shaper runs in the compiled inner update (``runs_in_kernel``)."""
         return self._shaper_in_kernel
 
     @property
@@ -192,10 +189,9 @@ class BalancingPlant(Plant):
         return self._per_inner
 
     def response_delays(self) -> tuple[float, float]:
-        """Returns the mean delays of the robot's speed and yaw-rate responses, s
-        (:func:`twr.control.cascade.response_delays` of the nominal design), through the
-        lead of a :class:`~twr.control.shaping.CommandShaper`; for a shaper of another
-        kind, of the inner loop alone."""
+        """Returns the mean delays (s) of the speed and yaw-rate responses of the nominal
+        design (:func:`~twr.control.cascade.response_delays`), through the lead of a
+        :class:`~twr.control.shaping.CommandShaper`, else of the inner loop alone."""
         shaper = self._shaper
         if isinstance(shaper, CommandShaper):
             zero, ratio = shaper.lead_zero, shaper.lead_ratio
@@ -233,9 +229,8 @@ class BalancingPlant(Plant):
         self._inner.reset(self.robot.motor_controls, self._pitch_limit, estimated=estimated)
 
     def advance(self, v: float, w: float, steps: int, accel: float = 0.0) -> None:
-        """Runs ``steps`` physics steps with the outer command (v m/s, w rad/s) held; the
-        inner loop leans for ``accel`` (m/s^2) on top of the shaper's acceleration
-        reference.
+        """Runs ``steps`` physics steps with the outer command (v m/s, w rad/s) held, the
+        inner loop leaning for ``accel`` (m/s^2) on top of the shaper's acceleration.
 
         With the stock shaper and the true state, the whole period is one compiled call
         (:func:`twr.sim.stepping.advance`, which steps MuJoCo itself); a shaper of one's
