@@ -152,8 +152,9 @@ def _rows(log: Log) -> list[tuple[str, str]]:
         log(f"{name}: every law done")
     rows.append(
         (
-            "no law falls or loses tracking on a feasible reference",
-            f"falls: {', '.join(fell) or 'none'}; lost: {', '.join(lost) or 'none'}",
+            "no law falls, none but `paper` (forward only, as published) loses tracking",
+            f"falls: {', '.join(fell) or 'none'}; lost: {', '.join(lost) or 'none'}: "
+            + report.verdict(not fell and all(run.endswith(" paper") for run in lost)),
         )
     )
     return rows

@@ -254,6 +254,16 @@ BENCHMARKS: dict[str, Benchmark] = {
             ("dask", "distributed"),
         ),
         Benchmark(
+            "worker-memory",
+            "a sweep worker's memory over many runs on the batch engine",
+            "twr.bench.worker_memory",
+            (
+                Option("--runs", int, 10000, "paper-1 runs of the sweep", 10, 10 * _RUNS),
+                Option("--duration", float, 2.0, "simulated seconds of each run", 0.01, 20.0),
+            ),
+            ("dask", "distributed"),
+        ),
+        Benchmark(
             "env",
             "physics steps/s through twr/Tracking-v0, one environment and a vector of them",
             "twr.bench.env_steps",
