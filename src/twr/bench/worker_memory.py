@@ -84,8 +84,10 @@ def run(o: SimpleNamespace, log: Log) -> str:
     rows = [(f"{m:,}", ", ".join(f"{x:.1f}" for x in p)) for m, p in zip(marks, peaks, strict=True)]
     if len(peaks) >= 3:
         growth = max(last - second for last, second in zip(peaks[-1], peaks[1], strict=True))
-        flat = (f"largest growth from the second tenth to the last: {growth:+.1f} MiB "
-                f"(<= {GROWTH_GOAL_MIB:g} MiB: {report.verdict(growth <= GROWTH_GOAL_MIB)})")
+        flat = (
+            f"largest growth from the second tenth to the last: {growth:+.1f} MiB "
+            f"(<= {GROWTH_GOAL_MIB:g} MiB: {report.verdict(growth <= GROWTH_GOAL_MIB)})"
+        )
     else:
         flat = "too few samples to judge growth: a longer sweep (--runs) is needed"
     return (
