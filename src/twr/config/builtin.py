@@ -8,6 +8,7 @@ references users give (a reversal, stop-and-go, speed steps, a circle).
 from __future__ import annotations
 
 import tomllib
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 
 from twr.config.catalog import described, scenario_files
@@ -16,21 +17,36 @@ from twr.config.scenario import Scenario
 from twr.core.errors import ConfigError
 
 
-def _shipped() -> dict[str, tuple[str, Scenario]]:
-    found = {}
-    for entry in scenario_files():
-        name, what = described(entry)
-        data = tomllib.loads(entry.read_text(encoding="utf-8"))
-        # A shipped trajectory file sits beside its scenario, as a user's does.
-        scenario = from_dict(with_paths(data, Path(str(entry)).parent))
-        if scenario.name != name:
-            raise ValueError(f"{entry.name}: its first line names {name!r}, its name is "
-                             f"{scenario.name!r}")
-        found[name] = (what, scenario)
-    return found
+class _Shipped(Mapping[str, tuple[str, Scenario]]):
+    """The shipped scenario files by name, each read and validated when first asked for:
+    running one built-in neither reads the others nor pays for what they need (a trajectory
+    file's spline)."""
+
+    def __init__(self) -> None:
+        self._files = {described(entry)[0]: entry for entry in scenario_files()}
+        self._loaded: dict[str, tuple[str, Scenario]] = {}
+
+    def __getitem__(self, name: str) -> tuple[str, Scenario]:
+        if name not in self._loaded:
+            entry = self._files[name]
+            _, what = described(entry)
+            data = tomllib.loads(entry.read_text(encoding="utf-8"))
+            # A shipped trajectory file sits beside its scenario, as a user's does.
+            scenario = from_dict(with_paths(data, Path(str(entry)).parent))
+            if scenario.name != name:
+                raise ValueError(f"{entry.name}: its first line names {name!r}, its name is "
+                                 f"{scenario.name!r}")
+            self._loaded[name] = (what, scenario)
+        return self._loaded[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._files)
+
+    def __len__(self) -> int:
+        return len(self._files)
 
 
-BUILTIN: dict[str, tuple[str, Scenario]] = _shipped()
+BUILTIN: Mapping[str, tuple[str, Scenario]] = _Shipped()
 """Built-in scenarios: name -> (one-line description, scenario)."""
 
 
