@@ -29,6 +29,7 @@ import numpy as np
 from twr.config import Scenario
 from twr.core import jit
 from twr.sim import batch
+from twr.sim.balancing import BalancingPlant
 from twr.sim.batch import PlantBatch, SimulationError, stacked, updates_due
 from twr.sim.compiled import CompiledRun
 from twr.sim.outer import OuterLoop
@@ -39,7 +40,7 @@ def takes(plant: object, law: object) -> bool:
     """Returns whether a run of ``law`` on ``plant`` can run batched: a balancing plant
     that steps compiled (:attr:`~twr.sim.balancing.BalancingPlant.steps_compiled`) and a
     built-in law (:meth:`twr.sim.compiled.CompiledRun.takes`)."""
-    return bool(getattr(plant, "steps_compiled", False)) and CompiledRun.takes(law)
+    return isinstance(plant, BalancingPlant) and plant.steps_compiled and CompiledRun.takes(law)
 
 
 @dataclass(frozen=True)

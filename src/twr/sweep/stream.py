@@ -14,7 +14,7 @@ from twr.sweep.store import RowWriter
 
 TASK_TARGET_S = 0.5
 """Work per task the chunking aims at by default, s: long beside what a task costs a
-worker on Dask (BENCHMARKS.md, "Sweeps on Dask"), short beside a sweep, so that the tail
+worker on Dask (BENCHMARKS.md, "Sweeps", `twr bench dask`), short beside a sweep, so that the tail
 stays balanced."""
 
 WINDOW_PER_THREAD = 2
