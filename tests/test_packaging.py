@@ -37,3 +37,14 @@ def test_models_ship_in_the_package_as_plain_files():
     assert scene == DEFAULT_SCENE and scene.is_file()
     assert (scene.parent / "twr.xml").is_file()
     assert scene.parent.name == "models"
+
+
+def test_every_package_of_the_source_tree_is_in_the_wheel():
+    # pyproject.toml lists the packages by name (the models come from outside src/): a
+    # subpackage left out of the list is left out of the wheel, and an installed twr
+    # fails on its first import of it.
+    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+                 ["packages"])  # fmt: skip
+    src = ROOT / "src"
+    found = {".".join(p.parent.relative_to(src).parts) for p in src.rglob("__init__.py")}
+    assert found - listed == set(), f"not in pyproject.toml's packages: {sorted(found - listed)}"
