@@ -83,7 +83,9 @@ def run(o: SimpleNamespace, log: Log) -> str:
         log(f"{runs} runs: peak {m['peak_mib']:.0f} MiB")
     return (
         f"paper-1 (feedforward) on the {o.plant} plant, {o.duration:g} s runs, starts in a "
-        f"{BOX_M[0]:g} m x {BOX_M[1]:g} m box; the client process's resident memory.\n\n"
+        f"{BOX_M[0]:g} m x {BOX_M[1]:g} m box; the client process's resident memory. Runs "
+        "this short rarely converge from starts this far, hence the success rate: the "
+        "figure here is the memory.\n\n"
         + report.table(
             ("runs", "wall", "success", "while streaming", "peak, with the summary", "goal (peak)"),
             rows,
