@@ -20,9 +20,9 @@ from twr.control.limits import CommandLimits
 from twr.control.lqi import design_balance
 from twr.control.observation import Observation
 from twr.control.pendulum import wip_model
+from twr.control.reach import speed_step_bound
 from twr.control.shaping import CommandShaper, shape_command
 from twr.core import reference as ref
-from twr.experiments.media import preview_bound
 
 LOW = Path(__file__).parent / "robots" / "lowcom.xml"
 
@@ -150,7 +150,8 @@ def test_lean_is_at_least_feedforward_on_paper_1_and_far_better_on_a_stop(model)
         assert not lean["fell"] and not lean["tracking_lost"]
         assert lean["max_position_error_m"] <= factor * ff["max_position_error_m"] + 1e-12
     scenario = twr.load_scenario("stop-go")
-    bound = preview_bound(scenario, twr.make_plant("mujoco", scenario).limits.accel_max)
+    accel = twr.make_plant("mujoco", scenario).limits.accel_max
+    bound = speed_step_bound(scenario.reference.build(), scenario.duration, accel)
     assert lean["max_position_error_m"] <= 1.5 * bound
 
 

@@ -4,7 +4,7 @@ Every built-in scenario with every built-in law, each run once. "Heading after
 converging" is the largest heading error once the position error first fell below
 :data:`CONVERGED_M`; "max after 5 s" is the largest position error from t = 5 s on; the
 bound is the least along-track error any robot held to the plant's acceleration limit
-can keep on the scenario's largest speed step (``twr.experiments.media.preview_bound``).
+can keep on the scenario's largest speed step (:func:`twr.control.reach.speed_step_bound`).
 "Best" is the best of every built-in law on that figure, named.
 
 The goals of the reference kinds run the shipped examples of each kind (``sine-speed``,
@@ -61,10 +61,11 @@ def max_after(log: dict[str, np.ndarray], t: float) -> float:
 
 def _bound(name: str) -> float:
     import twr
-    from twr.experiments.media import preview_bound  # the tracking table's own bound
+    from twr.control.reach import speed_step_bound  # the tracking table's own bound
 
     scenario = twr.load_scenario(name)
-    return preview_bound(scenario, twr.make_plant("mujoco", scenario).limits.accel_max)
+    accel = twr.make_plant("mujoco", scenario).limits.accel_max
+    return speed_step_bound(scenario.reference.build(), scenario.duration, accel)
 
 
 def _rows(log: Log) -> list[tuple[str, str]]:

@@ -193,6 +193,12 @@ BENCHMARKS: dict[str, Benchmark] = {
             (_repeats(3, "run"),),
         ),
         Benchmark(
+            "tracking",
+            "every built-in scenario under every built-in law, the balancing robot against the "
+            "kinematic oracle",
+            "twr.bench.tracking",
+        ),
+        Benchmark(
             "goals",
             "the tracking goals for references users give, on the balancing robot",
             "twr.bench.goals",

@@ -55,3 +55,12 @@ def closest_shortfall(
             if best <= 0.0:
                 break
     return best, when
+
+
+def speed_step_bound(reference: ReferenceView, duration: float, accel: float) -> float:
+    """Returns dv^2 / (8 a), m, for the largest speed step dv of ``reference`` within the
+    first ``duration`` s: the least along-track error a robot whose acceleration is at most
+    ``accel`` m/s^2 can keep through that step, even knowing it is coming (it ramps at
+    ``accel`` centred on the step, ahead and then behind by this much); 0 without steps."""
+    steps = reference.speed_steps(0.0, duration)
+    return max((abs(dv) for _, dv in steps), default=0.0) ** 2 / (8.0 * accel)

@@ -21,7 +21,6 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from twr import config as sc
-from twr.control.laws import KINDS
 from twr.core.errors import ConfigError
 from twr.core.io import check_folder, check_outputs, write_json
 from twr.experiments import paper
@@ -111,55 +110,12 @@ def make_mujoco_media(out: Path, *, video: bool = True) -> list[Path]:
     return written
 
 
-def preview_bound(scenario: sc.Scenario, accel: float) -> float:
-    """Returns the least along-track error a robot whose acceleration is bounded by
-    ``accel`` (m/s^2) can keep on the scenario's largest speed step, even knowing it is
-    coming: dv^2 / (8 a), m (0 without speed steps)."""
-    steps = scenario.reference.build().speed_steps(0.0, scenario.duration)
-    return max((abs(dv) for _, dv in steps), default=0.0) ** 2 / (8.0 * accel)
-
-
-def scenario_table() -> str:
-    """Returns a Markdown table of every built-in scenario x controller, both plants."""
-    from twr.control.limits import lean_accel
-    from twr.model.robot import load_robot
-
-    head = (
-        "| scenario | controller | kinematic rms / max m | balancing rms / max / final m "
-        "| fell / lost | max heading deg | settling s | max pitch deg | bound m |\n"
-        "|---|---|---|---|---|---|---|---|---|"
-    )
-    rows = [head]
-    for name in sc.BUILTIN:
-        base = sc.BUILTIN[name][1]
-        bound = preview_bound(base, lean_accel(load_robot(base.robot.model).gravity))
-        for kind in KINDS:
-            s = sc.BUILTIN[name][1].with_controller(kind=kind)
-            k = simulate(s, plant="kinematic").metrics
-            m = simulate(s, plant="mujoco").metrics
-            settle = "never" if m["settling_time_s"] is None else f"{m['settling_time_s']:.2f}"
-            verdict = f"{'yes' if m['fell'] else 'no'} / {'yes' if m['tracking_lost'] else 'no'}"
-            rows.append(
-                f"| {name} | {kind} "
-                f"| {k['rms_position_error_m']:.4f} / {k['max_position_error_m']:.4f} "
-                f"| {m['rms_position_error_m']:.4f} / {m['max_position_error_m']:.4f} / "
-                f"{m['final_position_error_m']:.4f} | {verdict} "
-                f"| {m['max_heading_error_deg']:.1f} | {settle} | {m['max_pitch_deg']:.1f} "
-                f"| {bound:.3f} |"
-            )
-    return "\n".join(rows)
-
-
 def main(argv: Sequence[str] = ()) -> int:
     """Writes the paper's Figs. 4-7 and the balancing robot's media into ``--out``."""
     parser = argparse.ArgumentParser(prog="make_media", description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="media", help="existing output folder (default media)")
     parser.add_argument("--no-video", action="store_true", help="skip the MP4s and stills")
-    parser.add_argument("--table", action="store_true", help="print the scenario table only")
     args = parser.parse_args(list(argv))
-    if args.table:
-        print(scenario_table())
-        return 0
     try:
         out = check_folder("--out", args.out)
         check_outputs([("--out", path) for path in media_files(out, video=not args.no_video)])
