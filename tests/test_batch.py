@@ -1,12 +1,10 @@
 """Runs on MuJoCo's batch engine (twr.sim.batch, twr.sim.batch_runs, twr.sweep.batch) are
 the runs alone: the same kernels on a physics that is bit-identical to one MjData per run."""
 
-import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+from engines import assert_engines_agree
 
 import twr
 from twr import config as sc
@@ -206,16 +204,4 @@ def test_the_batch_compiled_and_uncompiled_agree(tmp_path):
     # The same source run by numba and by the interpreter (NUMBA_DISABLE_JIT=1): the same
     # libm and MuJoCo, so the logs agree to rounding; 1e-9 is far above it and far below
     # any physical difference.
-    logs = {}
-    for engine, disable in (("jit", "0"), ("python", "1")):
-        out = tmp_path / f"{engine}.npy"
-        done = subprocess.run(
-            [sys.executable, "-c", _JIT_AND_PYTHON, str(out)], capture_output=True, text=True,
-            env={**os.environ, "NUMBA_DISABLE_JIT": disable}, timeout=900,
-        )  # fmt: skip
-        assert done.returncode == 0, done.stderr
-        assert done.stdout.split()[-1] == engine
-        logs[engine] = np.load(out)
-    finite = np.isfinite(logs["jit"])
-    assert np.array_equal(finite, np.isfinite(logs["python"]))
-    np.testing.assert_allclose(logs["jit"][finite], logs["python"][finite], rtol=0, atol=1e-9)
+    assert_engines_agree(tmp_path, _JIT_AND_PYTHON)

@@ -1,11 +1,9 @@
 """The compiled outer loop is the Python loop, kernel for kernel; a Python law still rules."""
 
-import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+from engines import assert_engines_agree
 
 import twr
 from twr.core import jit
@@ -85,21 +83,8 @@ def test_compiled_and_interpreted_runs_agree(tmp_path):
     # The same source run by numba and by Python (NUMBA_DISABLE_JIT=1): the same libm and
     # the same MuJoCo, so the logs agree to rounding; 1e-9 is far above it and far below
     # any physical difference.
-    logs = {}
-    for engine, disable in (("jit", "0"), ("python", "1")):
-        env = {**os.environ, "NUMBA_DISABLE_JIT": disable}
-        out = tmp_path / f"{engine}.npy"
-        done = subprocess.run(
-            [sys.executable, "-c", _SAME_RUN, str(out)],
-            capture_output=True, text=True, env=env, timeout=900,
-        )  # fmt: skip
-        assert done.returncode == 0, done.stderr
-        assert done.stdout.split()[-1] == engine
-        logs[engine] = np.load(out)
-    jitted, interpreted = logs["jit"], logs["python"]
-    finite = np.isfinite(jitted)
-    assert np.array_equal(finite, np.isfinite(interpreted))
-    np.testing.assert_allclose(jitted[finite], interpreted[finite], rtol=0, atol=1e-9)
+    assert_engines_agree(tmp_path, _SAME_RUN)
+
 
 
 def test_the_engine_is_named():

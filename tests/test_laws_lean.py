@@ -2,13 +2,11 @@
 and its runs against feedforward and the physical bound, on TWR-A, mini and a low robot."""
 
 import math
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from engines import assert_engines_agree
 
 import twr
 from twr import config as sc
@@ -179,16 +177,4 @@ def test_compiled_and_interpreted_lean_runs_agree(tmp_path):
     # The acceleration fed forward through the compiled kernels and through the same
     # source in Python (NUMBA_DISABLE_JIT=1): the same libm and MuJoCo, so rounding
     # apart; 1e-9 is far above it and far below any physical difference.
-    logs = {}
-    for engine, disable in (("jit", "0"), ("python", "1")):
-        out = tmp_path / f"{engine}.npy"
-        done = subprocess.run(
-            [sys.executable, "-c", _SAME_RUN, str(out)], capture_output=True, text=True,
-            env={**os.environ, "NUMBA_DISABLE_JIT": disable}, timeout=900,
-        )  # fmt: skip
-        assert done.returncode == 0, done.stderr
-        assert done.stdout.split()[-1] == engine
-        logs[engine] = np.load(out)
-    finite = np.isfinite(logs["jit"])
-    assert np.array_equal(finite, np.isfinite(logs["python"]))
-    np.testing.assert_allclose(logs["jit"][finite], logs["python"][finite], rtol=0, atol=1e-9)
+    assert_engines_agree(tmp_path, _SAME_RUN)
