@@ -72,6 +72,17 @@ def _elapse(c, stepped) -> None:
     c[UNTIL] -= stepped
 
 
+@njit(inline=True)
+def _keep(i, n, active, ids, count, fewest):
+    """Lists lane ``i`` to run ``n`` more physics steps, or stops it (``n`` 0); returns the
+    lanes listed and the fewest steps among them."""
+    if n == 0:
+        active[i] = False
+        return count, fewest
+    ids[count] = i
+    return count + 1, min(fewest, n)
+
+
 @njit
 def periods_due(
     xmat, qvel, warnings, ctrl, xfrc, io, shaper, shaper_state, gains, model, params, state,
@@ -93,12 +104,7 @@ def periods_due(
                 i, xmat, qvel, warnings, ctrl, xfrc, io, shaper, shaper_state, gains, model,
                 params, state, pushes, vectors, fixed, clock, command,
             )  # fmt: skip
-        if n == 0:
-            active[i] = False
-            continue
-        ids[count] = i
-        count += 1
-        fewest = min(fewest, n)
+        count, fewest = _keep(i, n, active, ids, count, fewest)
     return fewest, count
 
 
@@ -135,12 +141,7 @@ def updates_due(
                 i, xmat, qvel, warnings, ctrl, xfrc, io, shaper, shaper_state, gains, model,
                 params, state, pushes, vectors, fixed, clock, command,
             )  # fmt: skip
-        if n == 0:
-            active[i] = False
-            continue
-        ids[count] = i
-        count += 1
-        fewest = min(fewest, n)
+        count, fewest = _keep(i, n, active, ids, count, fewest)
     return fewest, count
 
 
