@@ -21,11 +21,13 @@ TWR-B's velocities and its whole trajectory). Every public name is listed in
 Importing twr registers the Gymnasium environment ``twr/Tracking-v0``
 (:class:`twr.env.tracking.TrackingEnv`, and for ``gymnasium.make_vec`` the vector
 environment :class:`twr.env.vector.TrackingVectorEnv`; docs/env.md) without importing
-Gymnasium, which costs a hundred times the rest of ``import twr``: at once if Gymnasium
+Gymnasium, which costs far more than the rest of ``import twr``: at once if Gymnasium
 is already imported, else as Gymnasium's own import ends.
 """
 
 import sys as _sys
+
+from twr.core import lazy as _lazy
 
 __version__ = "0.1.0"
 
@@ -125,13 +127,4 @@ def load_scenario(name_or_path: str):
     return resolve(str(name_or_path))
 
 
-def __getattr__(name: str):
-    if name in _EXPORTS:
-        import importlib
-
-        return getattr(importlib.import_module(_EXPORTS[name]), name)
-    raise AttributeError(f"module 'twr' has no attribute {name!r}")
-
-
-def __dir__():
-    return __all__
+__getattr__, __dir__ = _lazy.exports("twr", _EXPORTS, __all__)

@@ -42,8 +42,7 @@ checks between tables), :mod:`~twr.config.validation` (pydantic's errors as Conf
 :mod:`~twr.config.files` (TOML and the JSON Schema), :mod:`~twr.config.builtin`.
 """
 
-import importlib
-from typing import Any
+from twr.core.lazy import exports
 
 _EXPORTS = {
     "twr.config.builtin": ("BUILTIN", "resolve"),
@@ -66,13 +65,6 @@ _OWNER = {name: module for module, names in _EXPORTS.items() for name in names}
 __all__ = sorted(_OWNER)
 
 
-def __getattr__(name: str) -> Any:
-    # Each name is loaded from its module on first use: listing the built-ins
-    # (twr.config.catalog) must not load the schema and the numerics behind it.
-    if name in _OWNER:
-        return getattr(importlib.import_module(_OWNER[name]), name)
-    raise AttributeError(f"module 'twr.config' has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return __all__
+# Listing the built-ins (twr.config.catalog) must not load the schema and the numerics
+# behind it.
+__getattr__, __dir__ = exports("twr.config", _OWNER)

@@ -7,8 +7,7 @@ that importing a module of this package costs only what that module needs).
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from twr.core.lazy import exports
 
 _EXPORTS = {
     "simulate": "twr.sim.run",
@@ -23,7 +22,4 @@ _EXPORTS = {
 __all__ = sorted(_EXPORTS)
 
 
-def __getattr__(name: str) -> Any:
-    if name in _EXPORTS:
-        return getattr(importlib.import_module(_EXPORTS[name]), name)
-    raise AttributeError(f"module 'twr.sim' has no attribute {name!r}")
+__getattr__, __dir__ = exports("twr.sim", _EXPORTS)
